@@ -1,0 +1,317 @@
+//! The calibrator: collects (compass, reference) pairs, trains, corrects.
+
+use std::path::Path;
+
+use crate::angle::{circular_mean_deg, wrap_180, wrap_360};
+use crate::config::Config;
+use crate::coverage;
+use crate::error::Error;
+use crate::heading::{heading_of, level};
+use crate::model::TrainedModel;
+use crate::model_file::{write_atomically, ModelFile, FORMAT_TAG, FORMAT_VERSION};
+use crate::report::TrainReport;
+use crate::samples::{Sample, SampleWindow};
+use crate::train::{self, TrainData, TrainSettings};
+
+/// Learns the compass's heading error from reference headings and removes it.
+///
+/// ```
+/// use magcal::{Calibrator, Config};
+/// let mut cal = Calibrator::new(Config::default()).unwrap();
+/// for i in 0..720 {
+///     let truth = i as f64 * 0.5;
+///     // A compass 8 degrees off with a once-round swing of 5 degrees:
+///     let compass = truth - 8.0 + 5.0 * truth.to_radians().sin();
+///     cal.add_sample(compass, truth).unwrap();
+/// }
+/// let report = cal.train().unwrap();
+/// assert!(report.train_rms_deg < 0.1);
+/// let compass = 100.0 - 8.0 + 5.0 * 100f64.to_radians().sin();
+/// assert!((cal.correct(compass).unwrap() - 100.0).abs() < 0.1);
+/// ```
+///
+/// Thread safety: `&self` methods (`correct`, `save`, ...) may run from
+/// many threads at once; `&mut self` methods need exclusive access, as Rust
+/// enforces.
+#[derive(Debug, Clone)]
+pub struct Calibrator {
+    config: Config,
+    window: SampleWindow,
+    model: Option<(TrainedModel, TrainReport)>,
+}
+
+impl Calibrator {
+    /// A calibrator with no samples and no model.
+    pub fn new(config: Config) -> Result<Self, Error> {
+        config.validate()?;
+        Ok(Calibrator {
+            window: SampleWindow::new(config.max_samples as usize),
+            config,
+            model: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Adds a (compass heading, reference heading) pair, both in degrees; any
+    /// finite values, wrapped to `[0, 360)`.
+    pub fn add_sample(
+        &mut self,
+        compass_heading_deg: f64,
+        reference_heading_deg: f64,
+    ) -> Result<(), Error> {
+        check_finite("compass_heading_deg", compass_heading_deg)?;
+        check_finite("reference_heading_deg", reference_heading_deg)?;
+        self.window.push(Sample {
+            compass_deg: wrap_360(compass_heading_deg),
+            reference_deg: wrap_360(reference_heading_deg),
+            field: None,
+        });
+        Ok(())
+    }
+
+    /// Adds a raw body-frame magnetometer reading (x forward, y right, z
+    /// down; any unit) with its tilt and the reference heading. The compass
+    /// heading is computed with eq. (1) and (2) and the levelled field kept.
+    pub fn add_mag_sample(
+        &mut self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        reference_heading_deg: f64,
+    ) -> Result<(), Error> {
+        check_finite("reference_heading_deg", reference_heading_deg)?;
+        let field = level(mag, roll_deg, pitch_deg)?;
+        let compass = heading_of(field)?;
+        self.window.push(Sample {
+            compass_deg: compass,
+            reference_deg: wrap_360(reference_heading_deg),
+            field: Some(field),
+        });
+        Ok(())
+    }
+
+    /// Samples in the window.
+    pub fn sample_count(&self) -> usize {
+        self.window.len()
+    }
+
+    /// The samples, oldest first.
+    pub fn samples(&self) -> impl ExactSizeIterator<Item = &Sample> + '_ {
+        self.window.iter()
+    }
+
+    /// Drops every sample; a trained model stays usable.
+    pub fn clear_samples(&mut self) {
+        self.window.clear();
+    }
+
+    /// True once a training has succeeded (or a model was loaded).
+    pub fn is_trained(&self) -> bool {
+        self.model.is_some()
+    }
+
+    /// The report of the model in use.
+    pub fn report(&self) -> Option<&TrainReport> {
+        self.model.as_ref().map(|(_, r)| r)
+    }
+
+    /// The model in use.
+    pub fn model(&self) -> Option<&TrainedModel> {
+        self.model.as_ref().map(|(m, _)| m)
+    }
+
+    /// Sample count per 10-degree bin of reference heading (bin 0 is
+    /// `[0, 10)`), to show which headings are still missing.
+    pub fn coverage(&self) -> [u32; coverage::BIN_COUNT] {
+        coverage::histogram(self.window.iter().map(|s| s.reference_deg))
+    }
+
+    /// Trains on the samples in the window. On success the new model
+    /// replaces the old; on failure the old model (if any) stays in use.
+    pub fn train(&mut self) -> Result<TrainReport, Error> {
+        let n = self.window.len();
+        let needed = self.config.min_samples();
+        let gap = coverage::largest_gap_deg(self.window.iter().map(|s| s.reference_deg));
+        if n < needed {
+            return Err(Error::InsufficientData(format!(
+                "{n} samples, need at least {needed} for {} hidden neurons \
+                 (largest gap between reference headings: {gap:.1} deg)",
+                self.config.hidden_neurons
+            )));
+        }
+        if gap > self.config.max_gap_deg {
+            let empty = coverage::describe_empty_bins(&self.coverage());
+            return Err(Error::InsufficientData(format!(
+                "the largest gap between reference headings is {gap:.1} deg, more than \
+                 max_gap_deg {:.1}; empty 10-degree bins: {empty}",
+                self.config.max_gap_deg
+            )));
+        }
+        match coverage::winding(self.window.iter().map(|s| (s.compass_deg, s.reference_deg))) {
+            1 => {}
+            0 => {
+                let span =
+                    360.0 - coverage::largest_gap_deg(self.window.iter().map(|s| s.compass_deg));
+                return Err(Error::InsufficientData(format!(
+                    "the compass heading does not turn once while the reference heading does \
+                     (it spans about {span:.0} of 360 deg): the hard iron is stronger than the \
+                     Earth's horizontal field, so one compass heading belongs to two true \
+                     headings and no heading-only calibration can work; move the sensor away \
+                     from the iron or calibrate the magnetometer itself"
+                )));
+            }
+            w => {
+                return Err(Error::InsufficientData(format!(
+                    "the compass heading turns {w} times while the reference heading turns once: \
+                     check the axis convention (x forward, y right, z down) and the heading sign"
+                )))
+            }
+        }
+
+        let offset_deg = circular_mean_deg(
+            self.window
+                .iter()
+                .map(|s| wrap_180(s.reference_deg - s.compass_deg)),
+        )
+        .map(wrap_180)
+        .unwrap_or(0.0);
+        let mut data = TrainData::default();
+        for s in self.window.iter() {
+            let (sin, cos) = s.compass_deg.to_radians().sin_cos();
+            data.cos.push(cos);
+            data.sin.push(sin);
+            data.target
+                .push(wrap_180(s.reference_deg - s.compass_deg - offset_deg).to_radians());
+        }
+        let settings = TrainSettings {
+            hidden: self.config.hidden_neurons as usize,
+            restarts: self.config.restarts as usize,
+            max_iterations: self.config.max_iterations as usize,
+            weight_decay: self.config.weight_decay,
+            robust: self.config.robust,
+            seed: self.config.seed,
+        };
+        let outcome = train::fit(&data, &settings).map_err(Error::TrainingFailed)?;
+
+        let kept: Vec<&Sample> = self
+            .window
+            .iter()
+            .zip(&outcome.weights)
+            .filter(|(_, &w)| w > 0.0)
+            .map(|(s, _)| s)
+            .collect();
+        let rejected = n - kept.len();
+        if kept.len() < needed || rejected * 2 > n {
+            return Err(Error::InsufficientData(format!(
+                "{rejected} of {n} samples look disturbed; too few clean samples are left"
+            )));
+        }
+        let kept_gap = coverage::largest_gap_deg(kept.iter().map(|s| s.reference_deg));
+        if kept_gap > self.config.max_gap_deg {
+            return Err(Error::InsufficientData(format!(
+                "after rejecting {rejected} disturbed samples the largest gap between reference \
+                 headings is {kept_gap:.1} deg, more than max_gap_deg {:.1}",
+                self.config.max_gap_deg
+            )));
+        }
+        let model = TrainedModel::new(outcome.network, offset_deg);
+        let sum_sq: f64 = kept
+            .iter()
+            .map(|s| wrap_180(s.reference_deg - model.correct(s.compass_deg)).powi(2))
+            .sum();
+        let report = TrainReport {
+            samples_used: n as u32,
+            samples_rejected: rejected as u32,
+            iterations: outcome.iterations as u32,
+            train_rms_deg: (sum_sq / kept.len() as f64).sqrt(),
+            max_gap_deg: gap,
+            noise_deg: outcome.sigma.to_degrees(),
+            offset_deg,
+        };
+        self.model = Some((model, report.clone()));
+        Ok(report)
+    }
+
+    /// True heading in `[0, 360)` for a compass heading in degrees.
+    pub fn correct(&self, compass_heading_deg: f64) -> Result<f64, Error> {
+        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        check_finite("compass_heading_deg", compass_heading_deg)?;
+        Ok(model.correct(compass_heading_deg))
+    }
+
+    /// Corrects `compass_deg` into `true_deg` (same length). Nothing is
+    /// written unless every input is finite.
+    pub fn correct_batch(&self, compass_deg: &[f64], true_deg: &mut [f64]) -> Result<(), Error> {
+        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        if compass_deg.len() != true_deg.len() {
+            return Err(Error::InvalidArgument(format!(
+                "input has {} headings but output has room for {}",
+                compass_deg.len(),
+                true_deg.len()
+            )));
+        }
+        if let Some(i) = compass_deg.iter().position(|x| !x.is_finite()) {
+            return Err(Error::InvalidArgument(format!(
+                "compass heading {i} is not finite ({})",
+                compass_deg[i]
+            )));
+        }
+        for (out, &c) in true_deg.iter_mut().zip(compass_deg) {
+            *out = model.correct(c);
+        }
+        Ok(())
+    }
+
+    /// The trained model as JSON bytes (see [`crate::model_file`]).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, Error> {
+        let (model, report) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        Ok(ModelFile {
+            format: FORMAT_TAG.into(),
+            version: FORMAT_VERSION,
+            written_by: format!("magcal {}", crate::VERSION),
+            offset_deg: model.offset_deg(),
+            network: model.network().clone(),
+            config: self.config.clone(),
+            report: report.clone(),
+        }
+        .to_json())
+    }
+
+    /// A trained calibrator (with no samples) from JSON bytes.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, Error> {
+        let file = ModelFile::from_json(bytes)?;
+        let mut cal = Calibrator::new(file.config)?;
+        cal.model = Some((
+            TrainedModel::new(file.network, file.offset_deg),
+            file.report,
+        ));
+        Ok(cal)
+    }
+
+    /// Saves the trained model to `path`, atomically: an existing file is
+    /// replaced only by a complete new one.
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), Error> {
+        let bytes = self.to_bytes()?;
+        write_atomically(path.as_ref(), &bytes)
+    }
+
+    /// Loads a model saved by [`Calibrator::save`].
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, Error> {
+        let bytes = std::fs::read(path.as_ref())?;
+        Self::from_bytes(&bytes)
+    }
+}
+
+fn check_finite(name: &str, v: f64) -> Result<(), Error> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument(format!(
+            "{name} is not finite ({v})"
+        )))
+    }
+}

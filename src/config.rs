@@ -1,0 +1,125 @@
+//! Calibrator settings and their valid ranges.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Error;
+
+/// How a [`Calibrator`](crate::Calibrator) samples, trains and refuses.
+///
+/// Start from [`Config::default`] and change what you need; [`Config::validate`]
+/// says what is out of range.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Config {
+    /// Hidden logsig neurons, 1..=64 (the paper: 12).
+    pub hidden_neurons: u32,
+    /// Seed of the training restarts: same samples and seed, same model.
+    pub seed: u64,
+    /// Sample window, 1..=10,000,000; the oldest sample is dropped when full.
+    pub max_samples: u32,
+    /// Seeded training restarts, 1..=64; the best penalised loss wins.
+    pub restarts: u32,
+    /// Levenberg-Marquardt iterations per restart and reweighting round, 1..=10,000.
+    pub max_iterations: u32,
+    /// Weight decay, finite and >= 0: larger is smoother.
+    pub weight_decay: f64,
+    /// Largest gap between reference headings that training will bridge,
+    /// degrees, in (0, 180].
+    pub max_gap_deg: f64,
+    /// Robust (Tukey) loss that rejects disturbed samples; false gives plain
+    /// least squares, as in the paper.
+    pub robust: bool,
+}
+
+/// Default seed: the bytes of "magcal".
+pub const DEFAULT_SEED: u64 = 0x6d61_6763_616c;
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            hidden_neurons: 12,
+            seed: DEFAULT_SEED,
+            max_samples: 10_000,
+            restarts: 3,
+            max_iterations: 100,
+            weight_decay: 1.0,
+            max_gap_deg: 45.0,
+            robust: true,
+        }
+    }
+}
+
+impl Config {
+    /// Checks every field against its range.
+    pub fn validate(&self) -> Result<(), Error> {
+        let bad = |m: String| Err(Error::InvalidArgument(m));
+        if !(1..=64).contains(&self.hidden_neurons) {
+            return bad(format!(
+                "hidden_neurons must be 1..=64, got {}",
+                self.hidden_neurons
+            ));
+        }
+        if !(1..=10_000_000).contains(&self.max_samples) {
+            return bad(format!(
+                "max_samples must be 1..=10000000, got {}",
+                self.max_samples
+            ));
+        }
+        if !(1..=64).contains(&self.restarts) {
+            return bad(format!("restarts must be 1..=64, got {}", self.restarts));
+        }
+        if !(1..=10_000).contains(&self.max_iterations) {
+            return bad(format!(
+                "max_iterations must be 1..=10000, got {}",
+                self.max_iterations
+            ));
+        }
+        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
+            return bad(format!(
+                "weight_decay must be finite and >= 0, got {}",
+                self.weight_decay
+            ));
+        }
+        if !(self.max_gap_deg.is_finite() && self.max_gap_deg > 0.0 && self.max_gap_deg <= 180.0) {
+            return bad(format!(
+                "max_gap_deg must be in (0, 180], got {}",
+                self.max_gap_deg
+            ));
+        }
+        Ok(())
+    }
+
+    /// Fewest samples a training accepts: one per network weight.
+    pub fn min_samples(&self) -> usize {
+        crate::network::Network::weight_count(self.hidden_neurons as usize)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_valid_and_ranges_are_checked() {
+        assert!(Config::default().validate().is_ok());
+        assert_eq!(Config::default().min_samples(), 49);
+        let cases: Vec<Box<dyn Fn(&mut Config)>> = vec![
+            Box::new(|c| c.hidden_neurons = 0),
+            Box::new(|c| c.hidden_neurons = 65),
+            Box::new(|c| c.max_samples = 0),
+            Box::new(|c| c.restarts = 0),
+            Box::new(|c| c.max_iterations = 0),
+            Box::new(|c| c.weight_decay = f64::NAN),
+            Box::new(|c| c.weight_decay = -1.0),
+            Box::new(|c| c.max_gap_deg = 0.0),
+            Box::new(|c| c.max_gap_deg = 181.0),
+        ];
+        for set in cases {
+            let mut c = Config::default();
+            set(&mut c);
+            assert!(
+                matches!(c.validate(), Err(Error::InvalidArgument(_))),
+                "{c:?}"
+            );
+        }
+    }
+}

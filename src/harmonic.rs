@@ -1,0 +1,174 @@
+//! Robust harmonic (Fourier) fit of the heading correction.
+//!
+//! The classical deviation model (Bowditch's "swinging") writes the
+//! correction as `A + B sin h + C cos h + D sin 2h + E cos 2h`; higher orders
+//! follow the same pattern. It is linear in its coefficients, so a robust fit
+//! is a few weighted least-squares solves. The network trainer uses it to
+//! find the disturbed samples before the network sees them.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::robust::{huber_weight, mad_sigma, tukey_weight, HUBER_K, TUKEY_C};
+
+/// Coefficients of `c0 + sum_k (a_k cos kx + b_k sin kx)`, x in radians.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Harmonic {
+    /// `[c0, a_1, b_1, a_2, b_2, ...]`.
+    pub coefficients: Vec<f64>,
+}
+
+impl Harmonic {
+    /// Order of the series (highest multiple of the heading).
+    pub fn order(&self) -> usize {
+        (self.coefficients.len() - 1) / 2
+    }
+
+    /// Evaluates the series at the angle whose cosine and sine are given.
+    pub fn eval(&self, cos_x: f64, sin_x: f64) -> f64 {
+        let mut basis = vec![0.0; self.coefficients.len()];
+        fill_basis(cos_x, sin_x, &mut basis);
+        basis
+            .iter()
+            .zip(&self.coefficients)
+            .map(|(b, c)| b * c)
+            .sum()
+    }
+}
+
+/// Writes `[1, cos x, sin x, cos 2x, sin 2x, ...]` into `out` by the angle
+/// addition recurrence (no further trigonometric calls).
+pub fn fill_basis(cos_x: f64, sin_x: f64, out: &mut [f64]) {
+    out[0] = 1.0;
+    let (mut ck, mut sk) = (1.0, 0.0);
+    let mut j = 1;
+    while j + 1 < out.len() {
+        let c_next = ck * cos_x - sk * sin_x;
+        sk = sk * cos_x + ck * sin_x;
+        ck = c_next;
+        out[j] = ck;
+        out[j + 1] = sk;
+        j += 2;
+    }
+}
+
+/// Weighted least-squares fit with a tiny ridge for conditioning. Returns
+/// `None` if the normal equations are singular.
+pub fn fit_weighted(
+    cos: &[f64],
+    sin: &[f64],
+    target: &[f64],
+    weights: &[f64],
+    order: usize,
+) -> Option<Harmonic> {
+    let p = 2 * order + 1;
+    let mut ata = DMatrix::<f64>::zeros(p, p);
+    let mut atb = DVector::<f64>::zeros(p);
+    let mut basis = vec![0.0; p];
+    for i in 0..cos.len() {
+        let w = weights[i];
+        if w == 0.0 {
+            continue;
+        }
+        fill_basis(cos[i], sin[i], &mut basis);
+        for a in 0..p {
+            let wa = w * basis[a];
+            atb[a] += wa * target[i];
+            for b in 0..=a {
+                ata[(a, b)] += wa * basis[b];
+            }
+        }
+    }
+    for a in 0..p {
+        for b in 0..a {
+            ata[(b, a)] = ata[(a, b)];
+        }
+        ata[(a, a)] += 1e-9 * (1.0 + ata[(a, a)]);
+    }
+    let chol = ata.cholesky()?;
+    let x = chol.solve(&atb);
+    Some(Harmonic {
+        coefficients: x.iter().copied().collect(),
+    })
+}
+
+/// A robust fit and the weights it ended with.
+#[derive(Debug, Clone)]
+pub struct RobustFit {
+    /// The fitted series.
+    pub harmonic: Harmonic,
+    /// Final Tukey weight of each sample, in `[0, 1]`; 0 means rejected.
+    pub weights: Vec<f64>,
+    /// Robust noise scale of the residuals, in the target's units.
+    pub sigma: f64,
+}
+
+/// Least squares, then Huber, then Tukey reweighting until the weights settle.
+pub fn fit_robust(
+    cos: &[f64],
+    sin: &[f64],
+    target: &[f64],
+    order: usize,
+    sigma_floor: f64,
+) -> Option<RobustFit> {
+    let n = cos.len();
+    let mut weights = vec![1.0; n];
+    let mut fit = fit_weighted(cos, sin, target, &weights, order)?;
+    let mut residuals = vec![0.0; n];
+    let mut sigma = sigma_floor;
+    let residuals_of = |fit: &Harmonic, out: &mut [f64]| {
+        for i in 0..n {
+            out[i] = target[i] - fit.eval(cos[i], sin[i]);
+        }
+    };
+    for round in 0..20 {
+        residuals_of(&fit, &mut residuals);
+        sigma = mad_sigma(&residuals, sigma_floor);
+        let huber = round < 3;
+        let mut change = 0.0f64;
+        for i in 0..n {
+            let w = if huber {
+                huber_weight(residuals[i], HUBER_K * sigma)
+            } else {
+                tukey_weight(residuals[i], TUKEY_C * sigma)
+            };
+            change = change.max((w - weights[i]).abs());
+            weights[i] = w;
+        }
+        fit = fit_weighted(cos, sin, target, &weights, order)?;
+        if !huber && change < 1e-3 {
+            break;
+        }
+    }
+    residuals_of(&fit, &mut residuals);
+    Some(RobustFit {
+        harmonic: fit,
+        weights,
+        sigma,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovers_a_series_and_ignores_a_block_of_outliers() {
+        let n = 360;
+        let xs: Vec<f64> = (0..n).map(|i| (i as f64).to_radians()).collect();
+        let cos: Vec<f64> = xs.iter().map(|x| x.cos()).collect();
+        let sin: Vec<f64> = xs.iter().map(|x| x.sin()).collect();
+        let truth = |x: f64| 0.1 + 0.3 * x.cos() - 0.2 * (2.0 * x).sin();
+        let mut target: Vec<f64> = xs.iter().map(|&x| truth(x)).collect();
+        for t in target.iter_mut().skip(100).take(20) {
+            *t += 0.5;
+        }
+        let fit = fit_robust(&cos, &sin, &target, 3, 1e-6).unwrap();
+        for &x in &xs {
+            let got = fit.harmonic.eval(x.cos(), x.sin());
+            assert!((got - truth(x)).abs() < 1e-6, "at {x}: {got}");
+        }
+        assert!(fit.weights[100..120].iter().all(|&w| w == 0.0));
+        assert_eq!(fit.weights.iter().filter(|&&w| w == 0.0).count(), 20);
+        assert_eq!(fit.harmonic.order(), 3);
+    }
+}

@@ -1,0 +1,141 @@
+//! Compass heading from a three-axis magnetometer: the paper's eq. (1) and (2).
+//!
+//! Body axes are x forward, y right, z down; roll (`phi`) turns about x, pitch
+//! (`theta`) about y, and the heading runs clockwise from magnetic north.
+//!
+//! The paper prints eq. (1) with the opposite sign on both `Mz` terms, which
+//! matches a z-up sensor. With z down, levelling the body-frame field
+//! `m = Rx(phi)^T Ry(theta)^T Rz(psi)^T n` back to the horizontal gives
+//!
+//! ```text
+//! MxH = Mx cos(theta) + My sin(theta) sin(phi) + Mz cos(phi) sin(theta)
+//! MyH = My cos(phi) - Mz sin(phi)
+//! ```
+//!
+//! and eq. (2) is `atan2(-MyH, MxH)` mapped to `[0, 360)`.
+
+use crate::angle::wrap_360;
+use crate::error::Error;
+
+/// The magnetometer field rotated back to the horizontal plane (eq. 1), in
+/// the magnetometer's own units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LevelledField {
+    /// Horizontal component along the forward axis projected on the ground, `MxH`.
+    pub x: f64,
+    /// Horizontal component along the right axis projected on the ground, `MyH`.
+    pub y: f64,
+}
+
+/// Levels a body-frame field with the given tilt (eq. 1, z down).
+///
+/// Returns [`Error::InvalidArgument`] for non-finite values or a pitch
+/// outside `[-90, 90]` degrees.
+pub fn level(mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<LevelledField, Error> {
+    let [mx, my, mz] = mag;
+    for (name, v) in [
+        ("mx", mx),
+        ("my", my),
+        ("mz", mz),
+        ("roll_deg", roll_deg),
+        ("pitch_deg", pitch_deg),
+    ] {
+        if !v.is_finite() {
+            return Err(Error::InvalidArgument(format!(
+                "{name} is not finite ({v})"
+            )));
+        }
+    }
+    if !(-90.0..=90.0).contains(&pitch_deg) {
+        return Err(Error::InvalidArgument(format!(
+            "pitch_deg must be within [-90, 90], got {pitch_deg}"
+        )));
+    }
+    let (sin_phi, cos_phi) = roll_deg.to_radians().sin_cos();
+    let (sin_theta, cos_theta) = pitch_deg.to_radians().sin_cos();
+    Ok(LevelledField {
+        x: mx * cos_theta + my * sin_theta * sin_phi + mz * cos_phi * sin_theta,
+        y: my * cos_phi - mz * sin_phi,
+    })
+}
+
+/// Heading of a levelled field in `[0, 360)` degrees (eq. 2).
+///
+/// Returns [`Error::InvalidArgument`] when the horizontal field is zero (the
+/// sensor points along the field lines, so no heading exists).
+pub fn heading_of(field: LevelledField) -> Result<f64, Error> {
+    if !(field.x.is_finite() && field.y.is_finite()) {
+        return Err(Error::InvalidArgument(
+            "levelled field is not finite".into(),
+        ));
+    }
+    if field.x == 0.0 && field.y == 0.0 {
+        return Err(Error::InvalidArgument(
+            "the horizontal field is zero: no heading can be computed".into(),
+        ));
+    }
+    Ok(wrap_360((-field.y).atan2(field.x).to_degrees()))
+}
+
+/// Compass heading in `[0, 360)` degrees from a body-frame field and tilt:
+/// eq. (1) then eq. (2).
+pub fn compass_heading(mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
+    heading_of(level(mag, roll_deg, pitch_deg)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Eq. (2) as printed, case by case, for comparison.
+    fn eq2_cases(mxh: f64, myh: f64) -> f64 {
+        let atan = |v: f64| v.atan().to_degrees();
+        if mxh == 0.0 {
+            if myh < 0.0 {
+                90.0
+            } else {
+                270.0
+            }
+        } else if mxh < 0.0 {
+            180.0 - atan(myh / mxh)
+        } else if myh < 0.0 {
+            -atan(myh / mxh)
+        } else {
+            wrap_360(360.0 - atan(myh / mxh))
+        }
+    }
+
+    #[test]
+    fn heading_matches_eq2_in_every_quadrant_and_on_the_axes() {
+        let cases = [
+            (1.0, 0.0),
+            (0.0, -1.0),
+            (-1.0, 0.0),
+            (0.0, 1.0),
+            (0.7, -0.2),
+            (-0.3, -0.9),
+            (-0.8, 0.4),
+            (0.5, 0.5),
+            (1e-12, -3.0),
+        ];
+        for (x, y) in cases {
+            let got = heading_of(LevelledField { x, y }).unwrap();
+            let want = eq2_cases(x, y);
+            assert!((got - want).abs() < 1e-9, "({x}, {y}): {got} vs {want}");
+            assert!((0.0..360.0).contains(&got));
+        }
+    }
+
+    #[test]
+    fn zero_horizontal_field_is_an_error() {
+        assert!(heading_of(LevelledField { x: 0.0, y: 0.0 }).is_err());
+        assert!(compass_heading([0.0, 0.0, 45.0], 0.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn bad_numbers_are_errors() {
+        assert!(compass_heading([f64::NAN, 0.0, 1.0], 0.0, 0.0).is_err());
+        assert!(compass_heading([1.0, 0.0, 1.0], f64::INFINITY, 0.0).is_err());
+        assert!(compass_heading([1.0, 0.0, 1.0], 0.0, 91.0).is_err());
+    }
+}

@@ -1,0 +1,83 @@
+//! The bounded window of training samples.
+//!
+//! A calibrator may run for hours beside a GPS/INS; the window keeps the
+//! newest `max_samples` pairs so memory stays fixed and a retraining follows
+//! the current magnetic environment.
+
+use std::collections::VecDeque;
+
+use crate::heading::LevelledField;
+
+/// One training pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Compass heading, degrees in `[0, 360)`.
+    pub compass_deg: f64,
+    /// Reference (true) heading, degrees in `[0, 360)`.
+    pub reference_deg: f64,
+    /// The levelled field the compass heading came from, when the sample was
+    /// added as a raw magnetometer reading; kept for field-based models.
+    pub field: Option<LevelledField>,
+}
+
+/// First-in, first-out window of at most `capacity` samples.
+#[derive(Debug, Clone)]
+pub struct SampleWindow {
+    samples: VecDeque<Sample>,
+    capacity: usize,
+}
+
+impl SampleWindow {
+    /// An empty window holding at most `capacity` samples (at least 1).
+    pub fn new(capacity: usize) -> Self {
+        SampleWindow {
+            samples: VecDeque::new(),
+            capacity: capacity.max(1),
+        }
+    }
+
+    /// Adds a sample, dropping the oldest when full.
+    pub fn push(&mut self, s: Sample) {
+        if self.samples.len() == self.capacity {
+            self.samples.pop_front();
+        }
+        self.samples.push_back(s);
+    }
+
+    /// Number of samples held.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// Drops every sample.
+    pub fn clear(&mut self) {
+        self.samples.clear();
+    }
+
+    /// Oldest first.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = &Sample> + '_ {
+        self.samples.iter()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drops_the_oldest_when_full() {
+        let mut w = SampleWindow::new(3);
+        for i in 0..5 {
+            w.push(Sample {
+                compass_deg: i as f64,
+                reference_deg: 0.0,
+                field: None,
+            });
+        }
+        assert_eq!(w.len(), 3);
+        let kept: Vec<f64> = w.iter().map(|s| s.compass_deg).collect();
+        assert_eq!(kept, vec![2.0, 3.0, 4.0]);
+        w.clear();
+        assert_eq!(w.len(), 0);
+    }
+}

@@ -1,0 +1,246 @@
+//! The paper's simulation protocol (section 4), seeded, for tests, examples
+//! and benchmarks.
+//!
+//! A 2-D unit horizontal reference field is turned through 360 degrees; each
+//! axis is measured as `scale factor * field + bias + noise`; twelve
+//! disturbance segments, evenly spread over the data, add a constant random
+//! field of magnitude below 0.6 to runs of contiguous samples; the compass
+//! heading is eq. (2) of the measurement plus a declination. Draws follow the
+//! paper's tables: biases in [-0.6, 0.6], scale factors in [1, 2],
+//! declination in [-20, 20] degrees, 960 samples.
+
+use crate::angle::wrap_360;
+use crate::rng::Rng;
+
+/// A compass's errors (biases and scale factors relative to the horizontal
+/// field's magnitude), as the columns of the paper's tables.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorErrors {
+    /// Hard-iron bias on the x axis.
+    pub bias_x: f64,
+    /// Hard-iron bias on the y axis.
+    pub bias_y: f64,
+    /// Scale factor on the x axis.
+    pub sf_x: f64,
+    /// Scale factor on the y axis.
+    pub sf_y: f64,
+    /// Declination added to the compass heading, degrees.
+    pub declination_deg: f64,
+}
+
+/// The protocol's knobs; [`SimConfig::paper`] gives the paper's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    /// Training samples, evenly spaced over 360 degrees of true heading.
+    pub samples: usize,
+    /// Fraction of the training samples hit by disturbances.
+    pub disturbed_fraction: f64,
+    /// Number of disturbance segments.
+    pub segments: usize,
+    /// Standard deviation of the per-axis measurement noise.
+    pub noise_sd: f64,
+    /// Disturbance magnitudes are uniform in `[0, disturbance_max)`.
+    pub disturbance_max: f64,
+    /// Biases are uniform in `[-bias_max, bias_max]`.
+    pub bias_max: f64,
+    /// Scale factors are uniform in `[sf_min, sf_max]`.
+    pub sf_min: f64,
+    /// See `sf_min`.
+    pub sf_max: f64,
+    /// Declinations are uniform in `[-declination_max_deg, declination_max_deg]`.
+    pub declination_max_deg: f64,
+}
+
+impl SimConfig {
+    /// The paper's set-up with the given disturbed fraction (0.0625, 0.125
+    /// or 0.25 in its tables).
+    pub fn paper(disturbed_fraction: f64) -> Self {
+        SimConfig {
+            samples: 960,
+            disturbed_fraction,
+            segments: 12,
+            noise_sd: 0.035,
+            disturbance_max: 0.6,
+            bias_max: 0.6,
+            sf_min: 1.0,
+            sf_max: 2.0,
+            declination_max_deg: 20.0,
+        }
+    }
+}
+
+/// One simulated reading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimSample {
+    /// True (reference) heading, degrees.
+    pub true_deg: f64,
+    /// Compass heading from the measured field plus declination, degrees.
+    pub compass_deg: f64,
+    /// The measured horizontal field `[MxH, MyH]`.
+    pub field: [f64; 2],
+    /// Whether a disturbance acted on this sample.
+    pub disturbed: bool,
+}
+
+/// A draw: the sensor's errors and its disturbed training set.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The compass's errors.
+    pub errors: SensorErrors,
+    /// Training samples in sweep order.
+    pub training: Vec<SimSample>,
+}
+
+impl SensorErrors {
+    /// Draws errors from the configured ranges.
+    pub fn draw(cfg: &SimConfig, rng: &mut Rng) -> Self {
+        SensorErrors {
+            bias_x: rng.range(-cfg.bias_max, cfg.bias_max),
+            bias_y: rng.range(-cfg.bias_max, cfg.bias_max),
+            sf_x: rng.range(cfg.sf_min, cfg.sf_max),
+            sf_y: rng.range(cfg.sf_min, cfg.sf_max),
+            declination_deg: rng.range(-cfg.declination_max_deg, cfg.declination_max_deg),
+        }
+    }
+
+    /// Measured horizontal field at a true heading, plus an extra field
+    /// (noise and disturbance) on top (eq. 3 and 4).
+    pub fn measure(&self, true_deg: f64, extra: [f64; 2]) -> [f64; 2] {
+        let (s, c) = true_deg.to_radians().sin_cos();
+        // Body-frame unit field at heading psi: (cos psi, -sin psi).
+        [
+            self.sf_x * c + self.bias_x + extra[0],
+            self.sf_y * -s + self.bias_y + extra[1],
+        ]
+    }
+
+    /// Compass heading of a measured field: eq. (2) plus declination.
+    pub fn compass_of(&self, field: [f64; 2]) -> f64 {
+        wrap_360((-field[1]).atan2(field[0]).to_degrees() + self.declination_deg)
+    }
+
+    /// The exact, noise-free inverse: the true heading a compass heading
+    /// belongs to (`None` if the bias is so large that none or two do).
+    /// A perfect calibration applies this.
+    pub fn true_heading_of(&self, compass_deg: f64) -> Option<f64> {
+        let (s, c) = (compass_deg - self.declination_deg).to_radians().sin_cos();
+        let p = [c / self.sf_x, -s / self.sf_y];
+        let q = [self.bias_x / self.sf_x, self.bias_y / self.sf_y];
+        let pp = p[0] * p[0] + p[1] * p[1];
+        let pq = p[0] * q[0] + p[1] * q[1];
+        let qq = q[0] * q[0] + q[1] * q[1];
+        if qq >= 1.0 {
+            return None;
+        }
+        let k = (pq + (pq * pq - pp * (qq - 1.0)).sqrt()) / pp;
+        let e = [k * p[0] - q[0], k * p[1] - q[1]];
+        Some(wrap_360((-e[1]).atan2(e[0]).to_degrees()))
+    }
+}
+
+/// One draw of the paper's protocol: errors from `cfg`, a sweep of
+/// `cfg.samples` true headings, noise, and disturbance segments.
+pub fn paper_draw(cfg: &SimConfig, seed: u64) -> Scenario {
+    let mut rng = Rng::new(seed);
+    let errors = SensorErrors::draw(cfg, &mut rng);
+    let n = cfg.samples;
+    let mut disturbance = vec![None; n];
+    let segments = cfg.segments.min(n);
+    if segments > 0 && cfg.disturbed_fraction > 0.0 {
+        let block = n / segments;
+        let len =
+            ((cfg.disturbed_fraction * n as f64 / segments as f64).round() as usize).min(block);
+        for k in 0..segments {
+            let start = k * block + rng.below(block - len + 1);
+            let magnitude = rng.range(0.0, cfg.disturbance_max);
+            let dir = rng.range(0.0, 2.0 * std::f64::consts::PI);
+            let d = [magnitude * dir.cos(), magnitude * dir.sin()];
+            for slot in &mut disturbance[start..start + len] {
+                *slot = Some(d);
+            }
+        }
+    }
+    let training = (0..n)
+        .map(|i| {
+            let true_deg = i as f64 * 360.0 / n as f64;
+            let d = disturbance[i].unwrap_or([0.0, 0.0]);
+            let extra = [
+                cfg.noise_sd * rng.normal() + d[0],
+                cfg.noise_sd * rng.normal() + d[1],
+            ];
+            let field = errors.measure(true_deg, extra);
+            SimSample {
+                true_deg,
+                compass_deg: errors.compass_of(field),
+                field,
+                disturbed: disturbance[i].is_some(),
+            }
+        })
+        .collect();
+    Scenario { errors, training }
+}
+
+/// A disturbance-free test set of `n` random true headings with per-axis
+/// noise `noise_sd` (0 for the noise-free set).
+pub fn test_set(errors: &SensorErrors, n: usize, noise_sd: f64, rng: &mut Rng) -> Vec<SimSample> {
+    (0..n)
+        .map(|_| {
+            let true_deg = rng.range(0.0, 360.0);
+            let extra = [noise_sd * rng.normal(), noise_sd * rng.normal()];
+            let field = errors.measure(true_deg, extra);
+            SimSample {
+                true_deg,
+                compass_deg: errors.compass_of(field),
+                field,
+                disturbed: false,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::angle::wrap_180;
+
+    #[test]
+    fn inverse_undoes_the_distortion() {
+        let cfg = SimConfig::paper(0.125);
+        let mut rng = Rng::new(3);
+        for _ in 0..20 {
+            let e = SensorErrors::draw(&cfg, &mut rng);
+            for k in 0..72 {
+                let t = k as f64 * 5.0;
+                let compass = e.compass_of(e.measure(t, [0.0, 0.0]));
+                let back = e.true_heading_of(compass).unwrap();
+                assert!(
+                    wrap_180(back - t).abs() < 1e-9,
+                    "{t} -> {compass} -> {back}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn draw_has_the_protocol_shape() {
+        for (fraction, per_segment) in [(0.0625, 5), (0.125, 10), (0.25, 20)] {
+            let s = paper_draw(&SimConfig::paper(fraction), 11);
+            assert_eq!(s.training.len(), 960);
+            let disturbed = s.training.iter().filter(|x| x.disturbed).count();
+            assert_eq!(disturbed, 12 * per_segment);
+            // Twelve runs, one in each 80-sample block.
+            for block in s.training.chunks(80) {
+                let d: Vec<bool> = block.iter().map(|x| x.disturbed).collect();
+                let runs = d.windows(2).filter(|w| !w[0] && w[1]).count() + d[0] as usize;
+                assert_eq!(runs, 1);
+            }
+            let e = s.errors;
+            assert!(e.bias_x.abs() <= 0.6 && e.bias_y.abs() <= 0.6);
+            assert!((1.0..=2.0).contains(&e.sf_x) && (1.0..=2.0).contains(&e.sf_y));
+            assert!(e.declination_deg.abs() <= 20.0);
+        }
+        let a = paper_draw(&SimConfig::paper(0.125), 5);
+        let b = paper_draw(&SimConfig::paper(0.125), 5);
+        assert_eq!(a.training, b.training);
+    }
+}
