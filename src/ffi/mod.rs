@@ -1,1 +1,25 @@
-//! C ABI (todo)
+//! The C ABI: opaque handles, status codes, a thread-local error message.
+//!
+//! This layer only converts types, checks pointers and numbers, catches
+//! panics and records errors; every computation is the Rust API's. The
+//! header `include/magcal.h` is generated from these files by cbindgen.
+//!
+//! Conventions (rustls-ffi and blazesym-c are the models):
+//! - every fallible call returns a [`MagcalStatus`] and sets the message
+//!   that `magcal_last_error_message` returns (empty on success);
+//! - out-parameters are written only on success (the one exception,
+//!   `magcal_save_to_buffer`, reports the size it needs);
+//! - `const MagcalCalibrator *` calls only read and may run from many threads
+//!   at once; `MagcalCalibrator *` calls need exclusive access;
+//! - a panic never crosses the boundary: it becomes `MAGCAL_STATUS_PANIC`.
+
+mod calibrator;
+mod guard;
+mod last_error;
+mod status;
+mod types;
+
+pub use calibrator::*;
+pub use last_error::magcal_last_error_message;
+pub use status::*;
+pub use types::*;

@@ -1,0 +1,433 @@
+//! The `MagcalCalibrator` handle and its functions.
+
+use std::ffi::{c_char, CStr};
+use std::path::Path;
+
+use super::guard::{as_mut, as_ref, guard, Failure};
+use super::status::MagcalStatus;
+use super::types::{MagcalConfig, MagcalReport};
+use crate::calibrator::Calibrator;
+use crate::config::Config;
+use crate::coverage::BIN_COUNT;
+use crate::error::Error;
+
+/// An opaque calibrator: samples, configuration and the trained model.
+/// Create it with `magcal_new` or `magcal_load`, release it with `magcal_free`.
+pub struct MagcalCalibrator {
+    inner: Calibrator,
+}
+
+/// Number of bins `magcal_coverage` fills: one per 10 degrees.
+pub const MAGCAL_COVERAGE_BINS: usize = 36;
+const _: () = assert!(MAGCAL_COVERAGE_BINS == BIN_COUNT);
+
+fn boxed(cal: Calibrator) -> *mut MagcalCalibrator {
+    Box::into_raw(Box::new(MagcalCalibrator { inner: cal }))
+}
+
+/// # Safety
+/// `path` must be NULL or a NUL-terminated string.
+unsafe fn utf8_path<'a>(path: *const c_char) -> Result<&'a Path, Failure> {
+    if path.is_null() {
+        return Err(Failure::Null("path"));
+    }
+    CStr::from_ptr(path)
+        .to_str()
+        .map(Path::new)
+        .map_err(|_| Error::InvalidArgument("path is not valid UTF-8".into()).into())
+}
+
+/// The default configuration: 12 hidden neurons, the default seed, a window
+/// of 10000 samples, robust loss.
+#[no_mangle]
+pub extern "C" fn magcal_config_default() -> MagcalConfig {
+    MagcalConfig::from(&Config::default())
+}
+
+/// Creates a calibrator with no samples and no model.
+///
+/// `config` may be NULL for the defaults. On success `*out` receives a
+/// handle to release with `magcal_free`; on failure `*out` is untouched.
+///
+/// Errors: `NULL_POINTER` (out), `INVALID_ARGUMENT` (a config field out of range).
+///
+/// # Safety
+/// `config` must be NULL or point to a `MagcalConfig`; `out` must be NULL or
+/// point to writable storage for a pointer.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_new(
+    config: *const MagcalConfig,
+    out: *mut *mut MagcalCalibrator,
+) -> MagcalStatus {
+    guard(|| {
+        let out = as_mut(out, "out")?;
+        let config = match config.as_ref() {
+            None => Config::default(),
+            Some(c) => Config::try_from(c)?,
+        };
+        *out = boxed(Calibrator::new(config)?);
+        Ok(())
+    })
+}
+
+/// Releases a calibrator. NULL is a no-op.
+///
+/// # Safety
+/// `cal` must be NULL or a handle from `magcal_new`/`magcal_load`/
+/// `magcal_load_from_buffer` not freed before, and unused by other threads.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_free(cal: *mut MagcalCalibrator) {
+    if !cal.is_null() {
+        // Dropping plain Rust data cannot panic.
+        drop(Box::from_raw(cal));
+    }
+}
+
+/// Adds a (compass heading, reference heading) pair in degrees. Any finite
+/// values are accepted and wrapped to [0, 360). When the window is full the
+/// oldest sample is dropped.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity).
+///
+/// # Safety
+/// `cal` must be NULL or a live handle used by no other thread during the call.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_add_sample(
+    cal: *mut MagcalCalibrator,
+    compass_heading_deg: f64,
+    reference_heading_deg: f64,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_mut(cal, "cal")?;
+        cal.inner
+            .add_sample(compass_heading_deg, reference_heading_deg)?;
+        Ok(())
+    })
+}
+
+/// Adds a raw magnetometer reading (body frame: x forward, y right, z down;
+/// any unit) with roll and pitch in degrees and the reference heading. The
+/// compass heading is computed as `magcal_compass_heading` does, and the
+/// levelled field is kept with the sample.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch outside
+/// [-90, 90], zero horizontal field).
+///
+/// # Safety
+/// `cal` must be NULL or a live handle used by no other thread during the call.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_add_mag_sample(
+    cal: *mut MagcalCalibrator,
+    mx: f64,
+    my: f64,
+    mz: f64,
+    roll_deg: f64,
+    pitch_deg: f64,
+    reference_heading_deg: f64,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_mut(cal, "cal")?;
+        cal.inner
+            .add_mag_sample([mx, my, mz], roll_deg, pitch_deg, reference_heading_deg)?;
+        Ok(())
+    })
+}
+
+/// Number of samples in the window; 0 for NULL.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_sample_count(cal: *const MagcalCalibrator) -> usize {
+    cal.as_ref().map_or(0, |c| c.inner.sample_count())
+}
+
+/// Drops every sample. A trained model stays in use.
+///
+/// Errors: `NULL_POINTER`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle used by no other thread during the call.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_clear_samples(cal: *mut MagcalCalibrator) -> MagcalStatus {
+    guard(|| {
+        as_mut(cal, "cal")?.inner.clear_samples();
+        Ok(())
+    })
+}
+
+/// Trains on the samples in the window. On success the new model replaces
+/// the old one and `*report` (if not NULL) is filled; on failure the old
+/// model, if any, stays in use and `*report` is untouched. The error message
+/// says what is missing (samples needed, the largest gap, empty bins).
+///
+/// Errors: `NULL_POINTER`, `INSUFFICIENT_DATA`, `TRAINING_FAILED`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle used by no other thread during the
+/// call; `report` must be NULL or point to a writable `MagcalReport`.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_train(
+    cal: *mut MagcalCalibrator,
+    report: *mut MagcalReport,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_mut(cal, "cal")?;
+        let r = cal.inner.train()?;
+        if let Some(out) = report.as_mut() {
+            *out = MagcalReport::from(&r);
+        }
+        Ok(())
+    })
+}
+
+/// The report of the model in use (after `magcal_train` or `magcal_load`).
+///
+/// Errors: `NULL_POINTER`, `NOT_TRAINED`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `report` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_get_report(
+    cal: *const MagcalCalibrator,
+    report: *mut MagcalReport,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_ref(cal, "cal")?;
+        let out = as_mut(report, "report")?;
+        *out = MagcalReport::from(cal.inner.report().ok_or(Error::NotTrained)?);
+        Ok(())
+    })
+}
+
+/// Corrects one compass heading (any finite degrees) into a true heading in
+/// [0, 360). Safe to call from many threads at once on the same handle.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT`, `NOT_TRAINED`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `true_heading_deg` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_correct(
+    cal: *const MagcalCalibrator,
+    compass_heading_deg: f64,
+    true_heading_deg: *mut f64,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_ref(cal, "cal")?;
+        let out = as_mut(true_heading_deg, "true_heading_deg")?;
+        *out = cal.inner.correct(compass_heading_deg)?;
+        Ok(())
+    })
+}
+
+/// Corrects `n` compass headings. `true_deg` may be the same array as
+/// `compass_deg` (in place). Nothing is written unless every input is
+/// finite. With `n == 0` both pointers may be NULL.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT`, `NOT_TRAINED`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `compass_deg` must be NULL or point
+/// to `n` readable doubles and `true_deg` NULL or to `n` writable doubles.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_correct_batch(
+    cal: *const MagcalCalibrator,
+    compass_deg: *const f64,
+    true_deg: *mut f64,
+    n: usize,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_ref(cal, "cal")?;
+        if n == 0 {
+            cal.inner.correct_batch(&[], &mut [])?;
+            return Ok(());
+        }
+        if compass_deg.is_null() {
+            return Err(Failure::Null("compass_deg"));
+        }
+        if true_deg.is_null() {
+            return Err(Failure::Null("true_deg"));
+        }
+        let input_start = compass_deg as usize;
+        let output_start = true_deg as usize;
+        let bytes = n * std::mem::size_of::<f64>();
+        let overlap = input_start < output_start + bytes && output_start < input_start + bytes;
+        if overlap {
+            // Rust slices may not alias: copy the input first.
+            let input = std::slice::from_raw_parts(compass_deg, n).to_vec();
+            let output = std::slice::from_raw_parts_mut(true_deg, n);
+            cal.inner.correct_batch(&input, output)?;
+        } else {
+            let input = std::slice::from_raw_parts(compass_deg, n);
+            let output = std::slice::from_raw_parts_mut(true_deg, n);
+            cal.inner.correct_batch(input, output)?;
+        }
+        Ok(())
+    })
+}
+
+/// Saves the trained model to `path` (UTF-8). The file is written beside
+/// the target and renamed over it, so an existing file is never left
+/// half-written.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (non-UTF-8 path), `NOT_TRAINED`, `IO`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `path` NULL or a NUL-terminated string.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_save(
+    cal: *const MagcalCalibrator,
+    path: *const c_char,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_ref(cal, "cal")?;
+        let path = utf8_path(path)?;
+        cal.inner.save(path)?;
+        Ok(())
+    })
+}
+
+/// Loads a model saved by `magcal_save`. On success `*out` receives a new
+/// trained handle (with no samples); on failure `*out` is untouched.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT`, `IO`, `FORMAT`.
+///
+/// # Safety
+/// `path` must be NULL or a NUL-terminated string; `out` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_load(
+    path: *const c_char,
+    out: *mut *mut MagcalCalibrator,
+) -> MagcalStatus {
+    guard(|| {
+        let out = as_mut(out, "out")?;
+        let path = utf8_path(path)?;
+        *out = boxed(Calibrator::load(path)?);
+        Ok(())
+    })
+}
+
+/// Writes the trained model (JSON, not NUL-terminated) into `buf`, for
+/// storage without a file system (flash, EEPROM, a parameter server).
+///
+/// `*written` receives the byte count on success. With `buf == NULL` it
+/// receives the size needed and the call returns `OK` (a size query); with a
+/// `capacity` too small it receives the size needed and the call returns
+/// `BUFFER_TOO_SMALL`, leaving `buf` untouched.
+///
+/// Errors: `NULL_POINTER` (cal, written), `NOT_TRAINED`, `BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `buf` NULL or `capacity` writable
+/// bytes; `written` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_save_to_buffer(
+    cal: *const MagcalCalibrator,
+    buf: *mut c_char,
+    capacity: usize,
+    written: *mut usize,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_ref(cal, "cal")?;
+        let written = as_mut(written, "written")?;
+        let bytes = cal.inner.to_bytes()?;
+        *written = bytes.len();
+        if buf.is_null() {
+            return Ok(());
+        }
+        if capacity < bytes.len() {
+            return Err(Failure::TooSmall(format!(
+                "the model needs {} bytes, the buffer has {capacity}",
+                bytes.len()
+            )));
+        }
+        std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf.cast::<u8>(), bytes.len());
+        Ok(())
+    })
+}
+
+/// Loads a model from `len` bytes written by `magcal_save_to_buffer`.
+///
+/// Errors: `NULL_POINTER`, `FORMAT`.
+///
+/// # Safety
+/// `buf` must be NULL or point to `len` readable bytes; `out` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_load_from_buffer(
+    buf: *const c_char,
+    len: usize,
+    out: *mut *mut MagcalCalibrator,
+) -> MagcalStatus {
+    guard(|| {
+        let out = as_mut(out, "out")?;
+        if buf.is_null() {
+            return Err(Failure::Null("buf"));
+        }
+        let bytes = std::slice::from_raw_parts(buf.cast::<u8>(), len);
+        *out = boxed(Calibrator::from_bytes(bytes)?);
+        Ok(())
+    })
+}
+
+/// Fills `counts[0..36]` with the number of samples per 10-degree bin of
+/// reference heading (bin 0 is [0, 10)), so a user interface can show which
+/// headings are still missing. `len` must be at least
+/// `MAGCAL_COVERAGE_BINS` (36).
+///
+/// Errors: `NULL_POINTER`, `BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `counts` NULL or `len` writable `uint32_t`.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_coverage(
+    cal: *const MagcalCalibrator,
+    counts: *mut u32,
+    len: usize,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_ref(cal, "cal")?;
+        if counts.is_null() {
+            return Err(Failure::Null("counts"));
+        }
+        if len < BIN_COUNT {
+            return Err(Failure::TooSmall(format!(
+                "coverage needs {BIN_COUNT} bins, got {len}"
+            )));
+        }
+        let bins = cal.inner.coverage();
+        std::slice::from_raw_parts_mut(counts, BIN_COUNT).copy_from_slice(&bins);
+        Ok(())
+    })
+}
+
+/// Compass heading in [0, 360) degrees from a body-frame field (x forward,
+/// y right, z down) and roll and pitch in degrees: the paper's eq. (1), with
+/// the z-down signs, and eq. (2).
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch outside
+/// [-90, 90], zero horizontal field).
+///
+/// # Safety
+/// `heading_deg` must be NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_compass_heading(
+    mx: f64,
+    my: f64,
+    mz: f64,
+    roll_deg: f64,
+    pitch_deg: f64,
+    heading_deg: *mut f64,
+) -> MagcalStatus {
+    guard(|| {
+        let out = as_mut(heading_deg, "heading_deg")?;
+        *out = crate::heading::compass_heading([mx, my, mz], roll_deg, pitch_deg)?;
+        Ok(())
+    })
+}
+
+/// The library version, e.g. `"0.1.0"`: static, never free it.
+#[no_mangle]
+pub extern "C" fn magcal_version() -> *const c_char {
+    concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
+}

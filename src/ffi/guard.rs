@@ -1,0 +1,65 @@
+//! The boundary every fallible entry point goes through: it catches panics,
+//! maps errors to status codes and records the message.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use super::last_error;
+use super::status::*;
+use crate::error::Error;
+
+/// Why a C call failed: a Rust error, or something only C callers can do.
+pub(crate) enum Failure {
+    /// A required pointer was NULL; names the parameter.
+    Null(&'static str),
+    /// A caller's buffer is too small; says how large it must be.
+    TooSmall(String),
+    /// An error from the Rust API.
+    Core(Error),
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        Failure::Core(e)
+    }
+}
+
+/// Runs `body`, turning its outcome into a status and this thread's last
+/// error message. Nothing escapes: a panic becomes `MAGCAL_STATUS_PANIC`.
+pub(crate) fn guard(body: impl FnOnce() -> Result<(), Failure>) -> MagcalStatus {
+    let (status, message) = match catch_unwind(AssertUnwindSafe(body)) {
+        Ok(Ok(())) => (MAGCAL_STATUS_OK, String::new()),
+        Ok(Err(Failure::Null(name))) => (MAGCAL_STATUS_NULL_POINTER, format!("{name} is NULL")),
+        Ok(Err(Failure::TooSmall(m))) => (MAGCAL_STATUS_BUFFER_TOO_SMALL, m),
+        Ok(Err(Failure::Core(e))) => (status_of(&e), e.to_string()),
+        Err(payload) => {
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            (
+                MAGCAL_STATUS_PANIC,
+                format!("internal error (please report): {what}"),
+            )
+        }
+    };
+    last_error::set(&message);
+    status
+}
+
+/// A shared reference from a C pointer, or `Failure::Null`.
+///
+/// # Safety
+/// `ptr` must be NULL or point to a live, properly aligned `T`.
+pub(crate) unsafe fn as_ref<'a, T>(ptr: *const T, name: &'static str) -> Result<&'a T, Failure> {
+    ptr.as_ref().ok_or(Failure::Null(name))
+}
+
+/// An exclusive reference from a C pointer, or `Failure::Null`.
+///
+/// # Safety
+/// `ptr` must be NULL or point to a live, properly aligned `T` that nothing
+/// else uses during the call.
+pub(crate) unsafe fn as_mut<'a, T>(ptr: *mut T, name: &'static str) -> Result<&'a mut T, Failure> {
+    ptr.as_mut().ok_or(Failure::Null(name))
+}
