@@ -102,16 +102,16 @@ mod tests {
     fn default_is_valid_and_ranges_are_checked() {
         assert!(Config::default().validate().is_ok());
         assert_eq!(Config::default().min_samples(), 49);
-        let cases: Vec<Box<dyn Fn(&mut Config)>> = vec![
-            Box::new(|c| c.hidden_neurons = 0),
-            Box::new(|c| c.hidden_neurons = 65),
-            Box::new(|c| c.max_samples = 0),
-            Box::new(|c| c.restarts = 0),
-            Box::new(|c| c.max_iterations = 0),
-            Box::new(|c| c.weight_decay = f64::NAN),
-            Box::new(|c| c.weight_decay = -1.0),
-            Box::new(|c| c.max_gap_deg = 0.0),
-            Box::new(|c| c.max_gap_deg = 181.0),
+        let cases: [fn(&mut Config); 9] = [
+            |c| c.hidden_neurons = 0,
+            |c| c.hidden_neurons = 65,
+            |c| c.max_samples = 0,
+            |c| c.restarts = 0,
+            |c| c.max_iterations = 0,
+            |c| c.weight_decay = f64::NAN,
+            |c| c.weight_decay = -1.0,
+            |c| c.max_gap_deg = 0.0,
+            |c| c.max_gap_deg = 181.0,
         ];
         for set in cases {
             let mut c = Config::default();

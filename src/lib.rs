@@ -17,6 +17,9 @@
 //!
 //! The C ABI over this API lives in [`ffi`]; its header is `include/magcal.h`.
 #![deny(missing_docs)]
+// Numerical loops index several arrays by the same sample or weight index,
+// as the equations do; iterator chains would hide that.
+#![allow(clippy::needless_range_loop)]
 
 pub mod angle;
 mod calibrator;

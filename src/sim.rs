@@ -198,10 +198,78 @@ pub fn test_set(errors: &SensorErrors, n: usize, noise_sd: f64, rng: &mut Rng) -
         .collect()
 }
 
+/// Heading errors of a calibration on the protocol's two test sets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Score {
+    /// RMS error on the noisy test set (the paper's set-up), degrees.
+    pub noisy_rms_deg: f64,
+    /// Mean error on the noisy test set, degrees.
+    pub noisy_mean_deg: f64,
+    /// RMS error on the noise-free test set (the model's own error), degrees.
+    pub clean_rms_deg: f64,
+    /// Mean error on the noise-free test set, degrees.
+    pub clean_mean_deg: f64,
+    /// What a perfect calibration scores on the noisy set: the noise floor.
+    pub floor_rms_deg: f64,
+}
+
+/// Scores `correct` (compass heading to true heading, degrees) on two fresh
+/// disturbance-free sets of `n` random headings of the sensor `errors`: one
+/// with per-axis noise `noise_sd`, one noise-free. `seed` fixes both sets.
+pub fn score(
+    errors: &SensorErrors,
+    n: usize,
+    noise_sd: f64,
+    seed: u64,
+    correct: impl Fn(f64) -> f64,
+) -> Score {
+    let mut rng = Rng::new(seed);
+    let noisy = test_set(errors, n, noise_sd, &mut rng);
+    let clean = test_set(errors, n, 0.0, &mut rng);
+    let stats = |errs: Vec<f64>| {
+        let n = errs.len().max(1) as f64;
+        let mean = errs.iter().sum::<f64>() / n;
+        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+        (rms, mean)
+    };
+    let error_of = |s: &SimSample| crate::angle::wrap_180(correct(s.compass_deg) - s.true_deg);
+    let (noisy_rms_deg, noisy_mean_deg) = stats(noisy.iter().map(error_of).collect());
+    let (clean_rms_deg, clean_mean_deg) = stats(clean.iter().map(error_of).collect());
+    let (floor_rms_deg, _) = stats(
+        noisy
+            .iter()
+            .map(|s| {
+                let perfect = errors
+                    .true_heading_of(s.compass_deg)
+                    .unwrap_or(s.compass_deg);
+                crate::angle::wrap_180(perfect - s.true_deg)
+            })
+            .collect(),
+    );
+    Score {
+        noisy_rms_deg,
+        noisy_mean_deg,
+        clean_rms_deg,
+        clean_mean_deg,
+        floor_rms_deg,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::angle::wrap_180;
+
+    #[test]
+    fn perfect_calibration_scores_the_floor() {
+        let e = SensorErrors::draw(&SimConfig::paper(0.125), &mut Rng::new(4));
+        let s = score(&e, 960, 0.035, 1, |c| e.true_heading_of(c).unwrap());
+        assert!(s.clean_rms_deg < 1e-9);
+        assert_eq!(s.noisy_rms_deg, s.floor_rms_deg);
+        assert!((0.5..3.0).contains(&s.floor_rms_deg), "{s:?}");
+        let raw = score(&e, 960, 0.035, 1, |c| c);
+        assert!(raw.clean_rms_deg > 5.0, "{raw:?}");
+    }
 
     #[test]
     fn inverse_undoes_the_distortion() {

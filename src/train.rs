@@ -88,6 +88,8 @@ const PREFIT_ORDER: usize = 6;
 const LOSS_TOLERANCE: f64 = 1e-2;
 /// Iterations each restart gets before the best one is run to convergence.
 const SCREEN_ITERATIONS: usize = 15;
+/// Most samples the restarts see (see [`Active::strided`]).
+const RESTART_SAMPLES: usize = 2000;
 /// Tukey reweighting rounds after the restarts.
 const REWEIGHT_ROUNDS: usize = 4;
 
@@ -109,7 +111,11 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
     let mut iterations = 0;
     let mut best: Option<(Vec<f64>, f64)> = None;
     let active = Active::new(data, &weights, sigma);
-    // Screen every restart with a short run; only the best is run to the end.
+    // Restarts run on an evenly strided subset of a large data set, so their
+    // cost does not grow with it; the winner is then refined on everything.
+    let subset = active.strided(RESTART_SAMPLES);
+    // With several restarts each is screened by a short run and only the
+    // best is run to convergence.
     let screen = if s.restarts > 1 {
         SCREEN_ITERATIONS.min(s.max_iterations)
     } else {
@@ -117,8 +123,8 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
     };
     for restart in 0..s.restarts.max(1) {
         let mut theta = initial_params(s.hidden, restart, &mut rng);
-        fit_output_layer(&mut theta, s.hidden, &active, s.weight_decay);
-        let (obj, its) = levenberg_marquardt(&mut theta, s.hidden, &active, &decay, screen);
+        fit_output_layer(&mut theta, s.hidden, &subset, s.weight_decay);
+        let (obj, its) = levenberg_marquardt(&mut theta, s.hidden, &subset, &decay, screen);
         iterations += its;
         if obj.is_finite() && best.as_ref().is_none_or(|(_, b)| obj < *b) {
             best = Some((theta, obj));
@@ -126,6 +132,10 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
     }
     let (mut theta, _) = best.ok_or("no restart reached a finite loss")?;
     if screen < s.max_iterations {
+        let (_, its) = levenberg_marquardt(&mut theta, s.hidden, &subset, &decay, s.max_iterations);
+        iterations += its;
+    }
+    if subset.len() < active.len() {
         let (_, its) = levenberg_marquardt(&mut theta, s.hidden, &active, &decay, s.max_iterations);
         iterations += its;
     }
@@ -196,6 +206,20 @@ impl Active {
 
     fn len(&self) -> usize {
         self.cos.len()
+    }
+
+    /// Every k-th sample, with rows scaled by `sqrt(k)` so the data term
+    /// keeps its weight against the decay; at most about `max` samples.
+    fn strided(&self, max: usize) -> Active {
+        let k = self.len().div_ceil(max.max(1)).max(1);
+        let factor = (k as f64).sqrt();
+        let pick = |v: &[f64], f: f64| v.iter().step_by(k).map(|x| x * f).collect();
+        Active {
+            cos: pick(&self.cos, 1.0),
+            sin: pick(&self.sin, 1.0),
+            target: pick(&self.target, 1.0),
+            scale: pick(&self.scale, factor),
+        }
     }
 }
 
@@ -380,8 +404,10 @@ fn levenberg_marquardt(
         let improvement = loss - new_loss;
         loss = new_loss;
         // The data term is in units of squared noise sigmas: once a step
-        // gains less than a thousandth of one, the fit has settled.
-        if improvement < LOSS_TOLERANCE {
+        // gains less than a hundredth of one, or a ten-thousandth of the
+        // loss (far below the loss's own sampling noise of about
+        // sqrt(2 n)), the fit has settled.
+        if improvement < LOSS_TOLERANCE.max(1e-4 * loss) {
             break;
         }
     }

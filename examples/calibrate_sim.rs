@@ -1,0 +1,78 @@
+//! The main job: calibrate a simulated compass whose training data is partly
+//! hit by magnetic disturbances, and show the heading error before and after.
+//!
+//! `cargo run --release --example calibrate_sim [disturbed_fraction] [seed]`
+
+use magcal::angle::wrap_180;
+use magcal::sim::{paper_draw, score, SimConfig};
+use magcal::{Calibrator, Config};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let fraction: f64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(0.125);
+    let seed: u64 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(1007);
+
+    let cfg = SimConfig::paper(fraction);
+    let scenario = paper_draw(&cfg, seed);
+    let e = scenario.errors;
+    println!("Simulated compass (Wang & Gao 2006, section 4), seed {seed}:");
+    println!(
+        "  bias x {:+.3}  bias y {:+.3}  scale x {:.3}  scale y {:.3}  declination {:+.2} deg",
+        e.bias_x, e.bias_y, e.sf_x, e.sf_y, e.declination_deg
+    );
+    let disturbed = scenario.training.iter().filter(|s| s.disturbed).count();
+    println!(
+        "  {} training samples, {} ({:.2} %) hit by disturbances in {} stretches, noise {} per axis",
+        scenario.training.len(),
+        disturbed,
+        100.0 * disturbed as f64 / scenario.training.len() as f64,
+        cfg.segments,
+        cfg.noise_sd
+    );
+
+    let mut cal = Calibrator::new(Config::default())?;
+    for s in &scenario.training {
+        cal.add_sample(s.compass_deg, s.true_deg)?;
+    }
+    let t0 = std::time::Instant::now();
+    let report = cal.train()?;
+    let elapsed = t0.elapsed();
+    println!("\nTrained in {:.1} ms:", elapsed.as_secs_f64() * 1e3);
+    println!(
+        "  {} samples, {} rejected as disturbed, {} iterations, train RMS {:.2} deg, noise {:.2} deg, offset {:+.2} deg",
+        report.samples_used,
+        report.samples_rejected,
+        report.iterations,
+        report.train_rms_deg,
+        report.noise_deg,
+        report.offset_deg
+    );
+
+    let before = score(&e, 960, cfg.noise_sd, seed + 1, |c| c);
+    let after = score(&e, 960, cfg.noise_sd, seed + 1, |c| {
+        cal.correct(c).unwrap_or(f64::NAN)
+    });
+    println!("\nHeading error on 960 fresh, disturbance-free random headings:");
+    println!("                       before        after");
+    println!(
+        "  noisy test, RMS   {:>8.2} deg {:>8.2} deg   (noise floor {:.2} deg: a perfect calibration)",
+        before.noisy_rms_deg, after.noisy_rms_deg, after.floor_rms_deg
+    );
+    println!(
+        "  noisy test, mean  {:>8.2} deg {:>8.2} deg",
+        before.noisy_mean_deg, after.noisy_mean_deg
+    );
+    println!(
+        "  noise-free, RMS   {:>8.2} deg {:>8.2} deg   (the model's own error)",
+        before.clean_rms_deg, after.clean_rms_deg
+    );
+    println!("  (paper, 12.5 % disturbed: RMS 2.35 deg on the noisy test)");
+
+    println!("\n  true    compass   corrected   error");
+    for t in [0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0, 359.5] {
+        let c = e.compass_of(e.measure(t, [0.0, 0.0]));
+        let h = cal.correct(c)?;
+        println!("  {t:6.1}  {c:7.2}   {h:9.2}   {:+6.2}", wrap_180(h - t));
+    }
+    Ok(())
+}

@@ -1,0 +1,363 @@
+//! The Rust API end to end: training, correction, the seam, the window,
+//! determinism, model files and every error path.
+
+use magcal::angle::wrap_180;
+use magcal::rng::Rng;
+use magcal::sim::{paper_draw, test_set, SensorErrors, SimConfig};
+use magcal::{Calibrator, Config, Error};
+
+fn errors() -> SensorErrors {
+    SensorErrors {
+        bias_x: 0.3,
+        bias_y: -0.2,
+        sf_x: 1.4,
+        sf_y: 1.1,
+        declination_deg: 9.0,
+    }
+}
+
+/// A calibrator fed `n` noise-free samples of `e` over the whole circle.
+fn fed(e: &SensorErrors, n: usize, config: Config) -> Calibrator {
+    let mut cal = Calibrator::new(config).unwrap();
+    for i in 0..n {
+        let t = i as f64 * 360.0 / n as f64;
+        cal.add_sample(e.compass_of(e.measure(t, [0.0, 0.0])), t)
+            .unwrap();
+    }
+    cal
+}
+
+fn max_error(cal: &Calibrator, e: &SensorErrors) -> f64 {
+    (0..3600)
+        .map(|k| {
+            let t = k as f64 * 0.1;
+            let c = e.compass_of(e.measure(t, [0.0, 0.0]));
+            wrap_180(cal.correct(c).unwrap() - t).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn trains_and_corrects_across_the_seam() {
+    let e = errors();
+    let mut cal = fed(&e, 720, Config::default());
+    let report = cal.train().unwrap();
+    assert_eq!(report.samples_used, 720);
+    assert_eq!(report.samples_rejected, 0);
+    assert!(report.train_rms_deg < 0.05, "{report:?}");
+    assert!((report.max_gap_deg - 0.5).abs() < 1e-9);
+    assert!(report.iterations > 0);
+    // The correction's constant part carries the declination.
+    assert!(wrap_180(report.offset_deg + 9.0).abs() < 5.0, "{report:?}");
+    assert!(max_error(&cal, &e) < 0.1);
+    // Headings just either side of north come out either side of north.
+    for t in [359.9, 359.99, 0.0, 0.01, 0.1] {
+        let c = e.compass_of(e.measure(t, [0.0, 0.0]));
+        let h = cal.correct(c).unwrap();
+        assert!((0.0..360.0).contains(&h));
+        assert!(wrap_180(h - t).abs() < 0.1, "{t} -> {h}");
+    }
+    // Any finite input is a heading: a full turn more or less changes nothing.
+    let c = 123.4;
+    let h = cal.correct(c).unwrap();
+    assert!(wrap_180(cal.correct(c + 720.0).unwrap() - h).abs() < 1e-9);
+    assert!(wrap_180(cal.correct(c - 3600.0).unwrap() - h).abs() < 1e-9);
+}
+
+#[test]
+fn mag_samples_keep_their_levelled_field() {
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    // Level sensor, heading 90: body field (0, -H, Z).
+    cal.add_mag_sample([0.0, -20.0, 45.0], 0.0, 0.0, 91.0)
+        .unwrap();
+    let s = cal.samples().next().unwrap();
+    assert!((s.compass_deg - 90.0).abs() < 1e-12);
+    assert_eq!(s.reference_deg, 91.0);
+    let f = s.field.unwrap();
+    assert!((f.x).abs() < 1e-12 && (f.y + 20.0).abs() < 1e-12);
+    cal.add_sample(10.0, 12.0).unwrap();
+    assert!(cal.samples().nth(1).unwrap().field.is_none());
+}
+
+#[test]
+fn window_is_bounded_and_retraining_follows_the_environment() {
+    let config = Config {
+        max_samples: 720,
+        ..Config::default()
+    };
+    let old = errors();
+    let mut cal = fed(&old, 720, config.clone());
+    cal.train().unwrap();
+    // The vehicle's iron changes: new samples push the old ones out.
+    let new = SensorErrors {
+        bias_x: -0.25,
+        declination_deg: -4.0,
+        ..old
+    };
+    for i in 0..720 {
+        let t = i as f64 * 0.5;
+        cal.add_sample(new.compass_of(new.measure(t, [0.0, 0.0])), t)
+            .unwrap();
+        assert!(cal.sample_count() <= 720);
+    }
+    assert_eq!(cal.sample_count(), 720);
+    // Until retrained, the old model stays in use.
+    assert!(max_error(&cal, &old) < 0.1);
+    cal.train().unwrap();
+    assert!(max_error(&cal, &new) < 0.1);
+    cal.clear_samples();
+    assert_eq!(cal.sample_count(), 0);
+    assert!(cal.correct(50.0).is_ok());
+}
+
+#[test]
+fn same_samples_and_seed_give_bit_identical_models() {
+    let s = paper_draw(&SimConfig::paper(0.125), 77);
+    let train = |seed| {
+        let mut cal = Calibrator::new(Config {
+            seed,
+            ..Config::default()
+        })
+        .unwrap();
+        for x in &s.training {
+            cal.add_sample(x.compass_deg, x.true_deg).unwrap();
+        }
+        let r = cal.train().unwrap();
+        (cal, r)
+    };
+    let (a, ra) = train(5);
+    let (b, rb) = train(5);
+    assert_eq!(ra, rb);
+    assert_eq!(a.to_bytes().unwrap(), b.to_bytes().unwrap());
+    for k in 0..1000 {
+        let c = k as f64 * 0.36;
+        assert_eq!(
+            a.correct(c).unwrap().to_bits(),
+            b.correct(c).unwrap().to_bits()
+        );
+    }
+    let (c, _) = train(6);
+    assert_ne!(a.model().unwrap().network(), c.model().unwrap().network());
+}
+
+#[test]
+fn model_files_round_trip_bit_identically() {
+    let mut cal = fed(&errors(), 360, Config::default());
+    let report = cal.train().unwrap();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("roundtrip");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("model.json");
+    cal.save(&path).unwrap();
+    let loaded = Calibrator::load(&path).unwrap();
+    let from_bytes = Calibrator::from_bytes(&cal.to_bytes().unwrap()).unwrap();
+    assert_eq!(loaded.report(), Some(&report));
+    assert_eq!(loaded.config(), cal.config());
+    assert_eq!(loaded.sample_count(), 0);
+    let mut rng = Rng::new(1);
+    for _ in 0..5000 {
+        let c = rng.range(-720.0, 720.0);
+        let want = cal.correct(c).unwrap().to_bits();
+        assert_eq!(loaded.correct(c).unwrap().to_bits(), want);
+        assert_eq!(from_bytes.correct(c).unwrap().to_bits(), want);
+    }
+    // No temporary file is left beside the model.
+    let names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, vec![std::ffi::OsString::from("model.json")]);
+}
+
+#[test]
+fn a_failed_save_leaves_the_good_file_and_a_failed_train_the_good_model() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("failsafe");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("model.json");
+    let mut cal = fed(&errors(), 360, Config::default());
+    cal.train().unwrap();
+    cal.save(&path).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let untrained = Calibrator::new(Config::default()).unwrap();
+    assert!(matches!(untrained.save(&path), Err(Error::NotTrained)));
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+
+    let h = cal.correct(42.0).unwrap();
+    cal.clear_samples();
+    for i in 0..100 {
+        cal.add_sample(i as f64, i as f64).unwrap(); // only 0..100 degrees
+    }
+    assert!(matches!(cal.train(), Err(Error::InsufficientData(_))));
+    assert_eq!(cal.correct(42.0).unwrap(), h);
+}
+
+#[test]
+fn every_error_path_says_what_is_wrong() {
+    let bad_config = Config {
+        hidden_neurons: 0,
+        ..Config::default()
+    };
+    assert!(matches!(
+        Calibrator::new(bad_config),
+        Err(Error::InvalidArgument(_))
+    ));
+
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for (c, r) in [
+        (f64::NAN, 0.0),
+        (0.0, f64::INFINITY),
+        (f64::NEG_INFINITY, 1.0),
+    ] {
+        assert!(matches!(
+            cal.add_sample(c, r),
+            Err(Error::InvalidArgument(_))
+        ));
+    }
+    assert!(matches!(
+        cal.add_mag_sample([1.0, f64::NAN, 0.0], 0.0, 0.0, 0.0),
+        Err(Error::InvalidArgument(_))
+    ));
+    assert!(matches!(
+        cal.add_mag_sample([0.0, 0.0, 50.0], 0.0, 0.0, 0.0),
+        Err(Error::InvalidArgument(_))
+    ));
+    assert!(matches!(
+        cal.add_mag_sample([1.0, 0.0, 0.0], 0.0, 95.0, 0.0),
+        Err(Error::InvalidArgument(_))
+    ));
+    assert_eq!(cal.sample_count(), 0, "rejected samples are not stored");
+
+    assert!(matches!(cal.correct(10.0), Err(Error::NotTrained)));
+    assert!(matches!(
+        cal.correct_batch(&[1.0], &mut [0.0]),
+        Err(Error::NotTrained)
+    ));
+    assert!(matches!(cal.to_bytes(), Err(Error::NotTrained)));
+
+    // Too few samples: the message names the count needed and the gap.
+    for i in 0..10 {
+        cal.add_sample(i as f64 * 36.0, i as f64 * 36.0).unwrap();
+    }
+    match cal.train() {
+        Err(Error::InsufficientData(m)) => {
+            assert!(m.contains("need at least 49"), "{m}");
+            assert!(m.contains("36.0 deg"), "{m}");
+        }
+        other => panic!("{other:?}"),
+    }
+
+    // A 90-degree gap: the message names it and the empty bins.
+    let e = errors();
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for i in 0..540 {
+        let t = 90.0 + i as f64 * 0.5;
+        cal.add_sample(e.compass_of(e.measure(t, [0.0, 0.0])), t)
+            .unwrap();
+    }
+    match cal.train() {
+        Err(Error::InsufficientData(m)) => {
+            assert!(m.contains("90.5 deg"), "{m}");
+            assert!(m.contains("0-90"), "{m}");
+        }
+        other => panic!("{other:?}"),
+    }
+
+    // Hard iron stronger than the Earth's field.
+    let strong = SensorErrors {
+        bias_x: 1.6,
+        ..errors()
+    };
+    let mut cal = fed(&strong, 720, Config::default());
+    match cal.train() {
+        Err(Error::InsufficientData(m)) => assert!(m.contains("hard iron"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+
+    // A mirrored axis: the compass turns the other way.
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for i in 0..720 {
+        let t = i as f64 * 0.5;
+        cal.add_sample(360.0 - t, t).unwrap();
+    }
+    match cal.train() {
+        Err(Error::InsufficientData(m)) => assert!(m.contains("axis convention"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+
+    // Batch: length mismatch and a NaN anywhere write nothing.
+    let mut cal = fed(&errors(), 360, Config::default());
+    cal.train().unwrap();
+    let mut out = [7.0; 3];
+    assert!(matches!(
+        cal.correct_batch(&[1.0, 2.0], &mut out),
+        Err(Error::InvalidArgument(_))
+    ));
+    assert!(matches!(
+        cal.correct_batch(&[1.0, f64::NAN, 3.0], &mut out),
+        Err(Error::InvalidArgument(_))
+    ));
+    assert_eq!(out, [7.0; 3]);
+    assert!(matches!(
+        cal.correct(f64::NAN),
+        Err(Error::InvalidArgument(_))
+    ));
+
+    // Files: missing, not JSON, not a model, wrong version, corrupt content.
+    assert!(matches!(
+        Calibrator::load("/nonexistent/dir/model.json"),
+        Err(Error::Io(_))
+    ));
+    assert!(matches!(
+        cal.save("/nonexistent/dir/model.json"),
+        Err(Error::Io(_))
+    ));
+    let good = String::from_utf8(cal.to_bytes().unwrap()).unwrap();
+    let cases = [
+        ("not json".to_string(), "not JSON"),
+        ("{\"a\": 1}".to_string(), "not a magcal model"),
+        (
+            good.replace("\"version\": 1", "\"version\": 999"),
+            "version 999",
+        ),
+        (
+            good.replace("\"hidden_neurons\": 12", "\"hidden_neurons\": 11"),
+            "hidden neurons",
+        ),
+        (
+            good.replace("\"c\": ", "\"c\": \"x\", \"old_c\": "),
+            "corrupt",
+        ),
+        (
+            good.replace("\"max_samples\": 10000", "\"max_samples\": 0"),
+            "max_samples",
+        ),
+    ];
+    for (text, needle) in cases {
+        match Calibrator::from_bytes(text.as_bytes()) {
+            Err(Error::Format(m)) => assert!(m.contains(needle), "{needle}: {m}"),
+            other => panic!("{needle}: {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn disturbed_samples_are_rejected_and_counted() {
+    let s = paper_draw(&SimConfig::paper(0.25), 3);
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for x in &s.training {
+        cal.add_sample(x.compass_deg, x.true_deg).unwrap();
+    }
+    let report = cal.train().unwrap();
+    assert!(report.samples_rejected > 20, "{report:?}");
+    assert!(report.samples_rejected < 300, "{report:?}");
+    // The report's noise estimate is close to the simulated heading noise.
+    assert!((0.5..3.0).contains(&report.noise_deg), "{report:?}");
+    let mut rng = Rng::new(9);
+    let clean = test_set(&s.errors, 960, 0.0, &mut rng);
+    let rms = (clean
+        .iter()
+        .map(|x| wrap_180(cal.correct(x.compass_deg).unwrap() - x.true_deg).powi(2))
+        .sum::<f64>()
+        / clean.len() as f64)
+        .sqrt();
+    assert!(rms < 1.0, "rms {rms}");
+}
