@@ -316,7 +316,8 @@ MagcalStatus magcal_correct_batch(const struct MagcalCalibrator *cal,
  * the target and renamed over it, so an existing file is never left
  * half-written.
  *
- * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (non-UTF-8 path), `NOT_TRAINED`, `IO`.
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (non-UTF-8 or empty path),
+ * `NOT_TRAINED`, `IO`.
  *
  * # Safety
  * `cal` must be NULL or a live handle; `path` NULL or a NUL-terminated string.

@@ -8,7 +8,8 @@ use std::f64::consts::PI;
 
 /// Wraps degrees into `[0, 360)`. Any finite input is accepted.
 pub fn wrap_360(deg: f64) -> f64 {
-    let r = deg.rem_euclid(360.0);
+    // `+ 0.0` turns -0.0 into 0.0, which prints as "0".
+    let r = deg.rem_euclid(360.0) + 0.0;
     // rem_euclid of a tiny negative number rounds up to exactly 360.0.
     if r >= 360.0 {
         0.0
@@ -59,6 +60,7 @@ mod tests {
         assert_eq!(wrap_360(-90.0), 270.0);
         assert_eq!(wrap_360(725.0), 5.0);
         assert_eq!(wrap_360(-1e-17), 0.0);
+        assert!(wrap_360(-0.0).is_sign_positive());
         assert!((0.0..360.0).contains(&wrap_360(1e300)));
     }
 

@@ -301,7 +301,8 @@ impl Calibrator {
 
     /// Loads a model saved by [`Calibrator::save`].
     pub fn load(path: impl AsRef<Path>) -> Result<Self, Error> {
-        let bytes = std::fs::read(path.as_ref())?;
+        let path = path.as_ref();
+        let bytes = std::fs::read(path).map_err(|e| crate::model_file::with_path(e, path))?;
         Self::from_bytes(&bytes)
     }
 }

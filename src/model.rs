@@ -88,7 +88,7 @@ impl TrainedModel {
 #[inline]
 fn fast_wrap_360(deg: f64) -> f64 {
     if (0.0..360.0).contains(&deg) {
-        deg
+        deg + 0.0 // -0.0 becomes 0.0
     } else if (-360.0..0.0).contains(&deg) {
         let r = deg + 360.0;
         if r >= 360.0 {

@@ -361,3 +361,43 @@ fn disturbed_samples_are_rejected_and_counted() {
         .sqrt();
     assert!(rms < 1.0, "rms {rms}");
 }
+
+#[test]
+fn concurrent_saves_to_one_path_never_corrupt_it() {
+    // `save` takes &self, so threads may share a calibrator and save at once.
+    let mut a = fed(&errors(), 360, Config::default());
+    a.train().unwrap();
+    let mut b = fed(
+        &errors(),
+        360,
+        Config {
+            hidden_neurons: 3,
+            ..Config::default()
+        },
+    );
+    b.train().unwrap();
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("race");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("model.json");
+    for _ in 0..50 {
+        std::thread::scope(|s| {
+            for cal in [&a, &b, &a] {
+                let path = &path;
+                s.spawn(move || cal.save(path).unwrap());
+            }
+        });
+        let loaded = Calibrator::load(&path).unwrap();
+        let h = loaded.config().hidden_neurons;
+        assert!(h == 12 || h == 3);
+    }
+    let leftovers = std::fs::read_dir(&dir).unwrap().count();
+    assert_eq!(leftovers, 1, "temporary files left behind");
+}
+
+#[test]
+fn io_errors_name_the_file() {
+    match Calibrator::load("/nonexistent/magcal-model.json") {
+        Err(e @ Error::Io(_)) => assert!(e.to_string().contains("/nonexistent/magcal-model.json"), "{e}"),
+        other => panic!("{other:?}"),
+    }
+}

@@ -271,7 +271,8 @@ pub unsafe extern "C" fn magcal_correct_batch(
 /// the target and renamed over it, so an existing file is never left
 /// half-written.
 ///
-/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (non-UTF-8 path), `NOT_TRAINED`, `IO`.
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (non-UTF-8 or empty path),
+/// `NOT_TRAINED`, `IO`.
 ///
 /// # Safety
 /// `cal` must be NULL or a live handle; `path` NULL or a NUL-terminated string.
