@@ -22,7 +22,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::harmonic;
 use crate::network::{logsig, Network};
 use crate::rng::Rng;
-use crate::robust::{mad_sigma, tukey_weight, TUKEY_C};
+use crate::robust::{mad_sigma, tukey_weight};
 
 /// Training samples in the network's own units: the compass heading as
 /// `(cos, sin)` and the centred correction in radians.
@@ -88,6 +88,13 @@ const PREFIT_ORDER: usize = 6;
 const LOSS_TOLERANCE: f64 = 1e-2;
 /// Iterations each restart gets before the best one is run to convergence.
 const SCREEN_ITERATIONS: usize = 15;
+/// Tukey's constant for the network's reweighting rounds, in noise sigmas.
+/// The textbook 4.685 (95 % efficiency on pure Gaussian noise) keeps the
+/// small disturbances, which offset a stretch of headings by two to four
+/// sigmas and bend the fit; 3.0 rejects them. On the paper's protocol it
+/// cuts the noise-free error at 25 % disturbed data from 0.52 to 0.36
+/// degrees for a loss of 0.006 at 6.25 % (`examples/paper_tables`).
+const REJECT_C: f64 = 3.0;
 /// Most samples the restarts see (see [`Active::strided`]).
 const RESTART_SAMPLES: usize = 2000;
 /// Tukey reweighting rounds after the restarts.
@@ -150,7 +157,7 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
             sigma = mad_sigma(&residuals, SIGMA_FLOOR);
             let mut change = 0.0f64;
             for i in 0..n {
-                let w = tukey_weight(residuals[i], TUKEY_C * sigma);
+                let w = tukey_weight(residuals[i], REJECT_C * sigma);
                 change = change.max((w - weights[i]).abs());
                 weights[i] = w;
             }
