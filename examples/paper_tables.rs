@@ -14,7 +14,11 @@ use magcal::sim::{paper_draw, score, SimConfig};
 use magcal::{Calibrator, Config};
 
 /// The paper's averages: (disturbed fraction, table, mean, RMS).
-const PAPER: [(f64, u32, f64, f64); 3] = [(0.0625, 2, -0.236, 1.907), (0.125, 1, -0.176, 2.35), (0.25, 3, -0.855, 4.373)];
+const PAPER: [(f64, u32, f64, f64); 3] = [
+    (0.0625, 2, -0.236, 1.907),
+    (0.125, 1, -0.176, 2.35),
+    (0.25, 3, -0.855, 4.373),
+];
 
 fn main() -> Result<(), magcal::Error> {
     let started = Instant::now();
@@ -26,7 +30,17 @@ fn main() -> Result<(), magcal::Error> {
         );
         println!(
             "  {:>4} {:>7} {:>7} {:>6} {:>6} {:>8} | {:>7} {:>7} | {:>7} {:>6} | {:>8}",
-            "test", "bias-x", "bias-y", "SF-x", "SF-y", "decl", "mean", "RMS", "RMS0", "floor", "rejected"
+            "test",
+            "bias-x",
+            "bias-y",
+            "SF-x",
+            "SF-y",
+            "decl",
+            "mean",
+            "RMS",
+            "RMS0",
+            "floor",
+            "rejected"
         );
         let mut sums = [0.0; 5];
         for draw in 0..10u64 {
@@ -36,7 +50,9 @@ fn main() -> Result<(), magcal::Error> {
                 cal.add_sample(x.compass_deg, x.true_deg)?;
             }
             let report = cal.train()?;
-            let sc = score(&s.errors, 960, cfg.noise_sd, 5000 + draw, |c| cal.correct(c).unwrap_or(f64::NAN));
+            let sc = score(&s.errors, 960, cfg.noise_sd, 5000 + draw, |c| {
+                cal.correct(c).unwrap_or(f64::NAN)
+            });
             let e = s.errors;
             println!(
                 "  {:>4} {:>7.3} {:>7.3} {:>6.3} {:>6.3} {:>8.3} | {:>7.3} {:>7.3} | {:>7.3} {:>6.3} | {:>8}",

@@ -34,6 +34,25 @@
 #define MAGCAL_COVERAGE_BINS 36
 
 /**
+ * The default model: a robust, regularised logsig network on (cos h, sin h).
+ */
+#define MAGCAL_MODEL_NETWORK 0
+
+/**
+ * A harmonic series of order `harmonic_order`, the classical deviation
+ * card; order 2 with `robust = 0` is Bowditch's five-coefficient model.
+ * Needs fewer samples than the network.
+ */
+#define MAGCAL_MODEL_HARMONIC 1
+
+/**
+ * The paper's literal network (scalar heading in, scalar heading out); with
+ * `robust = 0` and `weight_decay = 0` it is the paper's method, seam at
+ * 0/360 included. For comparison, not for use.
+ */
+#define MAGCAL_MODEL_PAPER_NETWORK 2
+
+/**
  * An opaque calibrator: samples, configuration and the trained model.
  * Create it with `magcal_new` or `magcal_load`, release it with `magcal_free`.
  */
@@ -78,6 +97,15 @@ typedef struct MagcalConfig {
    * least squares as in the paper. Other values are invalid.
    */
   uint32_t robust;
+  /**
+   * The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`
+   * or `MAGCAL_MODEL_PAPER_NETWORK`. Other values are invalid.
+   */
+  uint32_t model;
+  /**
+   * Order of the harmonic model, 1..=32 (default 4).
+   */
+  uint32_t harmonic_order;
 } MagcalConfig;
 
 /**
@@ -118,6 +146,12 @@ typedef struct MagcalReport {
    * degrees in [-180, 180).
    */
   double offset_deg;
+  /**
+   * Out-of-sample error estimate, degrees: the RMS error to expect from
+   * corrected headings as noisy as the training data (cross-validation
+   * over heading sectors; rejected samples not scored).
+   */
+  double cv_rms_deg;
 } MagcalReport;
 
 /**

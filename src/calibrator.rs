@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use crate::angle::{circular_mean_deg, wrap_180, wrap_360};
-use crate::config::Config;
+use crate::config::{Config, ModelKind};
 use crate::coverage;
 use crate::error::Error;
 use crate::heading::{heading_of, level};
@@ -11,7 +11,7 @@ use crate::model::TrainedModel;
 use crate::model_file::{write_atomically, ModelFile, FORMAT_TAG, FORMAT_VERSION};
 use crate::report::TrainReport;
 use crate::samples::{Sample, SampleWindow};
-use crate::train::{self, TrainData, TrainSettings};
+use crate::train::{self, TrainData, TrainSettings, CV_FOLDS};
 
 /// Learns the compass's heading error from reference headings and removes it.
 ///
@@ -181,13 +181,16 @@ impl Calibrator {
         .unwrap_or(0.0);
         let mut data = TrainData::default();
         for s in self.window.iter() {
-            let (sin, cos) = s.compass_deg.to_radians().sin_cos();
-            data.cos.push(cos);
-            data.sin.push(sin);
-            data.target
+            data.compass_rad.push(s.compass_deg.to_radians());
+            data.correction
                 .push(wrap_180(s.reference_deg - s.compass_deg - offset_deg).to_radians());
+            data.reference_turns.push(s.reference_deg / 360.0);
+            data.fold.push(coverage::bin_of(s.reference_deg) % CV_FOLDS);
         }
         let settings = TrainSettings {
+            model: self.config.model,
+            harmonic_order: self.config.harmonic_order as usize,
+            offset_deg,
             hidden: self.config.hidden_neurons as usize,
             restarts: self.config.restarts as usize,
             max_iterations: self.config.max_iterations as usize,
@@ -218,7 +221,7 @@ impl Calibrator {
                 self.config.max_gap_deg
             )));
         }
-        let model = TrainedModel::new(outcome.network, offset_deg);
+        let model = TrainedModel::new(outcome.correction);
         let sum_sq: f64 = kept
             .iter()
             .map(|s| wrap_180(s.reference_deg - model.correct(s.compass_deg)).powi(2))
@@ -229,8 +232,12 @@ impl Calibrator {
             iterations: outcome.iterations as u32,
             train_rms_deg: (sum_sq / kept.len() as f64).sqrt(),
             max_gap_deg: gap,
-            noise_deg: outcome.sigma.to_degrees(),
-            offset_deg,
+            noise_deg: match self.config.model {
+                ModelKind::PaperNetwork => outcome.sigma * 360.0,
+                _ => outcome.sigma.to_degrees(),
+            },
+            offset_deg: model.correction().offset_deg(),
+            cv_rms_deg: outcome.cv_rms_deg,
         };
         self.model = Some((model, report.clone()));
         Ok(report)
@@ -273,8 +280,7 @@ impl Calibrator {
             format: FORMAT_TAG.into(),
             version: FORMAT_VERSION,
             written_by: format!("magcal {}", crate::VERSION),
-            offset_deg: model.offset_deg(),
-            network: model.network().clone(),
+            model: model.correction().clone(),
             config: self.config.clone(),
             report: report.clone(),
         }
@@ -285,10 +291,7 @@ impl Calibrator {
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, Error> {
         let file = ModelFile::from_json(bytes)?;
         let mut cal = Calibrator::new(file.config)?;
-        cal.model = Some((
-            TrainedModel::new(file.network, file.offset_deg),
-            file.report,
-        ));
+        cal.model = Some((TrainedModel::new(file.model), file.report));
         Ok(cal)
     }
 

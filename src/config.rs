@@ -4,6 +4,23 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 
+/// Which model maps the compass heading to the true heading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelKind {
+    /// The default: a logsig network on `(cos h, sin h)`, robust and
+    /// regularised.
+    Network,
+    /// A harmonic (Fourier) series of order `harmonic_order`: the classical
+    /// deviation card. Order 2 without the robust loss is Bowditch's
+    /// five-coefficient "swinging" model. Needs fewer samples.
+    Harmonic,
+    /// The paper's literal network: scalar heading in, scalar heading out.
+    /// With `robust: false` and `weight_decay: 0` it is the paper's method,
+    /// seam at 0/360 included; for comparison, not for use.
+    PaperNetwork,
+}
+
 /// How a [`Calibrator`](crate::Calibrator) samples, trains and refuses.
 ///
 /// Start from [`Config::default`] and change what you need; [`Config::validate`]
@@ -28,6 +45,10 @@ pub struct Config {
     /// Robust (Tukey) loss that rejects disturbed samples; false gives plain
     /// least squares, as in the paper.
     pub robust: bool,
+    /// The model to train.
+    pub model: ModelKind,
+    /// Order of the harmonic model, 1..=32 (used by [`ModelKind::Harmonic`]).
+    pub harmonic_order: u32,
 }
 
 /// Default seed: the bytes of "magcal".
@@ -44,6 +65,8 @@ impl Default for Config {
             weight_decay: 1.0,
             max_gap_deg: 45.0,
             robust: true,
+            model: ModelKind::Network,
+            harmonic_order: 4,
         }
     }
 }
@@ -85,12 +108,23 @@ impl Config {
                 self.max_gap_deg
             ));
         }
+        if !(1..=32).contains(&self.harmonic_order) {
+            return bad(format!(
+                "harmonic_order must be 1..=32, got {}",
+                self.harmonic_order
+            ));
+        }
         Ok(())
     }
 
-    /// Fewest samples a training accepts: one per network weight.
+    /// Fewest samples a training accepts: one per model weight.
     pub fn min_samples(&self) -> usize {
-        crate::network::Network::weight_count(self.hidden_neurons as usize)
+        let h = self.hidden_neurons as usize;
+        match self.model {
+            ModelKind::Network => 4 * h + 1,
+            ModelKind::PaperNetwork => 3 * h + 1,
+            ModelKind::Harmonic => 2 * self.harmonic_order as usize + 1,
+        }
     }
 }
 
@@ -102,7 +136,9 @@ mod tests {
     fn default_is_valid_and_ranges_are_checked() {
         assert!(Config::default().validate().is_ok());
         assert_eq!(Config::default().min_samples(), 49);
-        let cases: [fn(&mut Config); 9] = [
+        let cases: [fn(&mut Config); 11] = [
+            |c| c.harmonic_order = 0,
+            |c| c.harmonic_order = 33,
             |c| c.hidden_neurons = 0,
             |c| c.hidden_neurons = 65,
             |c| c.max_samples = 0,

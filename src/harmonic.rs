@@ -7,11 +7,12 @@
 //! find the disturbed samples before the network sees them.
 
 use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
 
-use crate::robust::{huber_weight, mad_sigma, tukey_weight, HUBER_K, TUKEY_C};
+use crate::robust::{huber_weight, mad_sigma, tukey_weight, HUBER_K};
 
 /// Coefficients of `c0 + sum_k (a_k cos kx + b_k sin kx)`, x in radians.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Harmonic {
     /// `[c0, a_1, b_1, a_2, b_2, ...]`.
     pub coefficients: Vec<f64>,
@@ -21,6 +22,36 @@ impl Harmonic {
     /// Order of the series (highest multiple of the heading).
     pub fn order(&self) -> usize {
         (self.coefficients.len() - 1) / 2
+    }
+
+    /// Checks the length (odd, order 1..=32) and finiteness.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.coefficients.len();
+        if n < 3 || n % 2 == 0 || n > 65 {
+            return Err(format!(
+                "harmonic series has {n} coefficients, expected 2 * order + 1"
+            ));
+        }
+        if !self.coefficients.iter().all(|c| c.is_finite()) {
+            return Err("harmonic series has a non-finite coefficient".into());
+        }
+        Ok(())
+    }
+
+    /// Value and derivative at angle `x` (radians).
+    pub fn eval_with_slope(&self, x: f64) -> (f64, f64) {
+        let (s, c) = x.sin_cos();
+        let mut basis = vec![0.0; self.coefficients.len()];
+        fill_basis(c, s, &mut basis);
+        let mut y = self.coefficients[0];
+        let mut dy = 0.0;
+        for k in 1..=self.order() {
+            let (ck, sk) = (basis[2 * k - 1], basis[2 * k]);
+            let (a, b) = (self.coefficients[2 * k - 1], self.coefficients[2 * k]);
+            y += a * ck + b * sk;
+            dy += k as f64 * (b * ck - a * sk);
+        }
+        (y, dy)
     }
 
     /// Evaluates the series at the angle whose cosine and sine are given.
@@ -100,6 +131,8 @@ pub struct RobustFit {
     pub weights: Vec<f64>,
     /// Robust noise scale of the residuals, in the target's units.
     pub sigma: f64,
+    /// Weighted least-squares solves taken.
+    pub rounds: usize,
 }
 
 /// Least squares, then Huber, then Tukey reweighting until the weights settle.
@@ -108,6 +141,7 @@ pub fn fit_robust(
     sin: &[f64],
     target: &[f64],
     order: usize,
+    tukey_c: f64,
     sigma_floor: f64,
 ) -> Option<RobustFit> {
     let n = cos.len();
@@ -115,6 +149,7 @@ pub fn fit_robust(
     let mut fit = fit_weighted(cos, sin, target, &weights, order)?;
     let mut residuals = vec![0.0; n];
     let mut sigma = sigma_floor;
+    let mut rounds = 1;
     let residuals_of = |fit: &Harmonic, out: &mut [f64]| {
         for i in 0..n {
             out[i] = target[i] - fit.eval(cos[i], sin[i]);
@@ -129,21 +164,22 @@ pub fn fit_robust(
             let w = if huber {
                 huber_weight(residuals[i], HUBER_K * sigma)
             } else {
-                tukey_weight(residuals[i], TUKEY_C * sigma)
+                tukey_weight(residuals[i], tukey_c * sigma)
             };
             change = change.max((w - weights[i]).abs());
             weights[i] = w;
         }
         fit = fit_weighted(cos, sin, target, &weights, order)?;
+        rounds += 1;
         if !huber && change < 1e-3 {
             break;
         }
     }
-    residuals_of(&fit, &mut residuals);
     Some(RobustFit {
         harmonic: fit,
         weights,
         sigma,
+        rounds,
     })
 }
 
@@ -162,7 +198,7 @@ mod tests {
         for t in target.iter_mut().skip(100).take(20) {
             *t += 0.5;
         }
-        let fit = fit_robust(&cos, &sin, &target, 3, 1e-6).unwrap();
+        let fit = fit_robust(&cos, &sin, &target, 3, crate::robust::TUKEY_C, 1e-6).unwrap();
         for &x in &xs {
             let got = fit.harmonic.eval(x.cos(), x.sin());
             assert!((got - truth(x)).abs() < 1e-6, "at {x}: {got}");
@@ -170,5 +206,11 @@ mod tests {
         assert!(fit.weights[100..120].iter().all(|&w| w == 0.0));
         assert_eq!(fit.weights.iter().filter(|&&w| w == 0.0).count(), 20);
         assert_eq!(fit.harmonic.order(), 3);
+        for &x in &xs {
+            let (y, dy) = fit.harmonic.eval_with_slope(x);
+            assert!((y - truth(x)).abs() < 1e-6);
+            let want = -0.3 * x.sin() - 0.4 * (2.0 * x).cos();
+            assert!((dy - want).abs() < 1e-5, "{dy} vs {want}");
+        }
     }
 }

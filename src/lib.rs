@@ -29,6 +29,7 @@ mod error;
 pub mod ffi;
 pub mod harmonic;
 pub mod heading;
+mod lm;
 mod model;
 pub mod model_file;
 pub mod network;
@@ -40,10 +41,10 @@ pub mod sim;
 pub mod train;
 
 pub use calibrator::Calibrator;
-pub use config::{Config, DEFAULT_SEED};
+pub use config::{Config, ModelKind, DEFAULT_SEED};
 pub use error::Error;
 pub use heading::{compass_heading, LevelledField};
-pub use model::TrainedModel;
+pub use model::{Correction, TrainedModel};
 pub use report::TrainReport;
 pub use samples::Sample;
 

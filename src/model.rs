@@ -9,58 +9,136 @@
 //! 1e-6 degrees (a test checks it) and is built deterministically from the
 //! weights, so a loaded model corrects bit-identically to the saved one.
 
+use serde::{Deserialize, Serialize};
+
 use crate::angle::wrap_360;
-use crate::network::Network;
+use crate::harmonic::Harmonic;
+use crate::network::{Network, ScalarNetwork};
 
 /// Nodes of the correction table round the circle.
 const TABLE_NODES: usize = 2048;
 
+/// What a training produced, by model kind. Each maps a compass heading to
+/// the correction `true - compass`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Correction {
+    /// The default: `offset + network(cos h, sin h)`, the network in radians.
+    Network {
+        /// Constant part of the correction, degrees.
+        offset_deg: f64,
+        /// The periodic-input network.
+        network: Network,
+    },
+    /// `offset + harmonic series(h)`, the series in radians.
+    Harmonic {
+        /// Constant part of the correction, degrees.
+        offset_deg: f64,
+        /// The fitted series.
+        harmonic: Harmonic,
+    },
+    /// The paper's literal network: true heading (turns) = network(h / 360).
+    PaperNetwork {
+        /// The scalar-input network.
+        network: ScalarNetwork,
+    },
+}
+
+impl Correction {
+    /// The correction and its slope (degrees per degree) at a compass
+    /// heading in `[0, 360]`, evaluated from the model itself.
+    pub fn eval_deg(&self, compass_deg: f64) -> (f64, f64) {
+        match self {
+            Correction::Network {
+                offset_deg,
+                network,
+            } => {
+                let (y, dy) = network.eval_with_slope(compass_deg.to_radians());
+                (offset_deg + y.to_degrees(), dy)
+            }
+            Correction::Harmonic {
+                offset_deg,
+                harmonic,
+            } => {
+                let (y, dy) = harmonic.eval_with_slope(compass_deg.to_radians());
+                (offset_deg + y.to_degrees(), dy)
+            }
+            Correction::PaperNetwork { network } => {
+                let (y, dy) = network.eval_with_slope(compass_deg / 360.0);
+                (360.0 * y - compass_deg, dy - 1.0)
+            }
+        }
+    }
+
+    /// Checks sizes and finiteness; used when a model is loaded.
+    pub fn validate(&self) -> Result<(), String> {
+        let offset_ok = |o: &f64| {
+            if o.is_finite() {
+                Ok(())
+            } else {
+                Err("offset_deg is not finite".to_string())
+            }
+        };
+        match self {
+            Correction::Network {
+                offset_deg,
+                network,
+            } => offset_ok(offset_deg).and(network.validate()),
+            Correction::Harmonic {
+                offset_deg,
+                harmonic,
+            } => offset_ok(offset_deg).and(harmonic.validate()),
+            Correction::PaperNetwork { network } => network.validate(),
+        }
+    }
+
+    /// Constant part of the correction, degrees (0 for the paper network,
+    /// which has none).
+    pub fn offset_deg(&self) -> f64 {
+        match self {
+            Correction::Network { offset_deg, .. } | Correction::Harmonic { offset_deg, .. } => {
+                *offset_deg
+            }
+            Correction::PaperNetwork { .. } => 0.0,
+        }
+    }
+}
+
 /// The calibration that `correct` applies.
 #[derive(Debug, Clone)]
 pub struct TrainedModel {
-    network: Network,
-    offset_deg: f64,
-    /// Correction in degrees at each node, with node 0 repeated at the end.
+    correction: Correction,
+    /// Correction in degrees at each node `j * 360 / N`, `j = 0..=N`.
     values: Vec<f64>,
     /// Slope of the correction in degrees per node step, same layout.
     slopes: Vec<f64>,
 }
 
 impl TrainedModel {
-    /// Wraps a trained network and the offset its targets were centred on.
-    pub fn new(network: Network, offset_deg: f64) -> Self {
-        let step = 2.0 * std::f64::consts::PI / TABLE_NODES as f64;
-        let mut values = Vec::with_capacity(TABLE_NODES + 1);
-        let mut slopes = Vec::with_capacity(TABLE_NODES + 1);
-        for j in 0..TABLE_NODES {
-            let (y, dy) = network.eval_with_slope(j as f64 * step);
-            values.push(offset_deg + y.to_degrees());
-            slopes.push(dy.to_degrees() * step);
-        }
-        values.push(values[0]);
-        slopes.push(slopes[0]);
+    /// Tabulates a trained correction.
+    pub fn new(correction: Correction) -> Self {
+        let step_deg = 360.0 / TABLE_NODES as f64;
+        let (values, slopes) = (0..=TABLE_NODES)
+            .map(|j| {
+                let (y, dy) = correction.eval_deg(j as f64 * step_deg);
+                (y, dy * step_deg)
+            })
+            .unzip();
         TrainedModel {
-            network,
-            offset_deg,
+            correction,
             values,
             slopes,
         }
     }
 
-    /// The network.
-    pub fn network(&self) -> &Network {
-        &self.network
+    /// The trained correction.
+    pub fn correction(&self) -> &Correction {
+        &self.correction
     }
 
-    /// Constant part of the correction, degrees.
-    pub fn offset_deg(&self) -> f64 {
-        self.offset_deg
-    }
-
-    /// The correction `true - compass` in degrees, straight from the network.
+    /// The correction `true - compass` in degrees, straight from the model.
     pub fn correction_exact_deg(&self, compass_deg: f64) -> f64 {
-        let (s, c) = compass_deg.to_radians().sin_cos();
-        self.offset_deg + self.network.eval(c, s).to_degrees()
+        self.correction.eval_deg(wrap_360(compass_deg)).0
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees (finite).
@@ -117,7 +195,10 @@ mod tests {
             v: vec![0.6, -0.9, 0.3, 0.45],
             c: -0.1,
         };
-        let m = TrainedModel::new(net, 12.5);
+        let m = TrainedModel::new(Correction::Network {
+            offset_deg: 12.5,
+            network: net,
+        });
         let mut worst = 0.0f64;
         for k in 0..100_000 {
             let h = k as f64 * 0.0036 - 2.0;

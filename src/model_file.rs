@@ -15,8 +15,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
+use crate::config::ModelKind;
 use crate::error::Error;
-use crate::network::Network;
+use crate::model::Correction;
 use crate::report::TrainReport;
 
 /// The `format` tag every magcal model carries.
@@ -33,10 +34,8 @@ pub struct ModelFile {
     pub version: u32,
     /// Library version that wrote the file, for diagnostics.
     pub written_by: String,
-    /// Constant part of the correction, degrees.
-    pub offset_deg: f64,
-    /// The network mapping compass heading to correction - offset (radians).
-    pub network: Network,
+    /// The trained model.
+    pub model: Correction,
     /// The configuration it was trained with.
     pub config: Config,
     /// The training report.
@@ -78,16 +77,36 @@ impl ModelFile {
         self.config
             .validate()
             .map_err(|e| Error::Format(format!("model config: {e}")))?;
-        self.network.validate().map_err(Error::Format)?;
-        if self.network.hidden() != self.config.hidden_neurons as usize {
+        self.model.validate().map_err(Error::Format)?;
+        let c = &self.config;
+        let mismatch = match &self.model {
+            Correction::Network { network, .. } if c.model == ModelKind::Network => {
+                (network.hidden() != c.hidden_neurons as usize).then(|| network.hidden())
+            }
+            Correction::PaperNetwork { network } if c.model == ModelKind::PaperNetwork => {
+                (network.hidden() != c.hidden_neurons as usize).then(|| network.hidden())
+            }
+            Correction::Harmonic { harmonic, .. } if c.model == ModelKind::Harmonic => {
+                if harmonic.order() != c.harmonic_order as usize {
+                    return Err(Error::Format(format!(
+                        "harmonic series has order {} but its config says {}",
+                        harmonic.order(),
+                        c.harmonic_order
+                    )));
+                }
+                None
+            }
+            _ => {
+                return Err(Error::Format(
+                    "the model's kind differs from its config's".into(),
+                ))
+            }
+        };
+        if let Some(h) = mismatch {
             return Err(Error::Format(format!(
-                "network has {} hidden neurons but its config says {}",
-                self.network.hidden(),
-                self.config.hidden_neurons
+                "network has {h} hidden neurons but its config says {}",
+                c.hidden_neurons
             )));
-        }
-        if !self.offset_deg.is_finite() {
-            return Err(Error::Format("offset_deg is not finite".into()));
         }
         self.report.validate().map_err(Error::Format)
     }
@@ -124,5 +143,8 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), Error> {
 
 /// An I/O error that names the file it happened to.
 pub fn with_path(e: std::io::Error, path: &Path) -> Error {
-    Error::Io(std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))
+    Error::Io(std::io::Error::new(
+        e.kind(),
+        format!("{}: {e}", path.display()),
+    ))
 }

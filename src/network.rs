@@ -104,6 +104,72 @@ impl Network {
     }
 }
 
+/// The paper's literal network: the compass heading as one scalar input
+/// (in turns, `h / 360`), the true heading as one scalar output (in turns).
+/// Kept to show what the periodic input and the robust loss buy: its
+/// output jumps where the heading wraps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScalarNetwork {
+    /// Input weight of each hidden neuron.
+    pub w: Vec<f64>,
+    /// Hidden bias of each hidden neuron.
+    pub b_hidden: Vec<f64>,
+    /// Output weight of each hidden neuron.
+    pub v: Vec<f64>,
+    /// Output bias.
+    pub c: f64,
+}
+
+impl ScalarNetwork {
+    /// Rebuilds from a flat vector laid out `[w | b_hidden | v | c]`.
+    pub fn from_params(hidden: usize, p: &[f64]) -> Self {
+        let h = hidden;
+        ScalarNetwork {
+            w: p[..h].to_vec(),
+            b_hidden: p[h..2 * h].to_vec(),
+            v: p[2 * h..3 * h].to_vec(),
+            c: p[3 * h],
+        }
+    }
+
+    /// Number of hidden neurons.
+    pub fn hidden(&self) -> usize {
+        self.v.len()
+    }
+
+    /// Checks sizes and finiteness.
+    pub fn validate(&self) -> Result<(), String> {
+        let h = self.v.len();
+        if h == 0 || h > 64 {
+            return Err(format!("network has {h} hidden neurons, expected 1..=64"));
+        }
+        if self.w.len() != h || self.b_hidden.len() != h {
+            return Err("network weight arrays have different lengths".into());
+        }
+        let all = self
+            .w
+            .iter()
+            .chain(&self.b_hidden)
+            .chain(&self.v)
+            .chain([&self.c]);
+        if !all.into_iter().all(|x| x.is_finite()) {
+            return Err("network has a non-finite weight".into());
+        }
+        Ok(())
+    }
+
+    /// Output and its derivative at input `x`.
+    pub fn eval_with_slope(&self, x: f64) -> (f64, f64) {
+        let (mut y, mut dy) = (self.c, 0.0);
+        for k in 0..self.v.len() {
+            let z = logsig(self.w[k] * x + self.b_hidden[k]);
+            y += self.v[k] * z;
+            dy += self.v[k] * z * (1.0 - z) * self.w[k];
+        }
+        (y, dy)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

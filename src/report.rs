@@ -20,6 +20,12 @@ pub struct TrainReport {
     /// Constant part of the correction (reference - compass), degrees in
     /// `[-180, 180)`: declination plus mounting offset.
     pub offset_deg: f64,
+    /// Out-of-sample error estimate, degrees: the RMS error of corrected
+    /// headings with inputs as noisy as the training data, by
+    /// cross-validation over heading sectors (each fold leaves out every
+    /// fifth 10-degree sector of reference heading and is predicted by a
+    /// model trained on the rest). Rejected samples are not scored.
+    pub cv_rms_deg: f64,
 }
 
 impl TrainReport {
@@ -30,6 +36,7 @@ impl TrainReport {
             ("max_gap_deg", self.max_gap_deg),
             ("noise_deg", self.noise_deg),
             ("offset_deg", self.offset_deg),
+            ("cv_rms_deg", self.cv_rms_deg),
         ] {
             if !v.is_finite() {
                 return Err(format!("report field {name} is not finite"));

@@ -1,58 +1,66 @@
-//! Training the network: robust, regularised Levenberg-Marquardt.
+//! Training: from samples to a [`Correction`], robustly.
 //!
-//! A few dozen weights and a few thousand samples are the textbook case for
-//! Levenberg-Marquardt: the Jacobian comes from back-propagation (one
-//! forward and one backward pass per sample) and the normal equations are
-//! tiny. Around it:
+//! For every model kind:
 //!
 //! 1. a robust harmonic pre-fit finds the disturbed samples and the noise
-//!    scale before the network sees any data, so no restart starts from a
-//!    fit dragged by the disturbances;
-//! 2. weight decay keeps the 49 weights from bending around what is left of
-//!    the disturbances and the noise;
-//! 3. several seeded restarts, the best penalised loss wins;
-//! 4. Tukey reweighting on the network's own residuals, warm-started, until
-//!    the weights settle (iteratively reweighted least squares).
+//!    scale before the model sees any data, so no restart starts from a fit
+//!    dragged by the disturbances;
+//! 2. the model is fitted by weighted least squares: Levenberg-Marquardt
+//!    with weight decay for the networks (several seeded restarts, screened
+//!    by short runs on a strided subset, the best run to convergence),
+//!    linear least squares for the harmonic series;
+//! 3. Tukey reweighting on the model's own residuals, warm-started, until
+//!    the weights settle (iteratively reweighted least squares);
+//! 4. cross-validation over heading sectors estimates the out-of-sample
+//!    error: each fold leaves out every fifth 10-degree sector of reference
+//!    heading and is refitted from the final model with the final weights.
 //!
 //! Everything is sequential and seeded: the same data in the same order and
-//! the same settings give a bit-identical network.
+//! the same settings give a bit-identical model on the same machine.
 
-use nalgebra::{DMatrix, DVector};
-
-use crate::harmonic;
-use crate::network::{logsig, Network};
+use crate::angle::wrap_pi;
+use crate::config::ModelKind;
+use crate::harmonic::{self, Harmonic};
+use crate::lm::{self, Problem};
+use crate::model::Correction;
+use crate::network::{Network, ScalarNetwork};
 use crate::rng::Rng;
-use crate::robust::{mad_sigma, tukey_weight};
+use crate::robust::{mad_sigma, tukey_weight, TUKEY_C};
 
-/// Training samples in the network's own units: the compass heading as
-/// `(cos, sin)` and the centred correction in radians.
+/// Training samples in the models' own units.
 #[derive(Debug, Clone, Default)]
 pub struct TrainData {
-    /// `cos` of the compass heading.
-    pub cos: Vec<f64>,
-    /// `sin` of the compass heading.
-    pub sin: Vec<f64>,
-    /// Correction (reference - compass - centre), radians, wrapped to (-pi, pi].
-    pub target: Vec<f64>,
+    /// Compass heading, radians.
+    pub compass_rad: Vec<f64>,
+    /// Correction `reference - compass - offset`, radians in `[-pi, pi)`.
+    pub correction: Vec<f64>,
+    /// Reference heading in turns, `[0, 1)` (the paper network's target).
+    pub reference_turns: Vec<f64>,
+    /// Cross-validation fold of each sample, `0..CV_FOLDS`.
+    pub fold: Vec<usize>,
 }
 
 impl TrainData {
     /// Number of samples.
     pub fn len(&self) -> usize {
-        self.cos.len()
+        self.compass_rad.len()
     }
 
     /// True when there are no samples.
     pub fn is_empty(&self) -> bool {
-        self.cos.is_empty()
+        self.compass_rad.is_empty()
     }
 }
 
 /// What the trainer needs to know from the configuration.
 #[derive(Debug, Clone)]
 pub struct TrainSettings {
-    /// Hidden neurons.
+    /// The model to train.
+    pub model: ModelKind,
+    /// Hidden neurons of the networks.
     pub hidden: usize,
+    /// Order of the harmonic model.
+    pub harmonic_order: usize,
     /// Seeded restarts (at least 1).
     pub restarts: usize,
     /// Levenberg-Marquardt iterations per restart and per reweighting round.
@@ -63,61 +71,204 @@ pub struct TrainSettings {
     pub robust: bool,
     /// Seed of the restarts.
     pub seed: u64,
+    /// The offset the corrections were centred on, degrees.
+    pub offset_deg: f64,
 }
 
-/// A trained network and what training learned about the samples.
+/// A trained model and what training learned about the samples.
 #[derive(Debug, Clone)]
 pub struct TrainOutcome {
-    /// The network.
-    pub network: Network,
+    /// The model.
+    pub correction: Correction,
     /// Final weight of each sample in `[0, 1]`; 0 marks a rejected sample.
     pub weights: Vec<f64>,
     /// Robust noise scale of the residuals, radians.
     pub sigma: f64,
-    /// Levenberg-Marquardt iterations, all restarts and rounds together.
+    /// Optimiser iterations (LM steps or least-squares solves), all together.
     pub iterations: usize,
+    /// Cross-validated RMS error over the kept samples, degrees.
+    pub cv_rms_deg: f64,
 }
+
+/// Number of cross-validation folds.
+pub const CV_FOLDS: usize = 5;
 
 /// Smallest noise scale the robust weights assume (radians, ~0.006 deg):
 /// noise-free data would otherwise make the Tukey cut reject model error.
 const SIGMA_FLOOR: f64 = 1e-4;
 /// Order of the robust harmonic pre-fit.
 const PREFIT_ORDER: usize = 6;
-/// Levenberg-Marquardt stops when an accepted step lowers the loss by less
-/// than this (units: one sample's squared normalised residual).
-const LOSS_TOLERANCE: f64 = 1e-2;
 /// Iterations each restart gets before the best one is run to convergence.
 const SCREEN_ITERATIONS: usize = 15;
-/// Tukey's constant for the network's reweighting rounds, in noise sigmas.
-/// The textbook 4.685 (95 % efficiency on pure Gaussian noise) keeps the
-/// small disturbances, which offset a stretch of headings by two to four
-/// sigmas and bend the fit; 3.0 rejects them. On the paper's protocol it
-/// cuts the noise-free error at 25 % disturbed data from 0.52 to 0.36
+/// Tukey's constant for the reweighting rounds, in noise sigmas. The
+/// textbook 4.685 (95 % efficiency on pure Gaussian noise) keeps the small
+/// disturbances, which offset a stretch of headings by two to four sigmas
+/// and bend the fit; 3.0 rejects them. On the paper's protocol it cuts the
+/// network's noise-free error at 25 % disturbed data from 0.52 to 0.36
 /// degrees for a loss of 0.006 at 6.25 % (`examples/paper_tables`).
 const REJECT_C: f64 = 3.0;
-/// Most samples the restarts see (see [`Active::strided`]).
+/// Most samples the restarts see (see [`Problem::strided`]).
 const RESTART_SAMPLES: usize = 2000;
 /// Tukey reweighting rounds after the restarts.
 const REWEIGHT_ROUNDS: usize = 4;
+/// Levenberg-Marquardt iterations of a cross-validation refit.
+const CV_ITERATIONS: usize = 30;
 
-/// Trains a network on `data`. Errors carry a human-readable reason.
+/// Trains the configured model on `data`. Errors carry a human-readable reason.
 pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> {
     let n = data.len();
+    let (sin, cos): (Vec<f64>, Vec<f64>) = data.compass_rad.iter().map(|x| x.sin_cos()).unzip();
     let order = PREFIT_ORDER.min(n.saturating_sub(1) / 4).max(1);
-    let prefit = harmonic::fit_robust(&data.cos, &data.sin, &data.target, order, SIGMA_FLOOR)
+    let prefit = harmonic::fit_robust(&cos, &sin, &data.correction, order, TUKEY_C, SIGMA_FLOOR)
         .ok_or("the harmonic pre-fit is singular (too few distinct headings)")?;
-    let mut sigma = prefit.sigma;
-    let mut weights = if s.robust {
-        prefit.weights
-    } else {
-        vec![1.0; n]
+    let start = Start {
+        weights: if s.robust {
+            prefit.weights
+        } else {
+            vec![1.0; n]
+        },
+        sigma: prefit.sigma,
+        iterations: prefit.rounds,
     };
+    let outcome = match s.model {
+        ModelKind::Network => {
+            let features = Features {
+                inputs: 2,
+                f1: &cos,
+                f2: &sin,
+                target: &data.correction,
+                wrap: wrap_pi,
+                unit_deg: 1f64.to_degrees(),
+            };
+            let fitted = fit_mlp(&features, start, s, periodic_start)?;
+            let cv = cross_validate_mlp(&features, &fitted, s, &data.fold);
+            let network = Network::from_params(s.hidden, &fitted.theta);
+            fitted.into_outcome(
+                Correction::Network {
+                    offset_deg: s.offset_deg,
+                    network,
+                },
+                cv,
+            )
+        }
+        ModelKind::PaperNetwork => {
+            let x: Vec<f64> = data
+                .compass_rad
+                .iter()
+                .map(|r| r / std::f64::consts::TAU)
+                .collect();
+            let x: Vec<f64> = x.iter().map(|t| t.rem_euclid(1.0)).collect();
+            let features = Features {
+                inputs: 1,
+                f1: &x,
+                f2: &x,
+                target: &data.reference_turns,
+                wrap: |t| t - t.round(),
+                unit_deg: 360.0,
+            };
+            // The paper's targets are headings, not corrections: their noise
+            // scale in turns is the pre-fit's in radians over 2 pi.
+            let start = Start {
+                sigma: start.sigma / std::f64::consts::TAU,
+                ..start
+            };
+            let fitted = fit_mlp(&features, start, s, scalar_start)?;
+            let cv = cross_validate_mlp(&features, &fitted, s, &data.fold);
+            let network = ScalarNetwork::from_params(s.hidden, &fitted.theta);
+            fitted.into_outcome(Correction::PaperNetwork { network }, cv)
+        }
+        ModelKind::Harmonic => fit_harmonic(&cos, &sin, data, start, s)?,
+    };
+    outcome
+        .correction
+        .validate()
+        .map_err(|e| format!("the fit produced an unusable model: {e}"))?;
+    Ok(outcome)
+}
 
-    let decay = decay_vector(s.hidden, s.weight_decay);
+/// Sample weights and noise scale a fit starts from.
+#[derive(Debug, Clone)]
+struct Start {
+    weights: Vec<f64>,
+    sigma: f64,
+    iterations: usize,
+}
+
+/// A network's inputs and targets, and how its residuals wrap.
+struct Features<'a> {
+    inputs: usize,
+    f1: &'a [f64],
+    f2: &'a [f64],
+    target: &'a [f64],
+    /// Wraps a residual in target units onto the circle.
+    wrap: fn(f64) -> f64,
+    /// Degrees per target unit.
+    unit_deg: f64,
+}
+
+impl Features<'_> {
+    fn problem(&self, weights: &[f64], sigma: f64, keep: impl Fn(usize) -> bool) -> Problem {
+        Problem::new(
+            self.inputs,
+            (self.f1, self.f2),
+            self.target,
+            weights,
+            sigma,
+            keep,
+        )
+    }
+
+    fn residual(&self, theta: &[f64], hidden: usize, i: usize) -> f64 {
+        (self.wrap)(
+            self.target[i] - lm::predict(theta, self.inputs, hidden, self.f1[i], self.f2[i]),
+        )
+    }
+}
+
+/// A fitted network's flat weights and the state of its samples.
+struct FittedMlp {
+    theta: Vec<f64>,
+    weights: Vec<f64>,
+    sigma: f64,
+    iterations: usize,
+}
+
+impl FittedMlp {
+    fn into_outcome(self, correction: Correction, cv_rms_deg: f64) -> TrainOutcome {
+        TrainOutcome {
+            correction,
+            weights: self.weights,
+            sigma: self.sigma,
+            iterations: self.iterations,
+            cv_rms_deg,
+        }
+    }
+}
+
+/// Per-weight decay: every weight but the output bias (the last one).
+fn decay_vector(count: usize, weight_decay: f64) -> Vec<f64> {
+    let mut d = vec![weight_decay; count];
+    d[count - 1] = 0.0;
+    d
+}
+
+/// Restarts, refinement and Tukey reweighting of a network.
+fn fit_mlp(
+    f: &Features,
+    start: Start,
+    s: &TrainSettings,
+    initial: fn(usize, usize, &mut Rng) -> Vec<f64>,
+) -> Result<FittedMlp, String> {
+    let n = f.target.len();
+    let h = s.hidden;
+    let Start {
+        mut weights,
+        mut sigma,
+        mut iterations,
+    } = start;
+    let decay = decay_vector(lm::param_count(f.inputs, h), s.weight_decay);
     let mut rng = Rng::new(s.seed);
-    let mut iterations = 0;
-    let mut best: Option<(Vec<f64>, f64)> = None;
-    let active = Active::new(data, &weights, sigma);
+    let active = f.problem(&weights, sigma, |_| true);
     // Restarts run on an evenly strided subset of a large data set, so their
     // cost does not grow with it; the winner is then refined on everything.
     let subset = active.strided(RESTART_SAMPLES);
@@ -128,33 +279,31 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
     } else {
         s.max_iterations
     };
+    let mut best: Option<(Vec<f64>, f64)> = None;
     for restart in 0..s.restarts.max(1) {
-        let mut theta = initial_params(s.hidden, restart, &mut rng);
-        fit_output_layer(&mut theta, s.hidden, &subset, s.weight_decay);
-        let (obj, its) = levenberg_marquardt(&mut theta, s.hidden, &subset, &decay, screen);
+        let mut theta = initial(h, restart, &mut rng);
+        lm::fit_output_layer(&mut theta, h, &subset, s.weight_decay);
+        let (loss, its) = lm::levenberg_marquardt(&mut theta, h, &subset, &decay, screen);
         iterations += its;
-        if obj.is_finite() && best.as_ref().is_none_or(|(_, b)| obj < *b) {
-            best = Some((theta, obj));
+        if loss.is_finite() && best.as_ref().is_none_or(|(_, b)| loss < *b) {
+            best = Some((theta, loss));
         }
     }
     let (mut theta, _) = best.ok_or("no restart reached a finite loss")?;
     if screen < s.max_iterations {
-        let (_, its) = levenberg_marquardt(&mut theta, s.hidden, &subset, &decay, s.max_iterations);
-        iterations += its;
+        iterations += lm::levenberg_marquardt(&mut theta, h, &subset, &decay, s.max_iterations).1;
     }
     if subset.len() < active.len() {
-        let (_, its) = levenberg_marquardt(&mut theta, s.hidden, &active, &decay, s.max_iterations);
-        iterations += its;
+        iterations += lm::levenberg_marquardt(&mut theta, h, &active, &decay, s.max_iterations).1;
     }
 
     if s.robust {
         let mut residuals = vec![0.0; n];
         for _ in 0..REWEIGHT_ROUNDS {
-            let net = Network::from_params(s.hidden, &theta);
-            for i in 0..n {
-                residuals[i] = data.target[i] - net.eval(data.cos[i], data.sin[i]);
+            for (i, r) in residuals.iter_mut().enumerate() {
+                *r = f.residual(&theta, h, i);
             }
-            sigma = mad_sigma(&residuals, SIGMA_FLOOR);
+            sigma = mad_sigma(&residuals, SIGMA_FLOOR.to_degrees() / f.unit_deg);
             let mut change = 0.0f64;
             for i in 0..n {
                 let w = tukey_weight(residuals[i], REJECT_C * sigma);
@@ -164,85 +313,57 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
             if change < 1e-3 {
                 break;
             }
-            let active = Active::new(data, &weights, sigma);
-            let (_, its) =
-                levenberg_marquardt(&mut theta, s.hidden, &active, &decay, s.max_iterations);
-            iterations += its;
+            let active = f.problem(&weights, sigma, |_| true);
+            iterations +=
+                lm::levenberg_marquardt(&mut theta, h, &active, &decay, s.max_iterations).1;
         }
     }
-
-    let network = Network::from_params(s.hidden, &theta);
-    if network.validate().is_err() {
+    if !theta.iter().all(|x| x.is_finite()) {
         return Err("the optimiser produced non-finite weights".into());
     }
-    Ok(TrainOutcome {
-        network,
+    Ok(FittedMlp {
+        theta,
         weights,
         sigma,
         iterations,
     })
 }
 
-/// The samples with non-zero weight, each with its row scale
-/// `sqrt(weight) / sigma`, so the data term is `sum (scale * residual)^2`.
-struct Active {
-    cos: Vec<f64>,
-    sin: Vec<f64>,
-    target: Vec<f64>,
-    scale: Vec<f64>,
-}
-
-impl Active {
-    fn new(data: &TrainData, weights: &[f64], sigma: f64) -> Self {
-        let mut a = Active {
-            cos: vec![],
-            sin: vec![],
-            target: vec![],
-            scale: vec![],
-        };
-        for i in 0..data.len() {
-            if weights[i] > 0.0 {
-                a.cos.push(data.cos[i]);
-                a.sin.push(data.sin[i]);
-                a.target.push(data.target[i]);
-                a.scale.push(weights[i].sqrt() / sigma);
-            }
+/// Cross-validated RMS (degrees) of a fitted network over the kept samples:
+/// each fold is refitted, warm-started from the final weights, without its
+/// samples, and predicts them.
+fn cross_validate_mlp(f: &Features, fitted: &FittedMlp, s: &TrainSettings, fold: &[usize]) -> f64 {
+    let decay = decay_vector(fitted.theta.len(), s.weight_decay);
+    let (mut sum, mut count) = (0.0, 0usize);
+    for k in 0..CV_FOLDS {
+        let held_out: Vec<usize> = (0..fold.len())
+            .filter(|&i| fold[i] == k && fitted.weights[i] > 0.0)
+            .collect();
+        if held_out.is_empty() {
+            continue;
         }
-        a
-    }
-
-    fn len(&self) -> usize {
-        self.cos.len()
-    }
-
-    /// Every k-th sample, with rows scaled by `sqrt(k)` so the data term
-    /// keeps its weight against the decay; at most about `max` samples.
-    fn strided(&self, max: usize) -> Active {
-        let k = self.len().div_ceil(max.max(1)).max(1);
-        let factor = (k as f64).sqrt();
-        let pick = |v: &[f64], f: f64| v.iter().step_by(k).map(|x| x * f).collect();
-        Active {
-            cos: pick(&self.cos, 1.0),
-            sin: pick(&self.sin, 1.0),
-            target: pick(&self.target, 1.0),
-            scale: pick(&self.scale, factor),
+        let train = f.problem(&fitted.weights, fitted.sigma, |i| fold[i] != k);
+        let mut theta = fitted.theta.clone();
+        lm::levenberg_marquardt(&mut theta, s.hidden, &train, &decay, CV_ITERATIONS);
+        for &i in &held_out {
+            let r = f.residual(&theta, s.hidden, i) * f.unit_deg;
+            sum += r * r;
+            count += 1;
         }
     }
+    if count == 0 {
+        0.0
+    } else {
+        (sum / count as f64).sqrt()
+    }
 }
 
-/// Per-weight decay: every weight but the output bias.
-fn decay_vector(hidden: usize, weight_decay: f64) -> Vec<f64> {
-    let mut d = vec![weight_decay; Network::weight_count(hidden)];
-    d[4 * hidden] = 0.0;
-    d
-}
-
-/// Start of restart `r`: restart 0 spreads the neurons' preferred headings
-/// evenly round the circle; the others draw them at random.
-fn initial_params(hidden: usize, restart: usize, rng: &mut Rng) -> Vec<f64> {
+/// Restart `r` of the periodic network: restart 0 spreads the neurons'
+/// preferred headings evenly round the circle; the others draw them.
+fn periodic_start(hidden: usize, restart: usize, rng: &mut Rng) -> Vec<f64> {
     let h = hidden;
-    let mut p = vec![0.0; Network::weight_count(h)];
-    let tau = 2.0 * std::f64::consts::PI;
+    let mut p = vec![0.0; lm::param_count(2, h)];
+    let tau = std::f64::consts::TAU;
     for k in 0..h {
         let (phase, gain, bias) = if restart == 0 {
             (tau * k as f64 / h as f64, 2.0, 0.0)
@@ -260,225 +381,183 @@ fn initial_params(hidden: usize, restart: usize, rng: &mut Rng) -> Vec<f64> {
     p
 }
 
-/// Given the hidden layer, the output layer is linear: solve it by weighted
-/// ridge least squares, so every restart starts from a sensible fit.
-fn fit_output_layer(theta: &mut [f64], hidden: usize, a: &Active, weight_decay: f64) {
+/// Restart `r` of the scalar (paper) network: steps spread over [0, 1).
+fn scalar_start(hidden: usize, restart: usize, rng: &mut Rng) -> Vec<f64> {
     let h = hidden;
-    let q = h + 1;
-    let mut m = DMatrix::<f64>::zeros(q, q);
-    let mut rhs = DVector::<f64>::zeros(q);
-    let mut z = vec![0.0; q];
-    for i in 0..a.len() {
-        for k in 0..h {
-            z[k] = logsig(theta[k] * a.cos[i] + theta[h + k] * a.sin[i] + theta[2 * h + k]);
-        }
-        z[h] = 1.0;
-        let w = a.scale[i] * a.scale[i];
-        for r in 0..q {
-            rhs[r] += w * z[r] * a.target[i];
-            for c in 0..=r {
-                m[(r, c)] += w * z[r] * z[c];
-            }
-        }
+    let mut p = vec![0.0; lm::param_count(1, h)];
+    for k in 0..h {
+        let (centre, gain) = if restart == 0 {
+            ((k as f64 + 0.5) / h as f64, 2.0 * h as f64)
+        } else {
+            (rng.uniform(), rng.range(h as f64, 3.0 * h as f64))
+        };
+        p[k] = gain;
+        p[h + k] = -gain * centre;
     }
-    for r in 0..q {
-        for c in 0..r {
-            m[(c, r)] = m[(r, c)];
-        }
-        m[(r, r)] += if r < h { weight_decay } else { 1e-9 };
-    }
-    if let Some(ch) = m.cholesky() {
-        let x = ch.solve(&rhs);
-        theta[3 * h..3 * h + q].copy_from_slice(x.as_slice());
-    }
+    p
 }
 
-/// Forward pass: hidden activations into `z` (row-major, `H` per sample)
-/// and weighted residuals `scale * (target - f)` into `r`. Returns the data
-/// term `sum r^2`.
-fn forward(theta: &[f64], h: usize, a: &Active, z: &mut [f64], r: &mut DVector<f64>) -> f64 {
-    let (wc, rest) = theta.split_at(h);
-    let (ws, rest) = rest.split_at(h);
-    let (b, rest) = rest.split_at(h);
-    let (v, c) = rest.split_at(h);
-    let mut sum = 0.0;
-    for i in 0..a.len() {
-        let (ci, si) = (a.cos[i], a.sin[i]);
-        let zi = &mut z[i * h..(i + 1) * h];
-        let mut f = c[0];
-        for k in 0..h {
-            zi[k] = logsig(wc[k] * ci + ws[k] * si + b[k]);
-            f += v[k] * zi[k];
-        }
-        let ri = a.scale[i] * (a.target[i] - f);
-        r[i] = ri;
-        sum += ri * ri;
-    }
-    sum
-}
-
-/// Weighted Jacobian of the output by back-propagation, from the
-/// activations of the last forward pass at `theta`.
-fn jacobian(theta: &[f64], h: usize, a: &Active, z: &[f64], jac: &mut DMatrix<f64>) {
-    let v = &theta[3 * h..4 * h];
-    for i in 0..a.len() {
-        let (ci, si, sc) = (a.cos[i], a.sin[i], a.scale[i]);
-        let zi = &z[i * h..(i + 1) * h];
-        for k in 0..h {
-            let d = sc * v[k] * zi[k] * (1.0 - zi[k]);
-            jac[(i, k)] = d * ci;
-            jac[(i, h + k)] = d * si;
-            jac[(i, 2 * h + k)] = d;
-            jac[(i, 3 * h + k)] = sc * zi[k];
-        }
-        jac[(i, 4 * h)] = sc;
-    }
-}
-
-fn penalty(theta: &[f64], decay: &[f64]) -> f64 {
-    theta.iter().zip(decay).map(|(t, d)| d * t * t).sum()
-}
-
-/// Minimises `sum (scale * (target - f))^2 + sum decay_j theta_j^2` from the
-/// given start. Returns the final loss and the iterations taken.
-fn levenberg_marquardt(
-    theta: &mut [f64],
-    h: usize,
-    a: &Active,
-    decay: &[f64],
-    max_iterations: usize,
-) -> (f64, usize) {
-    let n = a.len();
-    let p = theta.len();
-    let mut jac = DMatrix::<f64>::zeros(n, p);
-    let mut r = DVector::<f64>::zeros(n);
-    let mut z = vec![0.0; n * h];
-    let mut r_trial = DVector::<f64>::zeros(n);
-    let mut z_trial = vec![0.0; n * h];
-    let mut loss = forward(theta, h, a, &mut z, &mut r) + penalty(theta, decay);
-    let mut mu = 1e-3;
-    let mut nu = 2.0;
-    let mut trial = vec![0.0; p];
-    let mut iterations = 0;
-    while iterations < max_iterations {
-        iterations += 1;
-        jacobian(theta, h, a, &z, &mut jac);
-        // J^T J through the blocked matrix product (matrixmultiply): it is
-        // most of the cost of an iteration.
-        let jt = jac.transpose();
-        let mut normal = &jt * &jac;
-        let mut grad = &jt * &r;
-        for j in 0..p {
-            normal[(j, j)] += decay[j];
-            grad[j] -= decay[j] * theta[j];
-        }
-        // Nielsen's damping update: shrink mu by how well the quadratic model
-        // predicted the gain, grow it geometrically on a failed step.
-        let mut accepted = None;
-        while mu < 1e12 {
-            let mut damped = normal.clone();
-            for j in 0..p {
-                damped[(j, j)] += mu * (normal[(j, j)] + 1e-12);
-            }
-            let Some(ch) = damped.cholesky() else {
-                mu *= nu;
-                nu *= 2.0;
-                continue;
-            };
-            let step = ch.solve(&grad);
-            let mut predicted = 0.0;
-            for j in 0..p {
-                trial[j] = theta[j] + step[j];
-                predicted += step[j] * (grad[j] + mu * (normal[(j, j)] + 1e-12) * step[j]);
-            }
-            let trial_loss =
-                forward(&trial, h, a, &mut z_trial, &mut r_trial) + penalty(&trial, decay);
-            if trial_loss.is_finite() && trial_loss < loss {
-                let rho = (loss - trial_loss) / predicted.max(f64::MIN_POSITIVE);
-                mu *= (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
-                mu = mu.max(1e-12);
-                nu = 2.0;
-                accepted = Some(trial_loss);
-                break;
-            }
-            mu *= nu;
-            nu *= 2.0;
-        }
-        let Some(new_loss) = accepted else { break };
-        theta.copy_from_slice(&trial);
-        std::mem::swap(&mut z, &mut z_trial);
-        std::mem::swap(&mut r, &mut r_trial);
-        let improvement = loss - new_loss;
-        loss = new_loss;
-        // The data term is in units of squared noise sigmas: once a step
-        // gains less than a hundredth of one, or a ten-thousandth of the
-        // loss (far below the loss's own sampling noise of about
-        // sqrt(2 n)), the fit has settled.
-        if improvement < LOSS_TOLERANCE.max(1e-4 * loss) {
-            break;
+/// The harmonic model: robust (or plain) weighted least squares, and its
+/// cross-validation by refitting without each fold.
+fn fit_harmonic(
+    cos: &[f64],
+    sin: &[f64],
+    data: &TrainData,
+    start: Start,
+    s: &TrainSettings,
+) -> Result<TrainOutcome, String> {
+    let order = s.harmonic_order;
+    let singular = "the harmonic fit is singular (too few distinct headings for its order)";
+    let (harmonic, weights, sigma, iterations) = if s.robust {
+        let fit = harmonic::fit_robust(cos, sin, &data.correction, order, REJECT_C, SIGMA_FLOOR)
+            .ok_or(singular)?;
+        (
+            fit.harmonic,
+            fit.weights,
+            fit.sigma,
+            start.iterations + fit.rounds,
+        )
+    } else {
+        let fit = harmonic::fit_weighted(cos, sin, &data.correction, &start.weights, order)
+            .ok_or(singular)?;
+        (fit, start.weights, start.sigma, start.iterations + 1)
+    };
+    let residual = |h: &Harmonic, i: usize| wrap_pi(data.correction[i] - h.eval(cos[i], sin[i]));
+    let (mut sum, mut count) = (0.0, 0usize);
+    for k in 0..CV_FOLDS {
+        let w: Vec<f64> = (0..data.len())
+            .map(|i| if data.fold[i] == k { 0.0 } else { weights[i] })
+            .collect();
+        let Some(fold_fit) = harmonic::fit_weighted(cos, sin, &data.correction, &w, order) else {
+            continue;
+        };
+        for i in (0..data.len()).filter(|&i| data.fold[i] == k && weights[i] > 0.0) {
+            sum += residual(&fold_fit, i).to_degrees().powi(2);
+            count += 1;
         }
     }
-    (loss, iterations)
+    let sigma = if s.robust {
+        sigma
+    } else {
+        let r: Vec<f64> = (0..data.len()).map(|i| residual(&harmonic, i)).collect();
+        mad_sigma(&r, SIGMA_FLOOR)
+    };
+    Ok(TrainOutcome {
+        correction: Correction::Harmonic {
+            offset_deg: s.offset_deg,
+            harmonic,
+        },
+        weights,
+        sigma,
+        iterations,
+        cv_rms_deg: if count == 0 {
+            0.0
+        } else {
+            (sum / count as f64).sqrt()
+        },
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::TAU;
 
     fn data_from(f: impl Fn(f64) -> f64, n: usize) -> TrainData {
         let mut d = TrainData::default();
         for i in 0..n {
-            let x = i as f64 / n as f64 * 2.0 * std::f64::consts::PI;
-            d.cos.push(x.cos());
-            d.sin.push(x.sin());
-            d.target.push(f(x));
+            let x = i as f64 / n as f64 * TAU;
+            d.compass_rad.push(x);
+            d.correction.push(f(x));
+            d.reference_turns.push(((x + f(x)) / TAU).rem_euclid(1.0));
+            d.fold.push((i * 36 / n) % CV_FOLDS);
         }
         d
     }
 
-    fn settings() -> TrainSettings {
+    fn settings(model: ModelKind) -> TrainSettings {
         TrainSettings {
+            model,
             hidden: 12,
+            harmonic_order: 4,
             restarts: 2,
             max_iterations: 200,
             weight_decay: 1e-3,
             robust: true,
             seed: 1,
+            offset_deg: 0.0,
+        }
+    }
+
+    fn correction_at(c: &Correction, x: f64) -> f64 {
+        c.eval_deg(x.to_degrees()).0.to_radians()
+    }
+
+    #[test]
+    fn every_model_fits_a_smooth_periodic_correction() {
+        let f = |x: f64| 0.3 * x.sin() + 0.1 * (2.0 * x).cos() - 0.05;
+        let d = data_from(f, 400);
+        for (model, tol) in [(ModelKind::Network, 2e-3), (ModelKind::Harmonic, 1e-9)] {
+            let out = fit(&d, &settings(model)).unwrap();
+            for i in 0..d.len() {
+                let got = correction_at(&out.correction, d.compass_rad[i]);
+                assert!((got - d.correction[i]).abs() < tol, "{model:?}: {got} vs {}", d.correction[i]);
+            }
+            assert!(out.iterations > 0);
+            assert!(out.cv_rms_deg < 0.5, "{model:?}: cv {}", out.cv_rms_deg);
         }
     }
 
     #[test]
-    fn fits_a_smooth_periodic_function() {
-        let f = |x: f64| 0.3 * x.sin() + 0.1 * (2.0 * x).cos() - 0.05;
-        let d = data_from(f, 400);
-        let out = fit(&d, &settings()).unwrap();
+    fn the_paper_network_breaks_at_the_seam() {
+        // A constant correction of 40 degrees: the true heading as a function
+        // of the compass heading jumps from 360 to 0 at compass 320. With
+        // noisy compass headings, samples near the jump have targets near 0
+        // and near 1 turn, and least squares averages them.
+        let mut d = data_from(|_| 40f64.to_radians(), 720);
+        let mut rng = Rng::new(3);
         for i in 0..d.len() {
-            let got = out.network.eval(d.cos[i], d.sin[i]);
-            assert!((got - d.target[i]).abs() < 2e-3, "{got} vs {}", d.target[i]);
+            let noise = 1.5f64.to_radians() * rng.normal();
+            d.compass_rad[i] = (d.compass_rad[i] + noise).rem_euclid(TAU);
+            d.correction[i] -= noise;
         }
-        assert!(out.iterations > 0);
+        let s = TrainSettings {
+            robust: false,
+            weight_decay: 0.0,
+            ..settings(ModelKind::PaperNetwork)
+        };
+        let out = fit(&d, &s).unwrap();
+        let err = |x_deg: f64| {
+            let (corr, _) = out.correction.eval_deg(x_deg);
+            crate::angle::wrap_180(corr - 40.0).abs()
+        };
+        assert!(err(100.0) < 2.0, "far from the seam it fits: {}", err(100.0));
+        let worst = (0..400).map(|k| err(300.0 + k as f64 * 0.1)).fold(0.0, f64::max);
+        assert!(worst > 20.0, "at the seam it cannot: {worst}");
     }
 
     #[test]
     fn is_deterministic() {
         let d = data_from(|x| 0.2 * (x + 0.3).sin(), 200);
-        let a = fit(&d, &settings()).unwrap();
-        let b = fit(&d, &settings()).unwrap();
-        assert_eq!(a.network, b.network);
+        let a = fit(&d, &settings(ModelKind::Network)).unwrap();
+        let b = fit(&d, &settings(ModelKind::Network)).unwrap();
+        assert_eq!(a.correction, b.correction);
         assert_eq!(a.iterations, b.iterations);
+        assert_eq!(a.cv_rms_deg.to_bits(), b.cv_rms_deg.to_bits());
     }
 
     #[test]
     fn rejects_a_disturbed_stretch() {
         let f = |x: f64| 0.3 * x.sin();
         let mut d = data_from(f, 480);
-        for t in d.target.iter_mut().skip(200).take(15) {
+        for t in d.correction.iter_mut().skip(200).take(15) {
             *t += 0.4;
         }
-        let out = fit(&d, &settings()).unwrap();
-        assert!(out.weights[200..215].iter().all(|&w| w == 0.0));
-        let got = out.network.eval(d.cos[207], d.sin[207]);
-        let want = f(207.0 / 480.0 * 2.0 * std::f64::consts::PI);
-        assert!((got - want).abs() < 5e-3, "{got} vs {want}");
+        for model in [ModelKind::Network, ModelKind::Harmonic] {
+            let out = fit(&d, &settings(model)).unwrap();
+            assert!(out.weights[200..215].iter().all(|&w| w == 0.0), "{model:?}");
+            let got = correction_at(&out.correction, d.compass_rad[207]);
+            assert!((got - f(d.compass_rad[207])).abs() < 5e-3, "{model:?}: {got}");
+        }
     }
 }

@@ -137,7 +137,7 @@ fn same_samples_and_seed_give_bit_identical_models() {
         );
     }
     let (c, _) = train(6);
-    assert_ne!(a.model().unwrap().network(), c.model().unwrap().network());
+    assert_ne!(a.model().unwrap().correction(), c.model().unwrap().correction());
 }
 
 #[test]
@@ -397,7 +397,10 @@ fn concurrent_saves_to_one_path_never_corrupt_it() {
 #[test]
 fn io_errors_name_the_file() {
     match Calibrator::load("/nonexistent/magcal-model.json") {
-        Err(e @ Error::Io(_)) => assert!(e.to_string().contains("/nonexistent/magcal-model.json"), "{e}"),
+        Err(e @ Error::Io(_)) => assert!(
+            e.to_string().contains("/nonexistent/magcal-model.json"),
+            "{e}"
+        ),
         other => panic!("{other:?}"),
     }
 }

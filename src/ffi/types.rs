@@ -1,6 +1,6 @@
 //! The C views of [`Config`] and [`TrainReport`], and their conversions.
 
-use crate::config::Config;
+use crate::config::{Config, ModelKind};
 use crate::error::Error;
 use crate::report::TrainReport;
 
@@ -27,6 +27,30 @@ pub struct MagcalConfig {
     /// 1: robust loss that rejects disturbed samples (default); 0: plain
     /// least squares as in the paper. Other values are invalid.
     pub robust: u32,
+    /// The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`
+    /// or `MAGCAL_MODEL_PAPER_NETWORK`. Other values are invalid.
+    pub model: u32,
+    /// Order of the harmonic model, 1..=32 (default 4).
+    pub harmonic_order: u32,
+}
+
+/// The default model: a robust, regularised logsig network on (cos h, sin h).
+pub const MAGCAL_MODEL_NETWORK: u32 = 0;
+/// A harmonic series of order `harmonic_order`, the classical deviation
+/// card; order 2 with `robust = 0` is Bowditch's five-coefficient model.
+/// Needs fewer samples than the network.
+pub const MAGCAL_MODEL_HARMONIC: u32 = 1;
+/// The paper's literal network (scalar heading in, scalar heading out); with
+/// `robust = 0` and `weight_decay = 0` it is the paper's method, seam at
+/// 0/360 included. For comparison, not for use.
+pub const MAGCAL_MODEL_PAPER_NETWORK: u32 = 2;
+
+fn model_code(m: ModelKind) -> u32 {
+    match m {
+        ModelKind::Network => MAGCAL_MODEL_NETWORK,
+        ModelKind::Harmonic => MAGCAL_MODEL_HARMONIC,
+        ModelKind::PaperNetwork => MAGCAL_MODEL_PAPER_NETWORK,
+    }
 }
 
 impl From<&Config> for MagcalConfig {
@@ -40,6 +64,8 @@ impl From<&Config> for MagcalConfig {
             weight_decay: c.weight_decay,
             max_gap_deg: c.max_gap_deg,
             robust: c.robust as u32,
+            model: model_code(c.model),
+            harmonic_order: c.harmonic_order,
         }
     }
 }
@@ -57,6 +83,16 @@ impl TryFrom<&MagcalConfig> for Config {
                 )))
             }
         };
+        let model = match c.model {
+            MAGCAL_MODEL_NETWORK => ModelKind::Network,
+            MAGCAL_MODEL_HARMONIC => ModelKind::Harmonic,
+            MAGCAL_MODEL_PAPER_NETWORK => ModelKind::PaperNetwork,
+            v => {
+                return Err(Error::InvalidArgument(format!(
+                    "model must be 0, 1 or 2, got {v}"
+                )))
+            }
+        };
         let config = Config {
             hidden_neurons: c.hidden_neurons,
             seed: c.seed,
@@ -66,6 +102,8 @@ impl TryFrom<&MagcalConfig> for Config {
             weight_decay: c.weight_decay,
             max_gap_deg: c.max_gap_deg,
             robust,
+            model,
+            harmonic_order: c.harmonic_order,
         };
         config.validate()?;
         Ok(config)
@@ -91,6 +129,10 @@ pub struct MagcalReport {
     /// Constant part of the correction (declination plus mounting offset),
     /// degrees in [-180, 180).
     pub offset_deg: f64,
+    /// Out-of-sample error estimate, degrees: the RMS error to expect from
+    /// corrected headings as noisy as the training data (cross-validation
+    /// over heading sectors; rejected samples not scored).
+    pub cv_rms_deg: f64,
 }
 
 impl From<&TrainReport> for MagcalReport {
@@ -103,6 +145,7 @@ impl From<&TrainReport> for MagcalReport {
             max_gap_deg: r.max_gap_deg,
             noise_deg: r.noise_deg,
             offset_deg: r.offset_deg,
+            cv_rms_deg: r.cv_rms_deg,
         }
     }
 }
