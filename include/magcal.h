@@ -253,6 +253,23 @@ MagcalStatus magcal_add_sample(struct MagcalCalibrator *cal,
                                double reference_heading_deg);
 
 /**
+ * Adds `n` (compass heading, reference heading) pairs in degrees, oldest
+ * first, as `n` calls of `magcal_add_sample` would. All or nothing: if any
+ * value is NaN or infinite, no sample is added. With `n == 0` both
+ * pointers may be NULL.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle used by no other thread during the
+ * call; `compass_deg` and `reference_deg` NULL or `n` readable doubles each.
+ */
+MagcalStatus magcal_add_samples(struct MagcalCalibrator *cal,
+                                const double *compass_deg,
+                                const double *reference_deg,
+                                size_t n);
+
+/**
  * Adds a raw magnetometer reading (body frame: x forward, y right, z down;
  * any unit) with roll and pitch in degrees and the reference heading. The
  * compass heading is computed as `magcal_compass_heading` does, and the

@@ -73,6 +73,27 @@ impl Calibrator {
         Ok(())
     }
 
+    /// Adds many (compass, reference) pairs at once, oldest first. All or
+    /// nothing: if any value is not finite, or the lengths differ, no
+    /// sample is added.
+    pub fn add_samples(&mut self, compass_deg: &[f64], reference_deg: &[f64]) -> Result<(), Error> {
+        if compass_deg.len() != reference_deg.len() {
+            return Err(Error::InvalidArgument(format!(
+                "{} compass headings but {} reference headings",
+                compass_deg.len(),
+                reference_deg.len()
+            )));
+        }
+        for (i, (&c, &r)) in compass_deg.iter().zip(reference_deg).enumerate() {
+            check_finite(&format!("compass_deg[{i}]"), c)?;
+            check_finite(&format!("reference_deg[{i}]"), r)?;
+        }
+        for (&c, &r) in compass_deg.iter().zip(reference_deg) {
+            self.add_sample(c, r)?;
+        }
+        Ok(())
+    }
+
     /// Adds a raw body-frame magnetometer reading (x forward, y right, z
     /// down; any unit) with its tilt and the reference heading. The compass
     /// heading is computed with eq. (1) and (2) and the levelled field kept.

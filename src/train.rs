@@ -501,7 +501,11 @@ mod tests {
             let out = fit(&d, &settings(model)).unwrap();
             for i in 0..d.len() {
                 let got = correction_at(&out.correction, d.compass_rad[i]);
-                assert!((got - d.correction[i]).abs() < tol, "{model:?}: {got} vs {}", d.correction[i]);
+                assert!(
+                    (got - d.correction[i]).abs() < tol,
+                    "{model:?}: {got} vs {}",
+                    d.correction[i]
+                );
             }
             assert!(out.iterations > 0);
             assert!(out.cv_rms_deg < 0.5, "{model:?}: cv {}", out.cv_rms_deg);
@@ -531,8 +535,14 @@ mod tests {
             let (corr, _) = out.correction.eval_deg(x_deg);
             crate::angle::wrap_180(corr - 40.0).abs()
         };
-        assert!(err(100.0) < 2.0, "far from the seam it fits: {}", err(100.0));
-        let worst = (0..400).map(|k| err(300.0 + k as f64 * 0.1)).fold(0.0, f64::max);
+        assert!(
+            err(100.0) < 2.0,
+            "far from the seam it fits: {}",
+            err(100.0)
+        );
+        let worst = (0..400)
+            .map(|k| err(300.0 + k as f64 * 0.1))
+            .fold(0.0, f64::max);
         assert!(worst > 20.0, "at the seam it cannot: {worst}");
     }
 
@@ -557,7 +567,10 @@ mod tests {
             let out = fit(&d, &settings(model)).unwrap();
             assert!(out.weights[200..215].iter().all(|&w| w == 0.0), "{model:?}");
             let got = correction_at(&out.correction, d.compass_rad[207]);
-            assert!((got - f(d.compass_rad[207])).abs() < 5e-3, "{model:?}: {got}");
+            assert!(
+                (got - f(d.compass_rad[207])).abs() < 5e-3,
+                "{model:?}: {got}"
+            );
         }
     }
 }

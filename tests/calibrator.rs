@@ -65,6 +65,27 @@ fn trains_and_corrects_across_the_seam() {
 }
 
 #[test]
+fn add_samples_is_all_or_nothing() {
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    cal.add_samples(&[1.0, 2.0, 370.0], &[3.0, 4.0, -5.0])
+        .unwrap();
+    let got: Vec<(f64, f64)> = cal
+        .samples()
+        .map(|s| (s.compass_deg, s.reference_deg))
+        .collect();
+    assert_eq!(got, vec![(1.0, 3.0), (2.0, 4.0), (10.0, 355.0)]);
+    assert!(matches!(
+        cal.add_samples(&[1.0, f64::NAN], &[1.0, 2.0]),
+        Err(Error::InvalidArgument(_))
+    ));
+    assert!(matches!(
+        cal.add_samples(&[1.0], &[1.0, 2.0]),
+        Err(Error::InvalidArgument(_))
+    ));
+    assert_eq!(cal.sample_count(), 3);
+}
+
+#[test]
 fn mag_samples_keep_their_levelled_field() {
     let mut cal = Calibrator::new(Config::default()).unwrap();
     // Level sensor, heading 90: body field (0, -H, Z).
@@ -137,7 +158,10 @@ fn same_samples_and_seed_give_bit_identical_models() {
         );
     }
     let (c, _) = train(6);
-    assert_ne!(a.model().unwrap().correction(), c.model().unwrap().correction());
+    assert_ne!(
+        a.model().unwrap().correction(),
+        c.model().unwrap().correction()
+    );
 }
 
 #[test]

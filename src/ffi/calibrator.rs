@@ -105,6 +105,41 @@ pub unsafe extern "C" fn magcal_add_sample(
     })
 }
 
+/// Adds `n` (compass heading, reference heading) pairs in degrees, oldest
+/// first, as `n` calls of `magcal_add_sample` would. All or nothing: if any
+/// value is NaN or infinite, no sample is added. With `n == 0` both
+/// pointers may be NULL.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle used by no other thread during the
+/// call; `compass_deg` and `reference_deg` NULL or `n` readable doubles each.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_add_samples(
+    cal: *mut MagcalCalibrator,
+    compass_deg: *const f64,
+    reference_deg: *const f64,
+    n: usize,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_mut(cal, "cal")?;
+        if n == 0 {
+            return Ok(());
+        }
+        if compass_deg.is_null() {
+            return Err(Failure::Null("compass_deg"));
+        }
+        if reference_deg.is_null() {
+            return Err(Failure::Null("reference_deg"));
+        }
+        let compass = std::slice::from_raw_parts(compass_deg, n);
+        let reference = std::slice::from_raw_parts(reference_deg, n);
+        cal.inner.add_samples(compass, reference)?;
+        Ok(())
+    })
+}
+
 /// Adds a raw magnetometer reading (body frame: x forward, y right, z down;
 /// any unit) with roll and pitch in degrees and the reference heading. The
 /// compass heading is computed as `magcal_compass_heading` does, and the

@@ -1151,6 +1151,29 @@ static void test_compass_heading(void) {
     }
 }
 
+/* magcal_add_samples: many pairs at once, all or nothing. */
+static void test_add_samples(void) {
+    MagcalCalibrator *cal = new_or_die(NULL);
+    double compass[3] = {1.0, 2.0, 370.0};
+    double reference[3] = {3.0, 4.0, -5.0};
+    double bad[2] = {1.0, 0.0};
+    uint32_t counts[MAGCAL_COVERAGE_BINS];
+    bad[1] = NAN;
+    CHECK_STATUS(magcal_add_samples(cal, compass, reference, 3), MAGCAL_STATUS_OK);
+    CHECK(magcal_sample_count(cal) == 3);
+    CHECK_STATUS(magcal_add_samples(cal, bad, reference, 2), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_STATUS(magcal_add_samples(cal, compass, bad, 2), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK(magcal_sample_count(cal) == 3); /* nothing added by the failed calls */
+    CHECK_STATUS(magcal_add_samples(cal, NULL, NULL, 0), MAGCAL_STATUS_OK);
+    CHECK_STATUS(magcal_add_samples(cal, NULL, reference, 1), MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_add_samples(cal, compass, NULL, 1), MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_add_samples(NULL, compass, reference, 1), MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_coverage(cal, counts, MAGCAL_COVERAGE_BINS), MAGCAL_STATUS_OK);
+    /* references 3, 4 and 355 (from -5) */
+    CHECK(counts[0] == 2 && counts[35] == 1);
+    magcal_free(cal);
+}
+
 int main(int argc, char **argv) {
     MagcalStatus st;
 
@@ -1177,6 +1200,7 @@ int main(int argc, char **argv) {
            g_report.offset_deg);
 
     test_version_and_status_names();
+    test_add_samples();
     test_config_and_new();
     test_null_handles_and_free();
     test_last_error_message();
