@@ -1,7 +1,8 @@
-//! The paper's Tables 1-3 on its own protocol (section 4): 6.25, 12.5 and
-//! 25 % of the training data disturbed, 10 seeded draws each.
+//! The paper's Tables 1-3 on its own protocol (section 4), the methods a
+//! navigation engineer would otherwise pick run beside magcal on the same
+//! draws, the harder cases beyond the paper's set-up, and the figures.
 //!
-//! `cargo run --release --example paper_tables`
+//! `cargo run --release --example paper_tables [figure_dir]`
 //!
 //! Each draw is scored on two fresh, disturbance-free test sets of 960
 //! random headings: one with the training noise (the paper's set-up) and one
@@ -10,8 +11,8 @@
 
 use std::time::Instant;
 
-use magcal::sim::{paper_draw, score, SimConfig};
-use magcal::{Calibrator, Config};
+use magcal::sim::{paper_draw, score, HeadingPattern, Scenario, Score, SimConfig};
+use magcal::{Calibrator, Config, Error, ModelKind, TrainReport};
 
 /// The paper's averages: (disturbed fraction, table, mean, RMS).
 const PAPER: [(f64, u32, f64, f64); 3] = [
@@ -20,16 +21,104 @@ const PAPER: [(f64, u32, f64, f64); 3] = [
     (0.25, 3, -0.855, 4.373),
 ];
 
-fn main() -> Result<(), magcal::Error> {
-    let started = Instant::now();
+/// The methods compared, by name and configuration.
+fn methods() -> Vec<(&'static str, Config)> {
+    vec![
+        ("magcal network (default)", Config::default()),
+        (
+            "robust harmonic, order 4",
+            Config {
+                model: ModelKind::Harmonic,
+                harmonic_order: 4,
+                ..Config::default()
+            },
+        ),
+        (
+            "Bowditch, order 2, least squares",
+            Config {
+                model: ModelKind::Harmonic,
+                harmonic_order: 2,
+                robust: false,
+                ..Config::default()
+            },
+        ),
+        (
+            "paper's 1-12-1 net, least squares",
+            Config {
+                model: ModelKind::PaperNetwork,
+                robust: false,
+                weight_decay: 0.0,
+                ..Config::default()
+            },
+        ),
+    ]
+}
+
+/// A trained calibrator with its report and score, or why it refused.
+struct Outcome {
+    result: Result<(Calibrator, TrainReport), Error>,
+    score: Option<Score>,
+}
+
+fn run(s: &Scenario, cfg: &SimConfig, config: &Config, test_seed: u64) -> Outcome {
+    let mut cal = match Calibrator::new(config.clone()) {
+        Ok(c) => c,
+        Err(e) => {
+            return Outcome {
+                result: Err(e),
+                score: None,
+            }
+        }
+    };
+    for x in &s.training {
+        if let Err(e) = cal.add_sample(x.compass_deg, x.reference_deg) {
+            return Outcome {
+                result: Err(e),
+                score: None,
+            };
+        }
+    }
+    match cal.train() {
+        Ok(report) => {
+            let sc = score(&s.errors, 960, cfg.noise_sd, test_seed, |c| {
+                cal.correct(c).unwrap_or(f64::NAN)
+            });
+            Outcome {
+                result: Ok((cal, report)),
+                score: Some(sc),
+            }
+        }
+        Err(e) => Outcome {
+            result: Err(e),
+            score: None,
+        },
+    }
+}
+
+/// Precision and recall of the rejected samples against the simulator's truth.
+fn precision_recall(s: &Scenario, cal: &Calibrator) -> (usize, usize, usize) {
+    let (mut hit, mut rejected, mut disturbed) = (0, 0, 0);
+    for (x, sample) in s.training.iter().zip(cal.samples()) {
+        rejected += sample.rejected as usize;
+        disturbed += x.disturbed as usize;
+        hit += (sample.rejected && x.disturbed) as usize;
+    }
+    (hit, rejected, disturbed)
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+fn paper_protocol() {
     for (fraction, table, paper_mean, paper_rms) in PAPER {
         let cfg = SimConfig::paper(fraction);
         println!(
-            "Table {table}: {:.2} % of the training data disturbed (magcal default model)",
+            "Table {table}: {:.2} % of the training data disturbed, magcal default model",
             fraction * 100.0
         );
         println!(
-            "  {:>4} {:>7} {:>7} {:>6} {:>6} {:>8} | {:>7} {:>7} | {:>7} {:>6} | {:>8}",
+            "  {:>4} {:>7} {:>7} {:>6} {:>6} {:>8} | {:>7} {:>7} | {:>6} {:>6} {:>6} | {:>9} {:>9}",
             "test",
             "bias-x",
             "bias-y",
@@ -40,55 +129,224 @@ fn main() -> Result<(), magcal::Error> {
             "RMS",
             "RMS0",
             "floor",
-            "rejected"
+            "CV",
+            "precision",
+            "recall"
         );
-        let mut sums = [0.0; 5];
-        for draw in 0..10u64 {
-            let s = paper_draw(&cfg, 1000 + draw);
-            let mut cal = Calibrator::new(Config::default())?;
-            for x in &s.training {
-                cal.add_sample(x.compass_deg, x.true_deg)?;
+        let draws: Vec<Scenario> = (0..10u64).map(|d| paper_draw(&cfg, 1000 + d)).collect();
+        let mut summaries = vec![];
+        for (m, (name, config)) in methods().into_iter().enumerate() {
+            let mut rows = vec![];
+            let mut cv_ok = 0;
+            let (mut hits, mut rejected, mut disturbed) = (0, 0, 0);
+            for (d, s) in draws.iter().enumerate() {
+                let o = run(s, &cfg, &config, 5000 + d as u64);
+                let (Ok((cal, report)), Some(sc)) = (&o.result, o.score) else {
+                    println!(
+                        "  {name}: draw {} refused: {}",
+                        d + 1,
+                        o.result.err().map(|e| e.to_string()).unwrap_or_default()
+                    );
+                    continue;
+                };
+                let cv_close =
+                    (report.cv_rms_deg - sc.noisy_rms_deg).abs() <= 0.3 * sc.noisy_rms_deg;
+                cv_ok += cv_close as usize;
+                let (h, r, t) = precision_recall(s, cal);
+                hits += h;
+                rejected += r;
+                disturbed += t;
+                if m == 0 {
+                    let e = s.errors;
+                    println!(
+                        "  {:>4} {:>7.3} {:>7.3} {:>6.3} {:>6.3} {:>8.3} | {:>7.3} {:>7.3} | {:>6.3} {:>6.3} {:>6.3} | {:>9.2} {:>9.2}",
+                        d + 1,
+                        e.bias_x,
+                        e.bias_y,
+                        e.sf_x,
+                        e.sf_y,
+                        e.declination_deg,
+                        sc.noisy_mean_deg,
+                        sc.noisy_rms_deg,
+                        sc.clean_rms_deg,
+                        sc.floor_rms_deg,
+                        report.cv_rms_deg,
+                        h as f64 / r.max(1) as f64,
+                        h as f64 / t.max(1) as f64
+                    );
+                }
+                rows.push(sc);
             }
-            let report = cal.train()?;
-            let sc = score(&s.errors, 960, cfg.noise_sd, 5000 + draw, |c| {
-                cal.correct(c).unwrap_or(f64::NAN)
-            });
-            let e = s.errors;
+            let pick = |f: fn(&Score) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
+            summaries.push((
+                name,
+                mean(&pick(|s| s.noisy_mean_deg)),
+                mean(&pick(|s| s.noisy_rms_deg)),
+                mean(&pick(|s| s.floor_rms_deg)),
+                mean(&pick(|s| s.clean_rms_deg)),
+                pick(|s| s.clean_rms_deg).into_iter().fold(0.0, f64::max),
+                cv_ok,
+                hits as f64 / rejected.max(1) as f64,
+                hits as f64 / disturbed.max(1) as f64,
+            ));
+        }
+        println!("  averages over the 10 draws (degrees):");
+        println!(
+            "  {:<36} {:>7} {:>7} {:>7} {:>7} {:>9} {:>6} {:>9} {:>7}",
+            "method", "mean", "RMS", "-floor", "RMS0", "worst RMS0", "CV ok", "precision", "recall"
+        );
+        for (name, m, rms, floor, rms0, worst, cv_ok, p, r) in summaries {
             println!(
-                "  {:>4} {:>7.3} {:>7.3} {:>6.3} {:>6.3} {:>8.3} | {:>7.3} {:>7.3} | {:>7.3} {:>6.3} | {:>8}",
-                draw + 1,
-                e.bias_x,
-                e.bias_y,
-                e.sf_x,
-                e.sf_y,
-                e.declination_deg,
-                sc.noisy_mean_deg,
-                sc.noisy_rms_deg,
-                sc.clean_rms_deg,
-                sc.floor_rms_deg,
-                report.samples_rejected
+                "  {name:<36} {m:>+7.3} {rms:>7.3} {:>+7.3} {rms0:>7.3} {worst:>9.3} {:>3}/10 {p:>9.2} {r:>7.2}",
+                rms - floor,
+                cv_ok
             );
-            for (sum, v) in sums.iter_mut().zip([
-                sc.noisy_mean_deg,
-                sc.noisy_rms_deg,
-                sc.clean_rms_deg,
-                sc.floor_rms_deg,
-                report.samples_rejected as f64,
-            ]) {
-                *sum += v / 10.0;
-            }
         }
         println!(
-            "  magcal average: mean {:+.3}  RMS {:.3}  (noise floor {:.3}, {:+.3} above it)  noise-free RMS0 {:.3}",
-            sums[0],
-            sums[1],
-            sums[3],
-            sums[1] - sums[3],
-            sums[2]
+            "  {:<36} {paper_mean:>+7.3} {paper_rms:>7.3}\n",
+            "Wang & Gao 2006 (paper)"
         );
-        println!("  paper average:  mean {paper_mean:+.3}  RMS {paper_rms:.3}\n");
     }
-    println!("mean/RMS: noisy test set, as in the paper; RMS0: noise-free test set; degrees.");
-    println!("{:.1} s in all", started.elapsed().as_secs_f64());
-    Ok(())
+    println!(
+        "mean, RMS: noisy test set, as in the paper; -floor: RMS above the noise floor; RMS0: noise-free\n\
+         test set; CV ok: draws whose cross-validated estimate is within 30 % of the noisy test RMS;\n\
+         precision/recall: rejected samples against the simulator's disturbed ones.\n"
+    );
+}
+
+/// The harder cases: each method either calibrates or refuses with a reason.
+fn harder_cases() {
+    let base = SimConfig::paper(0.125);
+    let cases: Vec<(&str, SimConfig)> = vec![
+        ("40 % disturbed", SimConfig::paper(0.40)),
+        (
+            "biases up to 0.9 of the field",
+            SimConfig {
+                bias_max: 0.9,
+                ..base.clone()
+            },
+        ),
+        (
+            "scale factors up to 3",
+            SimConfig {
+                sf_max: 3.0,
+                ..base.clone()
+            },
+        ),
+        (
+            "96 training samples",
+            SimConfig {
+                samples: 96,
+                ..base.clone()
+            },
+        ),
+        (
+            "car driving rectangles (few samples in turns)",
+            SimConfig {
+                pattern: HeadingPattern::Rectangle {
+                    laps: 2,
+                    turn_fraction: 0.08,
+                },
+                ..base.clone()
+            },
+        ),
+        (
+            "a 60-degree gap in coverage",
+            SimConfig {
+                pattern: HeadingPattern::Gap {
+                    start_deg: 100.0,
+                    width_deg: 60.0,
+                },
+                ..base.clone()
+            },
+        ),
+        (
+            "reference noise 2 deg and a lag of 3 samples",
+            SimConfig {
+                reference_noise_deg: 2.0,
+                reference_lag_samples: 3,
+                ..base.clone()
+            },
+        ),
+        (
+            "hard iron larger than the field (bias 1.2)",
+            SimConfig {
+                bias_max: 1.2,
+                sf_min: 1.0,
+                sf_max: 1.0,
+                ..base.clone()
+            },
+        ),
+    ];
+    println!("Beyond the paper's set-up: 10 draws each, noise-free test RMS0 in degrees (mean / worst), or refusals");
+    for (label, cfg) in cases {
+        println!("  {label}:");
+        for (name, config) in methods() {
+            let (mut rms0, mut refused, mut reason) = (vec![], 0, String::new());
+            for d in 0..10u64 {
+                let mut s = paper_draw(&cfg, 2000 + d);
+                if label.starts_with("hard iron") {
+                    // Make the hard iron exceed the field for every draw.
+                    let k = 1.2 / s.errors.bias_x.hypot(s.errors.bias_y);
+                    s.errors.bias_x *= k;
+                    s.errors.bias_y *= k;
+                    s = regenerate(&cfg, &s, 2000 + d);
+                }
+                let o = run(&s, &cfg, &config, 7000 + d);
+                match (o.result, o.score) {
+                    (Ok(_), Some(sc)) => rms0.push(sc.clean_rms_deg),
+                    (Err(e), _) => {
+                        refused += 1;
+                        if reason.is_empty() {
+                            reason = e.to_string();
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            let worst = rms0.iter().copied().fold(0.0, f64::max);
+            let shown = if rms0.is_empty() {
+                "-".to_string()
+            } else {
+                format!("{:.2} / {:.2}", mean(&rms0), worst)
+            };
+            println!("    {name:<36} {shown:>13}   refused {refused}/10");
+            if !reason.is_empty() && name.starts_with("magcal") {
+                let short: String = reason.chars().take(150).collect();
+                println!("      reason: {short}...");
+            }
+        }
+    }
+}
+
+/// The same draw with the sensor errors replaced (for the hard-iron case).
+fn regenerate(cfg: &SimConfig, s: &Scenario, seed: u64) -> Scenario {
+    let mut rng = magcal::rng::Rng::new(seed ^ 0x5eed);
+    let training = s
+        .training
+        .iter()
+        .map(|x| {
+            let field = s.errors.measure(
+                x.true_deg,
+                [cfg.noise_sd * rng.normal(), cfg.noise_sd * rng.normal()],
+            );
+            magcal::sim::SimSample {
+                compass_deg: s.errors.compass_of(field),
+                field,
+                disturbed: false,
+                ..*x
+            }
+        })
+        .collect();
+    Scenario {
+        errors: s.errors,
+        training,
+    }
+}
+
+fn main() {
+    let started = Instant::now();
+    paper_protocol();
+    harder_cases();
+    println!("\n{:.1} s in all", started.elapsed().as_secs_f64());
 }

@@ -69,6 +69,7 @@ impl Calibrator {
             compass_deg: wrap_360(compass_heading_deg),
             reference_deg: wrap_360(reference_heading_deg),
             field: None,
+            rejected: false,
         });
         Ok(())
     }
@@ -111,6 +112,7 @@ impl Calibrator {
             compass_deg: compass,
             reference_deg: wrap_360(reference_heading_deg),
             field: Some(field),
+            rejected: false,
         });
         Ok(())
     }
@@ -242,6 +244,27 @@ impl Calibrator {
                 self.config.max_gap_deg
             )));
         }
+        let noise_deg = match self.config.model {
+            ModelKind::PaperNetwork => outcome.sigma * 360.0,
+            _ => outcome.sigma.to_degrees(),
+        };
+        // The quality gate: a model that predicts left-out headings much worse
+        // than the noise explains has not been pinned down by the data (sparse
+        // or clustered headings, disturbances it could not tell apart).
+        // Plain least squares (robust off, the paper's set-up) has no gate.
+        if self.config.robust
+            && outcome.cv_rms_deg > QUALITY_RATIO * noise_deg
+            && outcome.cv_rms_deg - noise_deg > QUALITY_MARGIN_DEG
+        {
+            return Err(Error::InsufficientData(format!(
+                "the calibration does not generalise: its cross-validated error is {:.2} deg \
+                 against a noise of {noise_deg:.2} deg, so the samples do not pin the correction \
+                 down between headings; add samples at more headings (coverage per 10 degrees: \
+                 fewest {} in a bin) or with fewer disturbances",
+                outcome.cv_rms_deg,
+                self.coverage().iter().min().copied().unwrap_or(0)
+            )));
+        }
         let model = TrainedModel::new(outcome.correction);
         let sum_sq: f64 = kept
             .iter()
@@ -253,13 +276,13 @@ impl Calibrator {
             iterations: outcome.iterations as u32,
             train_rms_deg: (sum_sq / kept.len() as f64).sqrt(),
             max_gap_deg: gap,
-            noise_deg: match self.config.model {
-                ModelKind::PaperNetwork => outcome.sigma * 360.0,
-                _ => outcome.sigma.to_degrees(),
-            },
+            noise_deg,
             offset_deg: model.correction().offset_deg(),
             cv_rms_deg: outcome.cv_rms_deg,
         };
+        for (sample, &w) in self.window.iter_mut().zip(&outcome.weights) {
+            sample.rejected = w == 0.0;
+        }
         self.model = Some((model, report.clone()));
         Ok(report)
     }
@@ -330,6 +353,12 @@ impl Calibrator {
         Self::from_bytes(&bytes)
     }
 }
+
+/// A training is refused when its cross-validated error exceeds this many
+/// times the noise...
+const QUALITY_RATIO: f64 = 2.0;
+/// ...and the noise by this many degrees (noise-free data has tiny noise).
+const QUALITY_MARGIN_DEG: f64 = 1.0;
 
 fn check_finite(name: &str, v: f64) -> Result<(), Error> {
     if v.is_finite() {

@@ -18,6 +18,9 @@ pub struct Sample {
     /// The levelled field the compass heading came from, when the sample was
     /// added as a raw magnetometer reading; kept for field-based models.
     pub field: Option<LevelledField>,
+    /// Whether the last training that saw this sample rejected it as
+    /// disturbed (false until then).
+    pub rejected: bool,
 }
 
 /// First-in, first-out window of at most `capacity` samples.
@@ -54,6 +57,11 @@ impl SampleWindow {
         self.samples.clear();
     }
 
+    /// Oldest first, mutable (training marks rejected samples).
+    pub fn iter_mut(&mut self) -> impl ExactSizeIterator<Item = &mut Sample> + '_ {
+        self.samples.iter_mut()
+    }
+
     /// Oldest first.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = &Sample> + '_ {
         self.samples.iter()
@@ -72,6 +80,7 @@ mod tests {
                 compass_deg: i as f64,
                 reference_deg: 0.0,
                 field: None,
+                rejected: false,
             });
         }
         assert_eq!(w.len(), 3);

@@ -49,6 +49,64 @@ pub struct SimConfig {
     pub sf_max: f64,
     /// Declinations are uniform in `[-declination_max_deg, declination_max_deg]`.
     pub declination_max_deg: f64,
+    /// The true headings the training samples are taken at, in time order.
+    pub pattern: HeadingPattern,
+    /// Standard deviation of the reference heading's own noise, degrees.
+    pub reference_noise_deg: f64,
+    /// The reference heading lags the truth by this many samples.
+    pub reference_lag_samples: usize,
+}
+
+/// How the vehicle turns while training samples are taken.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HeadingPattern {
+    /// One even turn through 360 degrees (the paper's set-up).
+    Sweep,
+    /// One even turn that skips `width_deg` degrees from `start_deg`.
+    Gap {
+        /// Where the missing stretch starts, degrees.
+        start_deg: f64,
+        /// How wide it is, degrees.
+        width_deg: f64,
+    },
+    /// A car driving `laps` rectangles in a parking lot: long straight legs
+    /// at four headings (wandering by a couple of degrees) and quick 90
+    /// degree turns with few samples (`turn_fraction` of each leg).
+    Rectangle {
+        /// Rectangles driven.
+        laps: usize,
+        /// Fraction of each leg's samples spent turning.
+        turn_fraction: f64,
+    },
+}
+
+impl HeadingPattern {
+    /// True heading of sample `i` of `n`, degrees.
+    pub fn heading(&self, i: usize, n: usize) -> f64 {
+        let u = i as f64 / n as f64;
+        match *self {
+            HeadingPattern::Sweep => 360.0 * u,
+            HeadingPattern::Gap {
+                start_deg,
+                width_deg,
+            } => wrap_360(start_deg + width_deg + u * (360.0 - width_deg)),
+            HeadingPattern::Rectangle {
+                laps,
+                turn_fraction,
+            } => {
+                let legs = 4 * laps.max(1);
+                let leg = (u * legs as f64).min(legs as f64 - 1e-9);
+                let (k, within) = (leg.floor(), leg.fract());
+                let base = 90.0 * k + 17.0;
+                let straight = 1.0 - turn_fraction;
+                if within < straight {
+                    base + 2.0 * (std::f64::consts::TAU * within / straight * 1.5).sin()
+                } else {
+                    base + 90.0 * (within - straight) / turn_fraction
+                }
+            }
+        }
+    }
 }
 
 impl SimConfig {
@@ -65,6 +123,9 @@ impl SimConfig {
             sf_min: 1.0,
             sf_max: 2.0,
             declination_max_deg: 20.0,
+            pattern: HeadingPattern::Sweep,
+            reference_noise_deg: 0.0,
+            reference_lag_samples: 0,
         }
     }
 }
@@ -72,8 +133,11 @@ impl SimConfig {
 /// One simulated reading.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimSample {
-    /// True (reference) heading, degrees.
+    /// True heading, degrees.
     pub true_deg: f64,
+    /// What the reference (GPS/INS) says: the true heading, late by the
+    /// configured lag and with its noise. Train on this.
+    pub reference_deg: f64,
     /// Compass heading from the measured field plus declination, degrees.
     pub compass_deg: f64,
     /// The measured horizontal field `[MxH, MyH]`.
@@ -160,17 +224,23 @@ pub fn paper_draw(cfg: &SimConfig, seed: u64) -> Scenario {
             }
         }
     }
+    let truth = |i: usize| wrap_360(cfg.pattern.heading(i, n));
     let training = (0..n)
         .map(|i| {
-            let true_deg = i as f64 * 360.0 / n as f64;
+            let true_deg = truth(i);
             let d = disturbance[i].unwrap_or([0.0, 0.0]);
             let extra = [
                 cfg.noise_sd * rng.normal() + d[0],
                 cfg.noise_sd * rng.normal() + d[1],
             ];
             let field = errors.measure(true_deg, extra);
+            let mut reference_deg = truth(i.saturating_sub(cfg.reference_lag_samples));
+            if cfg.reference_noise_deg > 0.0 {
+                reference_deg = wrap_360(reference_deg + cfg.reference_noise_deg * rng.normal());
+            }
             SimSample {
                 true_deg,
+                reference_deg,
                 compass_deg: errors.compass_of(field),
                 field,
                 disturbed: disturbance[i].is_some(),
@@ -190,6 +260,7 @@ pub fn test_set(errors: &SensorErrors, n: usize, noise_sd: f64, rng: &mut Rng) -
             let field = errors.measure(true_deg, extra);
             SimSample {
                 true_deg,
+                reference_deg: true_deg,
                 compass_deg: errors.compass_of(field),
                 field,
                 disturbed: false,
