@@ -207,6 +207,16 @@ impl SensorErrors {
 pub fn paper_draw(cfg: &SimConfig, seed: u64) -> Scenario {
     let mut rng = Rng::new(seed);
     let errors = SensorErrors::draw(cfg, &mut rng);
+    training_draw(errors, cfg, &mut rng)
+}
+
+/// A training set for given sensor errors: the protocol of [`paper_draw`]
+/// without drawing the errors (the paper's figures use fixed ones).
+pub fn draw_with(errors: SensorErrors, cfg: &SimConfig, seed: u64) -> Scenario {
+    training_draw(errors, cfg, &mut Rng::new(seed))
+}
+
+fn training_draw(errors: SensorErrors, cfg: &SimConfig, rng: &mut Rng) -> Scenario {
     let n = cfg.samples;
     let mut disturbance = vec![None; n];
     let segments = cfg.segments.min(n);

@@ -2,7 +2,8 @@
 //! navigation engineer would otherwise pick run beside magcal on the same
 //! draws, the harder cases beyond the paper's set-up, and the figures.
 //!
-//! `cargo run --release --example paper_tables [figure_dir]`
+//! `cargo run --release --example paper_tables [figure_dir]` (figures go to
+//! `target/figures` by default)
 //!
 //! Each draw is scored on two fresh, disturbance-free test sets of 960
 //! random headings: one with the training noise (the paper's set-up) and one
@@ -11,7 +12,9 @@
 
 use std::time::Instant;
 
-use magcal::sim::{paper_draw, score, HeadingPattern, Scenario, Score, SimConfig};
+use magcal::sim::{draw_with, paper_draw, score, HeadingPattern, Scenario, Score, SimConfig};
+
+mod figures;
 use magcal::{Calibrator, Config, Error, ModelKind, TrainReport};
 
 /// The paper's averages: (disturbed fraction, table, mean, RMS).
@@ -269,13 +272,8 @@ fn harder_cases() {
             },
         ),
         (
-            "hard iron larger than the field (bias 1.2)",
-            SimConfig {
-                bias_max: 1.2,
-                sf_min: 1.0,
-                sf_max: 1.0,
-                ..base.clone()
-            },
+            "hard iron larger than the field (1.2 field magnitudes)",
+            base.clone(),
         ),
     ];
     println!("Beyond the paper's set-up: 10 draws each, noise-free test RMS0 in degrees (mean / worst), or refusals");
@@ -286,11 +284,12 @@ fn harder_cases() {
             for d in 0..10u64 {
                 let mut s = paper_draw(&cfg, 2000 + d);
                 if label.starts_with("hard iron") {
-                    // Make the hard iron exceed the field for every draw.
-                    let k = 1.2 / s.errors.bias_x.hypot(s.errors.bias_y);
-                    s.errors.bias_x *= k;
-                    s.errors.bias_y *= k;
-                    s = regenerate(&cfg, &s, 2000 + d);
+                    // Scale the hard iron to 1.2 field magnitudes for every draw.
+                    let mut e = s.errors;
+                    let k = 1.2 / e.bias_x.hypot(e.bias_y);
+                    e.bias_x *= k;
+                    e.bias_y *= k;
+                    s = draw_with(e, &cfg, 2000 + d);
                 }
                 let o = run(&s, &cfg, &config, 7000 + d);
                 match (o.result, o.score) {
@@ -319,34 +318,16 @@ fn harder_cases() {
     }
 }
 
-/// The same draw with the sensor errors replaced (for the hard-iron case).
-fn regenerate(cfg: &SimConfig, s: &Scenario, seed: u64) -> Scenario {
-    let mut rng = magcal::rng::Rng::new(seed ^ 0x5eed);
-    let training = s
-        .training
-        .iter()
-        .map(|x| {
-            let field = s.errors.measure(
-                x.true_deg,
-                [cfg.noise_sd * rng.normal(), cfg.noise_sd * rng.normal()],
-            );
-            magcal::sim::SimSample {
-                compass_deg: s.errors.compass_of(field),
-                field,
-                disturbed: false,
-                ..*x
-            }
-        })
-        .collect();
-    Scenario {
-        errors: s.errors,
-        training,
-    }
-}
-
 fn main() {
     let started = Instant::now();
+    let figure_dir = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "target/figures".into());
     paper_protocol();
     harder_cases();
+    match figures::write_all(std::path::Path::new(&figure_dir)) {
+        Ok(files) => println!("\nfigures: {}", files.join(", ")),
+        Err(e) => eprintln!("\nfigures not written: {e}"),
+    }
     println!("\n{:.1} s in all", started.elapsed().as_secs_f64());
 }
