@@ -1,0 +1,288 @@
+/*
+ * magcal.hpp: a header-only C++17 RAII wrapper over the magcal C API (magcal.h).
+ *
+ *   magcal::Calibrator cal;                  // or cal(cfg) with a MagcalConfig
+ *   cal.add_sample(compass_deg, reference_deg);
+ *   MagcalReport report = cal.train();
+ *   double heading = cal.correct(compass_deg);
+ *
+ * Conventions:
+ *  - Every failure throws magcal::Error (a std::runtime_error): what() is the
+ *    library's message, copied at once, and status() the MagcalStatus.
+ *  - Thread safety is the C API's: const member functions only read
+ *    (`const MagcalCalibrator *`), so any number of threads may call them on
+ *    one Calibrator at once; non-const ones change it and need exclusive
+ *    access (no other call on that Calibrator at the same time). Distinct
+ *    Calibrators are independent.
+ *  - Calibrator is move-only. A moved-from Calibrator is empty: destroying or
+ *    assigning to it is fine, and calls on it throw Error with
+ *    MAGCAL_STATUS_NULL_POINTER (sample_count() gives 0, as in C).
+ *  - Headings are degrees, clockwise from north; results are in [0, 360).
+ *
+ * Link with libmagcal (shared or static) as for the C API.
+ */
+
+#ifndef MAGCAL_HPP
+#define MAGCAL_HPP
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#if !defined(MAGCAL_HPP_NO_FILESYSTEM) && defined(__has_include)
+#if __has_include(<filesystem>)
+#include <filesystem>
+#define MAGCAL_HPP_HAS_FILESYSTEM 1
+#endif
+#endif
+
+#include "magcal.h"
+
+namespace magcal {
+
+/// The static name of a status, e.g. "MAGCAL_STATUS_OK" (any value accepted).
+inline const char *status_string(MagcalStatus status) noexcept {
+    return magcal_status_string(status);
+}
+
+/// A failed magcal call: what() is the library's message, status() its code.
+class Error : public std::runtime_error {
+public:
+    /// An error with `status` and `message` (the status name if `message` is empty).
+    Error(MagcalStatus status, const std::string &message)
+        : std::runtime_error(message.empty() ? std::string(magcal_status_string(status))
+                                             : message),
+          status_(status) {}
+
+    /// The MagcalStatus the call returned (never MAGCAL_STATUS_OK).
+    MagcalStatus status() const noexcept { return status_; }
+
+    /// The static name of status(), e.g. "MAGCAL_STATUS_NOT_TRAINED".
+    const char *status_name() const noexcept { return magcal_status_string(status_); }
+
+private:
+    MagcalStatus status_;
+};
+
+namespace detail {
+
+/// Throws Error for a failed status, copying this thread's message first.
+inline void check(MagcalStatus status) {
+    if (status != MAGCAL_STATUS_OK) {
+        // Copied before anything else can call into the library.
+        std::string message(magcal_last_error_message());
+        throw Error(status, message);
+    }
+}
+
+#ifdef MAGCAL_HPP_HAS_FILESYSTEM
+/// A path as the UTF-8 the library expects.
+inline std::string utf8_path(const std::filesystem::path &path) {
+#if defined(__cpp_char8_t)
+    const auto s = path.u8string(); // std::u8string since C++20
+    return std::string(s.begin(), s.end());
+#else
+    return path.u8string();
+#endif
+}
+#endif
+
+} // namespace detail
+
+/// The default configuration (12 hidden neurons, default seed, a window of
+/// 10000 samples, robust loss): start from it and change what you need.
+inline MagcalConfig default_config() noexcept { return magcal_config_default(); }
+
+/// The library version, e.g. "0.1.0" (of the library linked, which should
+/// match the MAGCAL_VERSION_* macros of the header).
+inline std::string version() { return std::string(magcal_version()); }
+
+/// Compass heading in [0, 360) degrees from a body-frame field (x forward,
+/// y right, z down; any unit) and roll and pitch in degrees.
+/// Throws Error (INVALID_ARGUMENT: NaN or infinity, pitch outside [-90, 90],
+/// zero horizontal field).
+inline double compass_heading(double mx, double my, double mz, double roll_deg,
+                              double pitch_deg) {
+    double heading = 0.0;
+    detail::check(magcal_compass_heading(mx, my, mz, roll_deg, pitch_deg, &heading));
+    return heading;
+}
+
+/// Owns one MagcalCalibrator: samples, configuration and the trained model.
+/// Const member functions may run on one Calibrator from many threads at
+/// once; non-const ones need exclusive access.
+class Calibrator {
+public:
+    /// A calibrator with the default configuration.
+    Calibrator() { detail::check(magcal_new(nullptr, &handle_)); }
+
+    /// A calibrator with `config` (start from default_config()).
+    /// Throws Error (INVALID_ARGUMENT: a field out of range).
+    explicit Calibrator(const MagcalConfig &config) {
+        detail::check(magcal_new(&config, &handle_));
+    }
+
+    Calibrator(const Calibrator &) = delete;
+    Calibrator &operator=(const Calibrator &) = delete;
+
+    /// Takes over `other`'s handle; `other` is left empty.
+    Calibrator(Calibrator &&other) noexcept : handle_(std::exchange(other.handle_, nullptr)) {}
+
+    /// Frees this calibrator's handle and takes over `other`'s; `other` is left empty.
+    Calibrator &operator=(Calibrator &&other) noexcept {
+        if (this != &other) {
+            magcal_free(handle_);
+            handle_ = std::exchange(other.handle_, nullptr);
+        }
+        return *this;
+    }
+
+    /// Frees the handle (nothing for an empty calibrator).
+    ~Calibrator() { magcal_free(handle_); }
+
+    /// Loads a model saved by save(): a trained calibrator with no samples.
+    /// Throws Error (INVALID_ARGUMENT, IO, FORMAT).
+    static Calibrator load(const char *path) {
+        MagcalCalibrator *handle = nullptr;
+        detail::check(magcal_load(path, &handle));
+        return Calibrator(handle);
+    }
+    /// As load(const char *).
+    static Calibrator load(const std::string &path) { return load(path.c_str()); }
+#ifdef MAGCAL_HPP_HAS_FILESYSTEM
+    /// As load(const char *).
+    static Calibrator load(const std::filesystem::path &path) {
+        return load(detail::utf8_path(path));
+    }
+#endif
+
+    /// Loads a model from `len` bytes written by to_buffer(). Throws Error (FORMAT).
+    static Calibrator from_buffer(const char *data, std::size_t len) {
+        MagcalCalibrator *handle = nullptr;
+        // An empty container may have no storage: zero bytes are still bytes.
+        const char *bytes = (data == nullptr && len == 0) ? "" : data;
+        detail::check(magcal_load_from_buffer(bytes, len, &handle));
+        return Calibrator(handle);
+    }
+    /// As from_buffer(const char *, std::size_t).
+    static Calibrator from_buffer(const std::vector<char> &bytes) {
+        return from_buffer(bytes.data(), bytes.size());
+    }
+    /// As from_buffer(const char *, std::size_t).
+    static Calibrator from_buffer(std::string_view bytes) {
+        return from_buffer(bytes.data(), bytes.size());
+    }
+
+    /// True unless moved from.
+    explicit operator bool() const noexcept { return handle_ != nullptr; }
+
+    /// The C handle, for calls the wrapper does not cover (still owned here).
+    MagcalCalibrator *handle() noexcept { return handle_; }
+    /// The C handle, for read-only calls.
+    const MagcalCalibrator *handle() const noexcept { return handle_; }
+
+    /// Exchanges the handles of two calibrators.
+    void swap(Calibrator &other) noexcept { std::swap(handle_, other.handle_); }
+    friend void swap(Calibrator &a, Calibrator &b) noexcept { a.swap(b); }
+
+    /// Adds a (compass heading, reference heading) pair in degrees; any finite
+    /// values, wrapped to [0, 360). Throws Error (INVALID_ARGUMENT: NaN or infinity).
+    void add_sample(double compass_deg, double reference_deg) {
+        detail::check(magcal_add_sample(handle_, compass_deg, reference_deg));
+    }
+
+    /// Adds a raw body-frame magnetometer reading with roll and pitch in
+    /// degrees and the reference heading. Throws Error (INVALID_ARGUMENT).
+    void add_mag_sample(double mx, double my, double mz, double roll_deg, double pitch_deg,
+                        double reference_deg) {
+        detail::check(
+            magcal_add_mag_sample(handle_, mx, my, mz, roll_deg, pitch_deg, reference_deg));
+    }
+
+    /// Number of samples in the window (0 for an empty calibrator).
+    std::size_t sample_count() const noexcept { return magcal_sample_count(handle_); }
+
+    /// Drops every sample; a trained model stays in use.
+    void clear_samples() { detail::check(magcal_clear_samples(handle_)); }
+
+    /// Trains on the window; the new model replaces the old one. On failure
+    /// the old model stays in use. Throws Error (INSUFFICIENT_DATA, TRAINING_FAILED).
+    MagcalReport train() {
+        MagcalReport report{};
+        detail::check(magcal_train(handle_, &report));
+        return report;
+    }
+
+    /// The report of the model in use. Throws Error (NOT_TRAINED).
+    MagcalReport report() const {
+        MagcalReport report{};
+        detail::check(magcal_get_report(handle_, &report));
+        return report;
+    }
+
+    /// Samples per 10-degree bin of reference heading (bin 0 is [0, 10)).
+    std::array<std::uint32_t, MAGCAL_COVERAGE_BINS> coverage() const {
+        std::array<std::uint32_t, MAGCAL_COVERAGE_BINS> counts{};
+        detail::check(magcal_coverage(handle_, counts.data(), counts.size()));
+        return counts;
+    }
+
+    /// Corrects one compass heading into a true heading in [0, 360).
+    /// Throws Error (INVALID_ARGUMENT, NOT_TRAINED).
+    double correct(double compass_deg) const {
+        double heading = 0.0;
+        detail::check(magcal_correct(handle_, compass_deg, &heading));
+        return heading;
+    }
+
+    /// Corrects many compass headings in one call (magcal_correct_batch).
+    /// Throws Error (INVALID_ARGUMENT if any is not finite, NOT_TRAINED).
+    std::vector<double> correct(const std::vector<double> &compass_deg) const {
+        std::vector<double> out(compass_deg.size());
+        detail::check(
+            magcal_correct_batch(handle_, compass_deg.data(), out.data(), compass_deg.size()));
+        return out;
+    }
+
+    /// Corrects `n` headings from `compass_deg` into `true_deg` (may be the same
+    /// array); nothing is written unless every input is finite.
+    void correct(const double *compass_deg, double *true_deg, std::size_t n) const {
+        detail::check(magcal_correct_batch(handle_, compass_deg, true_deg, n));
+    }
+
+    /// Saves the trained model to `path` (UTF-8), atomically replacing a file.
+    /// Throws Error (INVALID_ARGUMENT, NOT_TRAINED, IO).
+    void save(const char *path) const { detail::check(magcal_save(handle_, path)); }
+    /// As save(const char *).
+    void save(const std::string &path) const { save(path.c_str()); }
+#ifdef MAGCAL_HPP_HAS_FILESYSTEM
+    /// As save(const char *).
+    void save(const std::filesystem::path &path) const { save(detail::utf8_path(path)); }
+#endif
+
+    /// The trained model as bytes (JSON, no NUL) for from_buffer().
+    /// Throws Error (NOT_TRAINED).
+    std::vector<char> to_buffer() const {
+        std::size_t need = 0;
+        detail::check(magcal_save_to_buffer(handle_, nullptr, 0, &need));
+        std::vector<char> bytes(need);
+        std::size_t written = 0;
+        detail::check(magcal_save_to_buffer(handle_, bytes.data(), bytes.size(), &written));
+        bytes.resize(written);
+        return bytes;
+    }
+
+private:
+    explicit Calibrator(MagcalCalibrator *handle) noexcept : handle_(handle) {}
+
+    MagcalCalibrator *handle_ = nullptr;
+};
+
+} // namespace magcal
+
+#endif /* MAGCAL_HPP */

@@ -1,0 +1,252 @@
+//! The C++ wrapper `include/magcal.hpp`: `examples/cpp/workflow.cpp` and
+//! `tests/cpp/test_wrapper.cpp` are compiled as C++17 with the C++ compiler
+//! `cc` finds, warnings as errors, linked against the `libmagcal.so` cargo
+//! just built (found through an rpath), and run in a fresh directory. The
+//! header must also survive being included twice in one translation unit,
+//! and in two translation units of one program (everything in it inline).
+//!
+//! Linux only: the link lines (rpath, -pthread) are those of Linux.
+#![cfg(target_os = "linux")]
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Warnings are errors: the header and the programs must compile cleanly.
+const CXX_FLAGS: &[&str] = &["-std=c++17", "-Wall", "-Wextra", "-Werror", "-pedantic"];
+
+fn manifest_dir() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The triple `cc` configures its compiler for: `TARGET` if set, otherwise
+/// this test's own architecture on Linux.
+fn target_triple() -> String {
+    std::env::var("TARGET").unwrap_or_else(|_| {
+        let env = if cfg!(target_env = "musl") {
+            "musl"
+        } else {
+            "gnu"
+        };
+        format!("{}-unknown-linux-{env}", std::env::consts::ARCH)
+    })
+}
+
+/// The C++ compiler with `cc`'s flags for the target, outside a build
+/// script: everything cargo would pass through the environment is set by
+/// hand.
+fn cxx_compiler(out_dir: &Path) -> Command {
+    let target = target_triple();
+    let mut cmd = cc::Build::new()
+        .cargo_metadata(false)
+        .cargo_warnings(false)
+        .target(&target)
+        .host(&target)
+        .opt_level(1)
+        .debug(false)
+        .cpp(true)
+        .out_dir(out_dir)
+        .get_compiler()
+        .to_command();
+    cmd.args(CXX_FLAGS)
+        .arg("-I")
+        .arg(manifest_dir().join("include"));
+    cmd
+}
+
+/// The directory holding the `libmagcal.so` built for this test run. This
+/// test binary is `target/<profile>/deps/cpp_wrapper-*`. Cargo writes the
+/// library's cdylib into `deps/` whenever it builds the library, and copies
+/// it up to `target/<profile>/` only when the library itself was asked for,
+/// so `deps/` is preferred: after `cargo test --test cpp_wrapper` the copy
+/// one level up may be older than the code.
+fn library_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("path of the test binary");
+    let deps = exe.parent().expect("the test binary's directory");
+    let candidates = [deps, deps.parent().expect("the profile directory")];
+    for dir in candidates {
+        if dir.join("libmagcal.so").is_file() {
+            return dir.to_path_buf();
+        }
+    }
+    panic!(
+        "libmagcal.so not found in {} or its parent; Cargo.toml must keep crate-type cdylib",
+        deps.display()
+    );
+}
+
+/// A fresh, empty directory under cargo's temporary directory.
+fn fresh_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("cpp_wrapper")
+        .join(name);
+    if dir.exists() {
+        fs::remove_dir_all(&dir).unwrap_or_else(|e| panic!("remove {}: {e}", dir.display()));
+    }
+    fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("create {}: {e}", dir.display()));
+    dir
+}
+
+fn show(output: &Output) -> String {
+    format!(
+        "status: {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
+        output.status,
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    )
+}
+
+/// Runs a compiler command and fails the test with its output on an error.
+fn run_compiler(mut cmd: Command, what: &str) {
+    let output = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run the compiler for {what}: {e}\n{cmd:?}"));
+    assert!(
+        output.status.success(),
+        "compiling {what} failed\n{cmd:?}\n{}",
+        show(&output)
+    );
+}
+
+/// Adds the link against `libmagcal.so`: `-l:` names the file, so the .a
+/// beside it is never picked; the rpath lets the program run without
+/// LD_LIBRARY_PATH.
+fn link_shared(cmd: &mut Command) {
+    let lib_dir = library_dir();
+    cmd.arg("-L")
+        .arg(&lib_dir)
+        .arg("-l:libmagcal.so")
+        .arg(format!("-Wl,-rpath,{}", lib_dir.display()))
+        .arg("-pthread")
+        .arg("-lm");
+}
+
+/// Compiles `sources` (relative to the crate root) into the executable
+/// `name` in `build_dir`, linked against `libmagcal.so`.
+fn build(sources: &[PathBuf], name: &str, build_dir: &Path) -> PathBuf {
+    let exe = build_dir.join(name);
+    let mut cmd = cxx_compiler(build_dir);
+    cmd.args(sources).arg("-o").arg(&exe);
+    link_shared(&mut cmd);
+    run_compiler(cmd, name);
+    exe
+}
+
+/// Runs `exe` with `arg` in `dir`, without LD_LIBRARY_PATH (cargo sets one
+/// for tests; the program must find the library through its rpath), and
+/// fails the test with the program's output unless it exits with 0.
+fn run_program(exe: &Path, arg: &Path, dir: &Path) -> Output {
+    let output = Command::new(exe)
+        .arg(arg)
+        .current_dir(dir)
+        .env_remove("LD_LIBRARY_PATH")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", exe.display()));
+    assert!(
+        output.status.success(),
+        "{} {} failed\n{}",
+        exe.display(),
+        arg.display(),
+        show(&output)
+    );
+    output
+}
+
+/// Build and run directories under a fresh `name` directory.
+fn build_and_run_dirs(name: &str) -> (PathBuf, PathBuf) {
+    let base = fresh_dir(name);
+    let (build_dir, run_dir) = (base.join("build"), base.join("run"));
+    fs::create_dir_all(&build_dir).unwrap();
+    fs::create_dir_all(&run_dir).unwrap();
+    (build_dir, run_dir)
+}
+
+#[test]
+fn cpp_workflow_example() {
+    let (build_dir, run_dir) = build_and_run_dirs("workflow");
+    let source = manifest_dir().join("examples/cpp/workflow.cpp");
+    let exe = build(&[source], "workflow_cpp", &build_dir);
+    // The example takes the model path (not a directory) as argv[1].
+    let model = run_dir.join("magcal_model.json");
+    let output = run_program(&exe, &model, &run_dir);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    for want in [
+        "MAGCAL_STATUS_NOT_TRAINED", // the deliberate error, caught and printed
+        "trained on 720 samples",
+        "identical corrections",
+    ] {
+        assert!(
+            stdout.contains(want),
+            "output lacks {want:?}\n{}",
+            show(&output)
+        );
+    }
+    let text = fs::read_to_string(&model).expect("the example saved its model");
+    assert!(text.contains("\"magcal-model\""), "{text}");
+}
+
+#[test]
+fn cpp_wrapper_tests() {
+    let (build_dir, run_dir) = build_and_run_dirs("test_wrapper");
+    let source = manifest_dir().join("tests/cpp/test_wrapper.cpp");
+    let exe = build(&[source], "test_wrapper", &build_dir);
+    let output = run_program(&exe, &run_dir, &run_dir);
+    // The last line is "N passed, M failed": the program ran to its end.
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let last = stdout.lines().last().unwrap_or_default();
+    let counts: Vec<u64> = last
+        .strip_suffix(" failed")
+        .and_then(|s| s.split_once(" passed, "))
+        .map(|(p, f)| [p, f].iter().filter_map(|n| n.parse().ok()).collect())
+        .unwrap_or_default();
+    assert!(
+        counts.len() == 2 && counts[0] > 0 && counts[1] == 0,
+        "expected a last line \"N passed, 0 failed\"\n{}",
+        show(&output)
+    );
+}
+
+/// magcal.hpp alone compiles cleanly; included twice in one translation
+/// unit (the include guard), and in two translation units linked into one
+/// program (no non-inline definitions), it builds and runs.
+#[test]
+fn cpp_header_is_clean_and_inline() {
+    let dir = fresh_dir("header");
+    let header = manifest_dir().join("include").join("magcal.hpp");
+
+    let mut alone = cxx_compiler(&dir);
+    alone.args(["-x", "c++", "-fsyntax-only"]).arg(&header);
+    run_compiler(alone, "include/magcal.hpp on its own");
+
+    let twice = dir.join("twice.cpp");
+    fs::write(
+        &twice,
+        "#include \"magcal.hpp\"\n#include \"magcal.hpp\"\n\
+         #include <string>\n\
+         std::string other_unit();\n\
+         int main() {\n\
+         \x20   magcal::Calibrator cal;\n\
+         \x20   cal.add_sample(10.0, 20.0);\n\
+         \x20   return (cal.sample_count() == 1 && other_unit() == magcal::version()) ? 0 : 1;\n\
+         }\n",
+    )
+    .unwrap();
+    let other = dir.join("other.cpp");
+    fs::write(
+        &other,
+        "#include \"magcal.hpp\"\n\
+         #include <string>\n\
+         std::string other_unit() {\n\
+         \x20   magcal::Calibrator cal(magcal::default_config());\n\
+         \x20   try {\n\
+         \x20       (void)cal.correct(1.0);\n\
+         \x20   } catch (const magcal::Error &e) {\n\
+         \x20       if (e.status() == MAGCAL_STATUS_NOT_TRAINED) return magcal::version();\n\
+         \x20   }\n\
+         \x20   return std::string();\n\
+         }\n",
+    )
+    .unwrap();
+    let exe = build(&[twice, other], "two_units", &dir);
+    run_program(&exe, &dir, &dir);
+}
