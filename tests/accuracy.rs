@@ -1,27 +1,34 @@
-//! Accuracy on the paper's section 4 protocol (seeded, so deterministic).
+//! Accuracy on the paper's section 4 protocol (seeded, so deterministic):
+//! 10 draws per level, each scored on fresh disturbance-free test sets of
+//! 960 random headings, one as noisy as the training data (the paper's
+//! set-up) and one noise-free (the model's own error).
 //!
-//! 12.5 % of the training data disturbed, 10 draws: the mean calibrated RMS
-//! error on a fresh disturbance-free test set must be at most 1.70 degrees
-//! with test inputs as noisy as the training data (the paper: 2.35; the
-//! noise alone costs about 1.46) and at most 0.60 degrees on noise-free
-//! inputs (the model's own error).
+//! Targets for the default model: noise-free RMS at most 0.20 / 0.25 / 0.45
+//! degrees at 6.25 / 12.5 / 25 % disturbed with no draw above 0.8; noisy RMS
+//! within 0.10 of the noise floor (the paper is 0.4 / 0.9 / 2.9 above it)
+//! and at most 1.70 at 12.5 % (the paper: 2.35); |mean| at most 0.10; the
+//! cross-validated estimate within 30 % of the noisy test RMS in at least 9
+//! of 10 draws.
 
-use magcal::sim::{paper_draw, score, Score, SimConfig};
-use magcal::{Calibrator, Config};
+use magcal::sim::{draw_with, paper_draw, score, Score, SimConfig};
+use magcal::{Calibrator, Config, Error, TrainReport};
 
-fn run_level(fraction: f64, draws: u64) -> Vec<Score> {
+fn run_level(fraction: f64) -> Vec<(Score, TrainReport)> {
     let cfg = SimConfig::paper(fraction);
-    (0..draws)
+    (0..10u64)
         .map(|d| {
             let s = paper_draw(&cfg, 1000 + d);
             let mut cal = Calibrator::new(Config::default()).unwrap();
             for x in &s.training {
-                cal.add_sample(x.compass_deg, x.true_deg).unwrap();
+                cal.add_sample(x.compass_deg, x.reference_deg).unwrap();
             }
-            cal.train().unwrap();
-            score(&s.errors, 960, cfg.noise_sd, 5000 + d, |c| {
-                cal.correct(c).unwrap()
-            })
+            let report = cal.train().unwrap();
+            (
+                score(&s.errors, 960, cfg.noise_sd, 5000 + d, |c| {
+                    cal.correct(c).unwrap()
+                }),
+                report,
+            )
         })
         .collect()
 }
@@ -31,17 +38,95 @@ fn mean(xs: impl Iterator<Item = f64>) -> f64 {
     v.iter().sum::<f64>() / v.len() as f64
 }
 
-#[test]
-fn beats_the_paper_at_12_5_percent_disturbed() {
-    let scores = run_level(0.125, 10);
-    let noisy = mean(scores.iter().map(|s| s.noisy_rms_deg));
-    let clean = mean(scores.iter().map(|s| s.clean_rms_deg));
-    let floor = mean(scores.iter().map(|s| s.floor_rms_deg));
-    eprintln!("12.5 %: noisy {noisy:.3} (floor {floor:.3}), noise-free {clean:.3}");
-    assert!(noisy <= 1.70, "noisy-test RMS {noisy:.3} > 1.70");
-    assert!(clean <= 0.60, "noise-free RMS {clean:.3} > 0.60");
+fn check_level(fraction: f64, clean_target: f64) {
+    let runs = run_level(fraction);
+    let noisy = mean(runs.iter().map(|(s, _)| s.noisy_rms_deg));
+    let clean = mean(runs.iter().map(|(s, _)| s.clean_rms_deg));
+    let floor = mean(runs.iter().map(|(s, _)| s.floor_rms_deg));
+    let bias = mean(runs.iter().map(|(s, _)| s.noisy_mean_deg));
+    let worst = runs
+        .iter()
+        .map(|(s, _)| s.clean_rms_deg)
+        .fold(0.0, f64::max);
+    let cv_ok = runs
+        .iter()
+        .filter(|(s, r)| (r.cv_rms_deg - s.noisy_rms_deg).abs() <= 0.3 * s.noisy_rms_deg)
+        .count();
+    let level = fraction * 100.0;
     assert!(
-        noisy - floor < 0.2,
-        "{noisy:.3} is far above the floor {floor:.3}"
+        clean <= clean_target,
+        "{level} %: noise-free RMS {clean:.3} > {clean_target}"
     );
+    assert!(
+        worst <= 0.8,
+        "{level} %: a draw has noise-free RMS {worst:.3} > 0.8"
+    );
+    assert!(
+        noisy - floor <= 0.10,
+        "{level} %: noisy RMS {noisy:.3} is more than 0.10 above the floor {floor:.3}"
+    );
+    assert!(bias.abs() <= 0.10, "{level} %: mean error {bias:.3}");
+    assert!(
+        cv_ok >= 9,
+        "{level} %: the CV estimate is within 30 % in only {cv_ok} of 10 draws"
+    );
+    if fraction == 0.125 {
+        assert!(noisy <= 1.70, "12.5 %: noisy RMS {noisy:.3} > 1.70");
+    }
+}
+
+#[test]
+fn paper_protocol_6_25_percent_disturbed() {
+    check_level(0.0625, 0.20);
+}
+
+#[test]
+fn paper_protocol_12_5_percent_disturbed() {
+    check_level(0.125, 0.25);
+}
+
+#[test]
+fn paper_protocol_25_percent_disturbed() {
+    check_level(0.25, 0.45);
+}
+
+#[test]
+fn rejected_samples_are_mostly_disturbed_ones() {
+    let cfg = SimConfig::paper(0.25);
+    let (mut hit, mut rejected) = (0, 0);
+    for d in 0..5u64 {
+        let s = paper_draw(&cfg, 1000 + d);
+        let mut cal = Calibrator::new(Config::default()).unwrap();
+        for x in &s.training {
+            cal.add_sample(x.compass_deg, x.reference_deg).unwrap();
+        }
+        cal.train().unwrap();
+        for (x, sample) in s.training.iter().zip(cal.samples()) {
+            rejected += sample.rejected as usize;
+            hit += (sample.rejected && x.disturbed) as usize;
+        }
+    }
+    let precision = hit as f64 / rejected as f64;
+    assert!(precision > 0.9, "precision {precision:.2}");
+}
+
+#[test]
+fn a_hard_iron_stronger_than_the_field_is_refused_with_the_reason() {
+    let cfg = SimConfig::paper(0.125);
+    for d in 0..5u64 {
+        let mut e = paper_draw(&cfg, 2000 + d).errors;
+        // 1.2 times the (scaled) field: the origin is outside the locus.
+        let k = 1.2 / (e.bias_x / e.sf_x).hypot(e.bias_y / e.sf_y);
+        e.bias_x *= k;
+        e.bias_y *= k;
+        let s = draw_with(e, &cfg, d);
+        let mut cal = Calibrator::new(Config::default()).unwrap();
+        for x in &s.training {
+            cal.add_sample(x.compass_deg, x.reference_deg).unwrap();
+        }
+        match cal.train() {
+            Err(Error::InsufficientData(m)) => assert!(m.contains("hard iron"), "{m}"),
+            other => panic!("draw {d}: {other:?}"),
+        }
+    }
 }

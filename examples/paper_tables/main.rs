@@ -286,7 +286,8 @@ fn harder_cases() {
                 if label.starts_with("hard iron") {
                     // Scale the hard iron to 1.2 field magnitudes for every draw.
                     let mut e = s.errors;
-                    let k = 1.2 / e.bias_x.hypot(e.bias_y);
+                    // 1.2 times the (scaled) field: the origin is outside the locus.
+                    let k = 1.2 / (e.bias_x / e.sf_x).hypot(e.bias_y / e.sf_y);
                     e.bias_x *= k;
                     e.bias_y *= k;
                     s = draw_with(e, &cfg, 2000 + d);
