@@ -284,7 +284,6 @@ fn harder_cases() {
             for d in 0..10u64 {
                 let mut s = paper_draw(&cfg, 2000 + d);
                 if label.starts_with("hard iron") {
-                    // Scale the hard iron to 1.2 field magnitudes for every draw.
                     let mut e = s.errors;
                     // 1.2 times the (scaled) field: the origin is outside the locus.
                     let k = 1.2 / (e.bias_x / e.sf_x).hypot(e.bias_y / e.sf_y);
