@@ -111,8 +111,11 @@ const REJECT_C: f64 = 3.0;
 const RESTART_SAMPLES: usize = 2000;
 /// Tukey reweighting rounds after the restarts.
 const REWEIGHT_ROUNDS: usize = 4;
-/// Levenberg-Marquardt iterations of a cross-validation refit.
-const CV_ITERATIONS: usize = 30;
+/// Levenberg-Marquardt iterations of a cross-validation refit: it starts
+/// from the final model, a few steps from the fold's own optimum.
+const CV_ITERATIONS: usize = 10;
+/// Most samples a cross-validation refit sees.
+const CV_SAMPLES: usize = 4000;
 
 /// Trains the configured model on `data`. Errors carry a human-readable reason.
 pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> {
@@ -342,7 +345,11 @@ fn cross_validate_mlp(f: &Features, fitted: &FittedMlp, s: &TrainSettings, fold:
         if held_out.is_empty() {
             continue;
         }
-        let train = f.problem(&fitted.weights, fitted.sigma, |i| fold[i] != k);
+        // Large data sets refit on a strided subset, so the estimate's cost
+        // stays bounded; it is then slightly pessimistic.
+        let train = f
+            .problem(&fitted.weights, fitted.sigma, |i| fold[i] != k)
+            .strided(CV_SAMPLES);
         let mut theta = fitted.theta.clone();
         lm::levenberg_marquardt(&mut theta, s.hidden, &train, &decay, CV_ITERATIONS);
         for &i in &held_out {
