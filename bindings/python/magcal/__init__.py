@@ -1,0 +1,547 @@
+"""magcal: magnetic compass calibration with a small robust neural network.
+
+Python bindings (ctypes) to the magcal C ABI (``include/magcal.h``). The
+shared library ships inside this package.
+
+    >>> import magcal
+    >>> cal = magcal.Calibrator(seed=7)
+    >>> cal.add_samples(compass_deg, reference_deg)     # while GPS/INS is there
+    >>> report = cal.train()
+    >>> cal.correct(123.4)                               # afterwards, alone
+    >>> cal.save("compass.json")
+
+Headings are degrees clockwise from north; results are in [0, 360). Every
+failure the library reports raises :class:`MagcalError`. Wrong Python types
+raise ``TypeError`` and arrays of mismatched lengths ``ValueError``, as usual.
+
+A :class:`Calibrator` may be shared between threads: calls that change it
+are serialised, reading calls (``correct``, ``save``, ``to_bytes``, ...) run
+in parallel, and ``close`` waits for calls in flight.
+"""
+
+import numbers
+import os
+import threading
+from array import array
+from ctypes import byref, c_double, c_size_t, c_uint32, create_string_buffer
+from dataclasses import dataclass, fields
+
+from . import _ffi
+from ._ffi import MagcalError
+from ._status import COVERAGE_BINS, Model, Status
+
+try:  # numpy is optional: scalars, lists and array('d') work without it.
+    import numpy as _np
+except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
+    _np = None
+
+_lib = _ffi.lib
+
+# Shown as magcal.MagcalError etc. in tracebacks and reprs.
+MagcalError.__module__ = Status.__module__ = Model.__module__ = __name__
+
+__version__ = _lib.magcal_version().decode("ascii")
+
+__all__ = [
+    "Calibrator",
+    "Report",
+    "MagcalError",
+    "Status",
+    "Model",
+    "compass_heading",
+    "COVERAGE_BINS",
+    "__version__",
+]
+
+# Module-level constants, named as in the C header without the MAGCAL_ prefix.
+STATUS_OK = Status.OK
+STATUS_NULL_POINTER = Status.NULL_POINTER
+STATUS_INVALID_ARGUMENT = Status.INVALID_ARGUMENT
+STATUS_NOT_TRAINED = Status.NOT_TRAINED
+STATUS_INSUFFICIENT_DATA = Status.INSUFFICIENT_DATA
+STATUS_TRAINING_FAILED = Status.TRAINING_FAILED
+STATUS_IO = Status.IO
+STATUS_FORMAT = Status.FORMAT
+STATUS_BUFFER_TOO_SMALL = Status.BUFFER_TOO_SMALL
+STATUS_PANIC = Status.PANIC
+MODEL_NETWORK = Model.NETWORK
+MODEL_HARMONIC = Model.HARMONIC
+MODEL_PAPER_NETWORK = Model.PAPER_NETWORK
+__all__ += ["STATUS_" + m.name for m in Status] + ["MODEL_" + m.name for m in Model]
+
+_MODEL_NAMES = {m.name.lower(): m for m in Model}
+
+
+# --- Results -----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Report:
+    """Summary of a successful training (the C ``MagcalReport``)."""
+
+    #: Samples in the window that training saw.
+    samples_used: int
+    #: Samples given zero weight as disturbances.
+    samples_rejected: int
+    #: Levenberg-Marquardt iterations over all restarts and rounds.
+    iterations: int
+    #: RMS residual over the samples kept, degrees.
+    train_rms_deg: float
+    #: Largest gap between reference headings, degrees.
+    max_gap_deg: float
+    #: Robust estimate of the heading noise, degrees.
+    noise_deg: float
+    #: Constant part of the correction (declination plus mounting offset),
+    #: degrees in [-180, 180).
+    offset_deg: float
+    #: Out-of-sample RMS error estimate (cross-validation), degrees.
+    cv_rms_deg: float
+
+    @classmethod
+    def _from_c(cls, report):
+        return cls(**{f.name: getattr(report, f.name) for f in fields(cls)})
+
+
+# --- Argument conversion -----------------------------------------------------
+
+
+def _real(value, name):
+    """A float from any real number (numpy scalars included), never a str."""
+    if isinstance(value, (str, bytes, bytearray)):
+        raise TypeError(f"{name} must be a number, not {type(value).__name__}")
+    try:
+        return float(value)
+    except TypeError:
+        raise TypeError(
+            f"{name} must be a number, not {type(value).__name__}"
+        ) from None
+
+
+def _invalid(message):
+    return MagcalError(Status.INVALID_ARGUMENT, message)
+
+
+def _uint(value, name, bits=32):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an int, not {type(value).__name__}")
+    value = int(value)
+    if not 0 <= value < (1 << bits):
+        # ctypes would silently wrap it into range.
+        raise _invalid(f"{name} = {value} does not fit in a uint{bits}_t")
+    return value
+
+
+def _float_field(value, name):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, not {type(value).__name__}")
+    return float(value)
+
+
+def _model(value):
+    if isinstance(value, str):
+        try:
+            return int(_MODEL_NAMES[value.lower()])
+        except KeyError:
+            names = ", ".join(repr(n) for n in _MODEL_NAMES)
+            raise _invalid(f"unknown model {value!r} (expected {names})") from None
+    return _uint(value, "model")
+
+
+def _robust(value):
+    if isinstance(value, bool):
+        return int(value)
+    return _uint(value, "robust")
+
+
+def _path_bytes(path):
+    raw = os.fsencode(path)  # str, bytes or os.PathLike
+    if b"\0" in raw:
+        raise _invalid("path contains a NUL byte")
+    return raw
+
+
+def _is_sized(values):
+    return hasattr(values, "__len__") or (
+        _np is not None and isinstance(values, _np.ndarray)
+    )
+
+
+def _doubles(values, name):
+    """``values`` as 1-D contiguous float64 memory: (owner, pointer, n).
+
+    ``owner`` keeps the memory alive while the pointer is in use. With numpy
+    this is one conversion in C; without it, ``array('d', ...)``.
+    """
+    if not _is_sized(values):
+        values = list(values)  # a generator or other iterable
+    if _np is not None:
+        arr = _np.asarray(values, dtype=_np.float64)
+        if arr.ndim != 1:
+            raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")
+        arr = _np.ascontiguousarray(arr)
+        if arr.size == 0:
+            return arr, None, 0
+        return arr, arr.ctypes.data_as(_ffi.c_double_p), arr.size
+    if isinstance(values, (str, bytes, bytearray)):
+        raise TypeError(f"{name} must be a sequence of numbers, not {type(values).__name__}")
+    buf = values if isinstance(values, array) and values.typecode == "d" else array("d", values)
+    n = len(buf)
+    if n == 0:
+        return buf, None, 0
+    carr = (c_double * n).from_buffer(buf)  # no copy; keeps buf alive
+    return carr, carr, n
+
+
+# --- Thread safety -----------------------------------------------------------
+
+
+class _HandleLock:
+    """Many readers or one writer: the C API's rule for one handle."""
+
+    __slots__ = ("_cond", "_readers", "_writer")
+
+    def __init__(self):
+        self._cond = threading.Condition(threading.Lock())
+        self._readers = 0
+        self._writer = False
+
+    def acquire(self, write):
+        with self._cond:
+            if write:
+                while self._writer or self._readers:
+                    self._cond.wait()
+                self._writer = True
+            else:
+                while self._writer:
+                    self._cond.wait()
+                self._readers += 1
+
+    def release(self, write):
+        with self._cond:
+            if write:
+                self._writer = False
+                self._cond.notify_all()
+            else:
+                self._readers -= 1
+                if not self._readers:
+                    self._cond.notify_all()
+
+
+class _Access:
+    """``with _Access(cal, write) as handle``: the live handle under the lock."""
+
+    __slots__ = ("_cal", "_write")
+
+    def __init__(self, cal, write):
+        self._cal = cal
+        self._write = write
+
+    def __enter__(self):
+        lock = self._cal._lock
+        lock.acquire(self._write)
+        handle = self._cal._ptr
+        if not handle:
+            lock.release(self._write)
+            raise MagcalError(Status.NULL_POINTER, "the calibrator is closed")
+        return handle
+
+    def __exit__(self, *exc):
+        self._cal._lock.release(self._write)
+        return False
+
+
+# --- The calibrator ----------------------------------------------------------
+
+
+class Calibrator:
+    """Collects (compass, reference) heading pairs, trains, corrects.
+
+    All arguments are optional keywords; the others keep the library's
+    defaults (``magcal_config_default()``): ``hidden_neurons`` (1..64,
+    default 12), ``seed``, ``max_samples`` (sample window, default 10000),
+    ``restarts``, ``max_iterations``, ``weight_decay``, ``max_gap_deg``,
+    ``robust`` (bool), ``model`` (``"network"``, ``"harmonic"``,
+    ``"paper_network"``, a :class:`Model` or its int) and
+    ``harmonic_order``. Values out of range raise :class:`MagcalError`
+    (``INVALID_ARGUMENT``).
+
+    Release the library's memory with :meth:`close` or a ``with`` block
+    (garbage collection does it too).
+    """
+
+    def __init__(
+        self,
+        *,
+        hidden_neurons=None,
+        seed=None,
+        max_samples=None,
+        restarts=None,
+        max_iterations=None,
+        weight_decay=None,
+        max_gap_deg=None,
+        robust=None,
+        model=None,
+        harmonic_order=None,
+    ):
+        self._lock = _HandleLock()
+        self._ptr = None
+        config = _lib.magcal_config_default()
+        given = {
+            "hidden_neurons": (hidden_neurons, _uint),
+            "seed": (seed, lambda v, n: _uint(v, n, 64)),
+            "max_samples": (max_samples, _uint),
+            "restarts": (restarts, _uint),
+            "max_iterations": (max_iterations, _uint),
+            "weight_decay": (weight_decay, _float_field),
+            "max_gap_deg": (max_gap_deg, _float_field),
+            "robust": (robust, lambda v, n: _robust(v)),
+            "model": (model, lambda v, n: _model(v)),
+            "harmonic_order": (harmonic_order, _uint),
+        }
+        for name, (value, convert) in given.items():
+            if value is not None:
+                setattr(config, name, convert(value, name))
+        handle = _ffi.CalPtr()
+        _lib.magcal_new(byref(config), byref(handle))
+        self._ptr = handle
+
+    @classmethod
+    def _from_handle(cls, handle):
+        self = cls.__new__(cls)
+        self._lock = _HandleLock()
+        self._ptr = handle
+        return self
+
+    # -- samples --
+
+    def add_sample(self, compass, reference):
+        """Adds one (compass heading, reference heading) pair, degrees."""
+        c = _real(compass, "compass")
+        r = _real(reference, "reference")
+        with _Access(self, True) as h:
+            _lib.magcal_add_sample(h, c, r)
+
+    def add_samples(self, compass, reference):
+        """Adds many pairs at once from two equally long 1-D arrays or
+        sequences, oldest first. All or nothing: if any value is NaN or
+        infinite, no sample is added."""
+        # The owners keep the converted arrays alive during the call.
+        c_owner, c_ptr, n = _doubles(compass, "compass")
+        r_owner, r_ptr, m = _doubles(reference, "reference")
+        if n != m:
+            raise ValueError(
+                f"compass and reference differ in length ({n} and {m})"
+            )
+        with _Access(self, True) as h:
+            _lib.magcal_add_samples(h, c_ptr, r_ptr, n)
+
+    def add_mag_sample(self, mx, my, mz, roll, pitch, reference):
+        """Adds a raw magnetometer reading (body frame: x forward, y right,
+        z down; any unit), roll and pitch in degrees, and the reference
+        heading."""
+        args = [
+            _real(v, n)
+            for v, n in (
+                (mx, "mx"),
+                (my, "my"),
+                (mz, "mz"),
+                (roll, "roll"),
+                (pitch, "pitch"),
+                (reference, "reference"),
+            )
+        ]
+        with _Access(self, True) as h:
+            _lib.magcal_add_mag_sample(h, *args)
+
+    def clear_samples(self):
+        """Drops every sample; a trained model stays in use."""
+        with _Access(self, True) as h:
+            _lib.magcal_clear_samples(h)
+
+    def __len__(self):
+        """The number of samples in the window."""
+        with _Access(self, False) as h:
+            return _lib.magcal_sample_count(h)
+
+    def coverage(self):
+        """Samples per 10-degree bin of reference heading: a list of 36 ints
+        (bin 0 is [0, 10))."""
+        counts = (c_uint32 * COVERAGE_BINS)()
+        with _Access(self, False) as h:
+            _lib.magcal_coverage(h, counts, COVERAGE_BINS)
+        return list(counts)
+
+    # -- training --
+
+    def train(self):
+        """Trains on the samples in the window and returns the
+        :class:`Report`. On failure the previous model, if any, stays."""
+        report = _ffi.MagcalReport()
+        with _Access(self, True) as h:
+            _lib.magcal_train(h, byref(report))
+        return Report._from_c(report)
+
+    @property
+    def report(self):
+        """The :class:`Report` of the model in use (``NOT_TRAINED`` before)."""
+        report = _ffi.MagcalReport()
+        with _Access(self, False) as h:
+            _lib.magcal_get_report(h, byref(report))
+        return Report._from_c(report)
+
+    @property
+    def is_trained(self):
+        """True when a model is in use (trained or loaded)."""
+        try:
+            self.report
+        except MagcalError as e:
+            if e.status == Status.NOT_TRAINED:
+                return False
+            raise
+        return True
+
+    # -- correcting --
+
+    def correct(self, compass):
+        """Corrects compass headings into true headings in [0, 360).
+
+        A number gives a float. A numpy array gives a float64 array of the
+        same shape; any other sequence gives a list. Arrays go to the
+        library in one call (``magcal_correct_batch``); nothing is returned
+        unless every input is finite.
+        """
+        if isinstance(compass, numbers.Real) or (
+            _np is not None and isinstance(compass, _np.ndarray) and compass.ndim == 0
+        ):
+            out = c_double()
+            value = _real(compass, "compass")
+            with _Access(self, False) as h:
+                _lib.magcal_correct(h, value, byref(out))
+            return out.value
+        if isinstance(compass, (str, bytes, bytearray)):
+            raise TypeError(f"compass must be a number or an array, not {type(compass).__name__}")
+        if _np is not None:
+            want_array = isinstance(compass, _np.ndarray)
+            if not _is_sized(compass):
+                compass = list(compass)
+            arr = _np.asarray(compass, dtype=_np.float64)
+            if arr.ndim == 0:
+                return self.correct(float(arr))
+            arr = _np.ascontiguousarray(arr)
+            out = _np.empty(arr.shape, dtype=_np.float64)
+            with _Access(self, False) as h:
+                if arr.size:
+                    _lib.magcal_correct_batch(
+                        h,
+                        arr.ctypes.data_as(_ffi.c_double_p),
+                        out.ctypes.data_as(_ffi.c_double_p),
+                        arr.size,
+                    )
+                else:
+                    _lib.magcal_correct_batch(h, None, None, 0)
+            return out if want_array else out.tolist()
+        _, ptr, n = _doubles(compass, "compass")
+        out = (c_double * n)()
+        with _Access(self, False) as h:
+            _lib.magcal_correct_batch(h, ptr, out if n else None, n)
+        return list(out)
+
+    # -- persistence --
+
+    def save(self, path):
+        """Saves the trained model to ``path`` (str, bytes or os.PathLike),
+        atomically."""
+        raw = _path_bytes(path)
+        with _Access(self, False) as h:
+            _lib.magcal_save(h, raw)
+
+    @classmethod
+    def load(cls, path):
+        """A trained calibrator (with no samples) from a file :meth:`save`
+        wrote."""
+        raw = _path_bytes(path)
+        handle = _ffi.CalPtr()
+        _lib.magcal_load(raw, byref(handle))
+        return cls._from_handle(handle)
+
+    def to_bytes(self):
+        """The trained model as bytes (the file format of :meth:`save`)."""
+        needed = c_size_t()
+        written = c_size_t()
+        with _Access(self, False) as h:
+            _lib.magcal_save_to_buffer(h, None, 0, byref(needed))
+            buf = create_string_buffer(needed.value)
+            _lib.magcal_save_to_buffer(h, buf, needed.value, byref(written))
+        return buf.raw[: written.value]
+
+    @classmethod
+    def from_bytes(cls, data):
+        """A trained calibrator from :meth:`to_bytes` output (any bytes-like
+        object)."""
+        if isinstance(data, str):
+            raise TypeError("from_bytes needs bytes, not str")
+        data = bytes(data)
+        handle = _ffi.CalPtr()
+        _lib.magcal_load_from_buffer(data, len(data), byref(handle))
+        return cls._from_handle(handle)
+
+    # -- lifetime --
+
+    @property
+    def closed(self):
+        return not self._ptr
+
+    def close(self):
+        """Releases the library's calibrator. Idempotent; any later call
+        raises :class:`MagcalError` (``NULL_POINTER``)."""
+        lock = self._lock
+        lock.acquire(True)
+        try:
+            handle, self._ptr = self._ptr, None
+            if handle:
+                _lib.magcal_free(handle)
+        finally:
+            lock.release(True)
+
+    def __enter__(self):
+        if not self._ptr:
+            raise MagcalError(Status.NULL_POINTER, "the calibrator is closed")
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def __del__(self):
+        if getattr(self, "_ptr", None) and getattr(self, "_lock", None):
+            try:
+                self.close()
+            except Exception:  # interpreter shutdown: nothing sensible to do
+                pass
+
+    def __repr__(self):
+        if not self._ptr:
+            return "<magcal.Calibrator closed>"
+        try:
+            state = "trained" if self.is_trained else "untrained"
+            return f"<magcal.Calibrator {len(self)} samples, {state}>"
+        except MagcalError:  # closed meanwhile
+            return "<magcal.Calibrator closed>"
+
+    def __reduce__(self):
+        raise TypeError(
+            "a magcal.Calibrator cannot be pickled: store to_bytes() and "
+            "use Calibrator.from_bytes()"
+        )
+
+
+def compass_heading(mx, my, mz, roll, pitch):
+    """Tilt-compensated compass heading in [0, 360) degrees from a body-frame
+    field (x forward, y right, z down) and roll and pitch in degrees."""
+    args = [
+        _real(v, n)
+        for v, n in ((mx, "mx"), (my, "my"), (mz, "mz"), (roll, "roll"), (pitch, "pitch"))
+    ]
+    out = c_double()
+    _lib.magcal_compass_heading(*args, byref(out))
+    return out.value

@@ -1,0 +1,218 @@
+"""The ctypes layer: loads ``libmagcal`` and declares every C function.
+
+Every function of ``include/magcal.h`` is declared here with its ``argtypes``
+and ``restype`` (as wasmtime-py does), so ctypes converts and checks each
+argument instead of guessing. Functions returning a ``MagcalStatus`` get an
+``errcheck`` that raises :class:`MagcalError` with the library's message,
+read right after the failing call, on the same thread (the message is
+thread-local in the library).
+
+Nothing here is public API: use the ``magcal`` package.
+"""
+
+import ctypes
+import os
+import sys
+from ctypes import (
+    POINTER,
+    Structure,
+    c_char,
+    c_char_p,
+    c_double,
+    c_int32,
+    c_size_t,
+    c_uint32,
+    c_uint64,
+)
+from pathlib import Path
+
+from ._status import Status
+
+__all__ = ["lib", "LIBRARY_PATH", "MagcalConfig", "MagcalReport", "MagcalError"]
+
+
+def _library_name() -> str:
+    if sys.platform == "win32":
+        return "magcal.dll"
+    if sys.platform == "darwin":
+        return "libmagcal.dylib"
+    return "libmagcal.so"
+
+
+def _library_path() -> Path:
+    """The shared library shipped inside the package, or MAGCAL_LIBRARY."""
+    override = os.environ.get("MAGCAL_LIBRARY")
+    if override:
+        return Path(override)
+    return Path(__file__).resolve().parent / "_lib" / _library_name()
+
+
+LIBRARY_PATH = _library_path()
+
+if not LIBRARY_PATH.is_file():
+    raise ImportError(
+        f"magcal: the shared library {LIBRARY_PATH} is missing. Install the "
+        "package with `pip install ./bindings/python` (its build runs "
+        "`cargo build --release --lib` and ships the library inside the "
+        "package), or point MAGCAL_LIBRARY at a libmagcal build. Importing "
+        "from the source tree (bindings/python) does not work: it has no "
+        "library."
+    )
+
+lib = ctypes.CDLL(str(LIBRARY_PATH))
+
+
+# --- Types -------------------------------------------------------------------
+
+MagcalStatus = c_int32
+
+
+class MagcalCalibrator(Structure):
+    """Opaque: only pointers to it are used."""
+
+
+class MagcalConfig(Structure):
+    _fields_ = [
+        ("hidden_neurons", c_uint32),
+        ("seed", c_uint64),
+        ("max_samples", c_uint32),
+        ("restarts", c_uint32),
+        ("max_iterations", c_uint32),
+        ("weight_decay", c_double),
+        ("max_gap_deg", c_double),
+        ("robust", c_uint32),
+        ("model", c_uint32),
+        ("harmonic_order", c_uint32),
+    ]
+
+
+class MagcalReport(Structure):
+    _fields_ = [
+        ("samples_used", c_uint32),
+        ("samples_rejected", c_uint32),
+        ("iterations", c_uint32),
+        ("train_rms_deg", c_double),
+        ("max_gap_deg", c_double),
+        ("noise_deg", c_double),
+        ("offset_deg", c_double),
+        ("cv_rms_deg", c_double),
+    ]
+
+
+CalPtr = POINTER(MagcalCalibrator)
+c_double_p = POINTER(c_double)
+c_size_t_p = POINTER(c_size_t)
+c_uint32_p = POINTER(c_uint32)
+
+
+# --- Errors ------------------------------------------------------------------
+
+
+class MagcalError(Exception):
+    """A magcal call failed.
+
+    ``status`` is the ``MagcalStatus`` (a :class:`magcal.Status` member when
+    the value is known, an int in any case), ``status_name`` the library's
+    name for it (``"MAGCAL_STATUS_INVALID_ARGUMENT"``), and ``str(e)`` the
+    library's message.
+    """
+
+    def __init__(self, status: int, message: str = "") -> None:
+        try:
+            status = Status(status)
+        except ValueError:
+            status = int(status)
+        self.status = status
+        self.status_name = status_string(int(status))
+        self.message = message or self.status_name
+        super().__init__(self.message)
+
+    def __reduce__(self):
+        return (type(self), (int(self.status), self.message))
+
+    def __repr__(self) -> str:
+        return f"MagcalError({self.status_name}, {self.message!r})"
+
+
+def status_string(status: int) -> str:
+    return lib.magcal_status_string(status).decode("utf-8", "replace")
+
+
+def last_error_message() -> str:
+    return lib.magcal_last_error_message().decode("utf-8", "replace")
+
+
+def _errcheck(status, func, args):
+    # Runs right after the call, on the calling thread: nothing can
+    # overwrite this thread's message in between.
+    if status != 0:
+        raise MagcalError(status, last_error_message())
+    return status
+
+
+# --- Declarations ------------------------------------------------------------
+
+# name: (restype, argtypes). A restype of MagcalStatus gets _errcheck.
+_SIGNATURES = {
+    "magcal_config_default": (MagcalConfig, []),
+    "magcal_new": (MagcalStatus, [POINTER(MagcalConfig), POINTER(CalPtr)]),
+    "magcal_free": (None, [CalPtr]),
+    "magcal_add_sample": (MagcalStatus, [CalPtr, c_double, c_double]),
+    "magcal_add_samples": (
+        MagcalStatus,
+        [CalPtr, c_double_p, c_double_p, c_size_t],
+    ),
+    "magcal_add_mag_sample": (
+        MagcalStatus,
+        [CalPtr, c_double, c_double, c_double, c_double, c_double, c_double],
+    ),
+    "magcal_sample_count": (c_size_t, [CalPtr]),
+    "magcal_clear_samples": (MagcalStatus, [CalPtr]),
+    "magcal_train": (MagcalStatus, [CalPtr, POINTER(MagcalReport)]),
+    "magcal_get_report": (MagcalStatus, [CalPtr, POINTER(MagcalReport)]),
+    "magcal_correct": (MagcalStatus, [CalPtr, c_double, c_double_p]),
+    "magcal_correct_batch": (
+        MagcalStatus,
+        [CalPtr, c_double_p, c_double_p, c_size_t],
+    ),
+    "magcal_save": (MagcalStatus, [CalPtr, c_char_p]),
+    "magcal_load": (MagcalStatus, [c_char_p, POINTER(CalPtr)]),
+    "magcal_save_to_buffer": (
+        MagcalStatus,
+        [CalPtr, POINTER(c_char), c_size_t, c_size_t_p],
+    ),
+    "magcal_load_from_buffer": (
+        MagcalStatus,
+        [c_char_p, c_size_t, POINTER(CalPtr)],
+    ),
+    "magcal_coverage": (MagcalStatus, [CalPtr, c_uint32_p, c_size_t]),
+    "magcal_compass_heading": (
+        MagcalStatus,
+        [c_double, c_double, c_double, c_double, c_double, c_double_p],
+    ),
+    "magcal_version": (c_char_p, []),
+    "magcal_last_error_message": (c_char_p, []),
+    "magcal_status_string": (c_char_p, [MagcalStatus]),
+}
+
+#: Names of the functions declared on ``lib`` (for the tests).
+DECLARED = []
+
+
+def _declare(name, restype, argtypes):
+    func = getattr(lib, name)
+    func.restype = restype
+    func.argtypes = argtypes
+    if restype is MagcalStatus:
+        func.errcheck = _errcheck
+    DECLARED.append(name)
+
+
+for _name, (_restype, _argtypes) in _SIGNATURES.items():
+    try:
+        _declare(_name, _restype, _argtypes)
+    except AttributeError:
+        raise ImportError(
+            f"magcal: {LIBRARY_PATH} has no function {_name}: "
+            "the library is older than these bindings"
+        ) from None

@@ -1,0 +1,782 @@
+"""Tests of the magcal Python bindings, against the installed package.
+
+Run from the repository root after `pip install ./bindings/python`:
+
+    python -m pytest -q bindings/python/tests
+
+(`cargo test --test python_bindings` does all of it in a venv.) numpy is
+used by the tests themselves; the bindings' no-numpy paths are tested by
+hiding numpy from them.
+"""
+
+import dataclasses
+import gc
+import importlib.metadata
+import math
+import os
+import pathlib
+import pickle
+import re
+import threading
+from array import array
+
+import numpy as np
+import pytest
+
+import magcal
+from magcal import _ffi
+from magcal._pep440 import pep440
+
+REPO = pathlib.Path(__file__).resolve().parents[3]
+HEADER = REPO / "include" / "magcal.h"
+CARGO_TOML = REPO / "Cargo.toml"
+
+# The simulated compass: scale factors, hard-iron biases, declination.
+SF = (1.3, 0.8)
+BIAS = (0.2, -0.15)
+DECLINATION = 7.0
+
+
+def wrap360(deg):
+    return np.mod(deg, 360.0)
+
+
+def angle_error(a, b):
+    """a - b in (-180, 180] degrees."""
+    return (np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0
+
+
+def simulated_compass(psi_deg):
+    """Compass heading of a distorted 2-D compass at true heading psi."""
+    psi = np.radians(psi_deg)
+    x, y = np.cos(psi), -np.sin(psi)  # unit field in the body frame
+    mx, my = SF[0] * x + BIAS[0], SF[1] * y + BIAS[1]
+    return wrap360(wrap360(np.degrees(np.arctan2(-my, mx))) + DECLINATION)
+
+
+def training_set(n=720):
+    reference = np.arange(n) * (360.0 / n)
+    return simulated_compass(reference), reference
+
+
+@pytest.fixture(scope="module")
+def trained():
+    compass, reference = training_set()
+    cal = magcal.Calibrator(seed=11)
+    cal.add_samples(compass, reference)
+    report = cal.train()
+    yield cal, report
+    cal.close()
+
+
+def test_error_is_exception():
+    assert issubclass(magcal.MagcalError, Exception)
+
+
+# --- version, library, declarations ------------------------------------------
+
+
+def test_version_matches_library_cargo_and_metadata():
+    assert magcal.__version__ == _ffi.lib.magcal_version().decode()
+    assert re.fullmatch(r"\d+\.\d+\.\d+\S*", magcal.__version__)
+    if CARGO_TOML.is_file():
+        text = CARGO_TOML.read_text()
+        cargo = re.search(r'(?ms)^\[package\].*?^version\s*=\s*"([^"]+)"', text).group(1)
+        assert magcal.__version__ == cargo
+    # The package metadata is built from Cargo.toml: same version.
+    assert importlib.metadata.version("magcal") == pep440(magcal.__version__)
+
+
+def test_pep440_conversion():
+    assert pep440("0.1.0") == "0.1.0"
+    assert pep440("1.2.3-rc.2") == "1.2.3rc2"
+    assert pep440("1.2.3-alpha.1") == "1.2.3a1"
+    assert pep440("1.2.3-beta") == "1.2.3b0"
+    assert pep440("1.2.3-nightly.5") == "1.2.3.dev0"
+    assert pep440("1.2.3+build.7") == "1.2.3+build.7"
+
+
+@pytest.mark.skipif("MAGCAL_LIBRARY" in os.environ, reason="MAGCAL_LIBRARY overrides")
+def test_library_ships_inside_the_package():
+    package_dir = pathlib.Path(magcal.__file__).resolve().parent
+    assert _ffi.LIBRARY_PATH.parent == package_dir / "_lib"
+    assert _ffi.LIBRARY_PATH.is_file()
+    # Not loaded from the source tree: the test runs against the install.
+    assert package_dir != REPO / "bindings" / "python" / "magcal"
+
+
+def _header_functions():
+    text = HEADER.read_text()
+    body = text.split('extern "C" {', 1)[1]
+    decls = re.findall(r"^([A-Za-z][\w \*]*?)\b(magcal_\w+)\(([^)]*)\);", body, re.M | re.S)
+    return {name: (ret.strip(), args) for ret, name, args in decls}
+
+
+_C_TYPES = {
+    "uint32_t": "c_uint",
+    "uint64_t": "c_ulong",
+    "double": "c_double",
+    "size_t": "c_ulong",
+    "MagcalStatus": "c_int",
+    "int32_t": "c_int",
+}
+
+
+def _pointer_name(ctype):
+    """The ctypes type name a C parameter type must be declared as."""
+    depth = ctype.count("*")
+    base = ctype.replace("*", "").strip()
+    if base == "char" and depth == 1:
+        return "c_char_p"  # NUL-terminated strings and byte buffers in
+    name = base if base.startswith("Magcal") and base != "MagcalStatus" else _C_TYPES[base]
+    return "LP_" * depth + name
+
+
+def _ctype_name(t):
+    return t.__name__ if t is not None else "void"
+
+
+@pytest.mark.skipif(not HEADER.is_file(), reason="needs the repository's header")
+def test_every_header_function_is_declared():
+    functions = _header_functions()
+    assert len(functions) >= 20, functions
+    for name, (ret, args) in functions.items():
+        assert name in _ffi.DECLARED, f"{name} is in magcal.h but not declared"
+        func = getattr(_ffi.lib, name)
+        assert func.argtypes is not None, name
+        params = [] if args.strip() == "void" else [a for a in args.split(",")]
+        assert len(func.argtypes) == len(params), name
+        if ret == "void":
+            assert func.restype is None, name
+        elif ret == "MagcalStatus":
+            assert func.restype is _ffi.MagcalStatus and func.errcheck is _ffi._errcheck, name
+        elif ret == "const char *":
+            assert func.restype is _ffi.c_char_p, name
+        elif ret == "size_t":
+            assert func.restype is _ffi.c_size_t, name
+        elif ret == "struct MagcalConfig":
+            assert func.restype is _ffi.MagcalConfig, name
+        else:
+            pytest.fail(f"unexpected return type {ret!r} of {name}")
+        for param, argtype in zip(params, func.argtypes):
+            ctype = re.sub(r"\bconst\b|\bstruct\b", " ", param)
+            ctype = " ".join(ctype.replace("*", " * ").split()[:-1])  # drop the name
+            expected = _pointer_name(ctype)
+            if ctype == "char *" and "const" not in param:
+                expected = "LP_c_char"  # a buffer the library writes
+            assert _ctype_name(argtype) == expected, (name, param, argtype)
+    # Nothing declared that the header does not have.
+    assert set(_ffi.DECLARED) == set(functions)
+
+
+@pytest.mark.skipif(not HEADER.is_file(), reason="needs the repository's header")
+@pytest.mark.parametrize("struct", [_ffi.MagcalConfig, _ffi.MagcalReport])
+def test_struct_layouts_match_the_header(struct):
+    text = HEADER.read_text()
+    body = re.search(r"typedef struct %s \{(.*?)\} %s;" % (struct.__name__, struct.__name__), text, re.S)
+    fields = re.findall(r"^\s*(\w+) (\w+);", re.sub(r"/\*.*?\*/", "", body.group(1), flags=re.S), re.M)
+    assert [(n, _C_TYPES[t]) for t, n in fields] == [
+        (n, t.__name__) for n, t in struct._fields_
+    ]
+
+
+def test_config_default_values_are_the_documented_ones():
+    # By value through ctypes: a layout error would scramble these.
+    c = _ffi.lib.magcal_config_default()
+    assert (c.hidden_neurons, c.max_samples, c.restarts, c.max_iterations) == (12, 10000, 3, 100)
+    assert (c.weight_decay, c.max_gap_deg) == (1.0, 45.0)
+    assert (c.robust, c.model, c.harmonic_order) == (1, magcal.MODEL_NETWORK, 4)
+
+
+def test_constants():
+    assert magcal.Status.OK == magcal.STATUS_OK == 0
+    assert magcal.STATUS_INVALID_ARGUMENT == 2
+    assert magcal.STATUS_NOT_TRAINED == 3
+    assert magcal.STATUS_INSUFFICIENT_DATA == 4
+    assert magcal.STATUS_IO == 6
+    assert magcal.STATUS_FORMAT == 7
+    assert magcal.STATUS_PANIC == 9
+    assert (magcal.MODEL_NETWORK, magcal.MODEL_HARMONIC, magcal.MODEL_PAPER_NETWORK) == (0, 1, 2)
+    assert magcal.COVERAGE_BINS == 36
+    if HEADER.is_file():
+        defines = dict(re.findall(r"#define MAGCAL_(\w+) (\d+)", HEADER.read_text()))
+        for s in magcal.Status:
+            assert int(defines["STATUS_" + s.name]) == s
+        for m in magcal.Model:
+            assert int(defines["MODEL_" + m.name]) == m
+        assert int(defines["COVERAGE_BINS"]) == magcal.COVERAGE_BINS
+    for s in magcal.Status:
+        assert _ffi.status_string(s) == "MAGCAL_STATUS_" + s.name
+
+
+# --- training and correcting -------------------------------------------------
+
+
+def test_corrections_within_half_a_degree_including_the_seam(trained):
+    cal, _ = trained
+    rng = np.random.default_rng(5)
+    seam = np.array([0.0, 0.01, 0.1, 0.5, 359.5, 359.9, 359.99, 359.999999])
+    truth = np.concatenate([rng.uniform(0, 360, 2000), seam])
+    compass = simulated_compass(truth)
+    # Some compass readings themselves straddle 0/360.
+    assert (compass < 1).any() and (compass > 359).any()
+    corrected = cal.correct(compass)
+    assert isinstance(corrected, np.ndarray) and corrected.shape == compass.shape
+    assert ((corrected >= 0) & (corrected < 360)).all()
+    err = np.abs(angle_error(corrected, truth))
+    assert err.max() < 0.5, err.max()
+    near_seam = (compass < 2) | (compass > 358) | (truth < 2) | (truth > 358)
+    assert near_seam.sum() >= 8 and err[near_seam].max() < 0.5
+    # Before calibration the compass is off by far more.
+    assert np.abs(angle_error(compass, truth)).max() > 10
+
+
+def test_report_fields(trained):
+    cal, report = trained
+    names = [f.name for f in dataclasses.fields(magcal.Report)]
+    assert names == [n for n, _ in _ffi.MagcalReport._fields_]
+    assert report.samples_used == 720
+    assert report.samples_rejected == 0
+    assert report.iterations > 0
+    assert report.max_gap_deg == pytest.approx(0.5)
+    for name in ("train_rms_deg", "noise_deg", "cv_rms_deg"):
+        value = getattr(report, name)
+        assert isinstance(value, float) and 0 <= value < 0.5, (name, value)
+    # The constant part of the correction is about minus the declination.
+    assert -180 <= report.offset_deg < 180
+    assert abs(report.offset_deg + DECLINATION) < 3
+    assert isinstance(report.samples_used, int)
+    assert cal.report == report
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        report.samples_used = 1
+
+
+def test_array_correct_equals_scalar_correct(trained):
+    cal, _ = trained
+    compass = np.linspace(-720, 720, 997)
+    batch = cal.correct(compass)
+    scalar = np.array([cal.correct(float(c)) for c in compass])
+    assert np.array_equal(batch, scalar)  # bit-identical
+    assert isinstance(cal.correct(10), float)
+    assert isinstance(cal.correct(np.float32(10)), float)
+    assert isinstance(cal.correct(np.float64(10)), float)
+    assert cal.correct(np.array(10.0)) == cal.correct(10.0)
+    # Sequences give lists; numpy arrays keep their shape.
+    as_list = cal.correct(list(compass[:5]))
+    assert isinstance(as_list, list) and as_list == list(batch[:5])
+    assert cal.correct(tuple(compass[:5])) == list(batch[:5])
+    assert cal.correct(array("d", compass[:5])) == list(batch[:5])
+    assert cal.correct(c for c in compass[:5]) == list(batch[:5])
+    grid = cal.correct(compass[:6].reshape(2, 3))
+    assert grid.shape == (2, 3) and np.array_equal(grid.ravel(), batch[:6])
+    assert np.array_equal(cal.correct(compass[::3]), batch[::3])  # strided input
+    assert np.array_equal(cal.correct(compass.astype(np.float32)), cal.correct(compass.astype(np.float32).astype(float)))
+    assert cal.correct([]) == []
+    assert cal.correct(np.array([])).shape == (0,)
+    with pytest.raises(TypeError):
+        cal.correct("12")
+
+
+def test_import_without_numpy(tmp_path):
+    """A Python without numpy: scalars, lists and array('d') all work."""
+    script = """
+import sys
+sys.modules["numpy"] = None  # import numpy now raises ImportError
+import math, magcal
+assert magcal._np is None
+psi = [i * 0.5 for i in range(720)]
+def compass(p):
+    r = math.radians(p)
+    mx, my = 1.3 * math.cos(r) + 0.2, -0.8 * math.sin(r) - 0.15
+    return (math.degrees(math.atan2(-my, mx)) + 7.0) % 360.0
+with magcal.Calibrator(seed=11) as cal:
+    cal.add_samples([compass(p) for p in psi], psi)
+    cal.train()
+    out = cal.correct([compass(p) for p in (0.25, 359.75)])
+    assert isinstance(out, list), out
+    err = [abs((o - t + 180) % 360 - 180) for o, t in zip(out, (0.25, 359.75))]
+    assert max(err) < 0.5, err
+    assert isinstance(cal.correct(10), float)
+print("ok")
+"""
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path)
+    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stdout + result.stderr
+
+
+def test_without_numpy(trained, monkeypatch):
+    cal, _ = trained
+    compass, reference = training_set()
+    expected = cal.correct(compass[:50])
+    monkeypatch.setattr(magcal, "_np", None)
+    got = cal.correct(list(compass[:50]))
+    assert isinstance(got, list) and got == list(expected)
+    assert cal.correct(array("d", compass[:50])) == list(expected)
+    assert cal.correct([]) == []
+    with magcal.Calibrator(seed=11) as other:
+        other.add_samples(list(compass), list(reference))
+        assert len(other) == 720
+        other.train()
+        assert other.to_bytes() == cal.to_bytes()
+        with pytest.raises(magcal.MagcalError) as e:
+            other.correct([1.0, math.nan])
+        assert e.value.status == magcal.STATUS_INVALID_ARGUMENT
+
+
+def test_add_samples_equals_add_sample_one_by_one():
+    compass, reference = training_set()
+    with magcal.Calibrator(seed=3) as batch, magcal.Calibrator(seed=3) as one_by_one:
+        batch.add_samples(compass, reference)
+        for c, r in zip(compass, reference):
+            one_by_one.add_sample(c, r)
+        assert len(batch) == len(one_by_one) == 720
+        assert batch.coverage() == one_by_one.coverage()
+        assert batch.train() == one_by_one.train()
+        assert batch.to_bytes() == one_by_one.to_bytes()
+
+
+def test_add_samples_is_all_or_nothing():
+    with magcal.Calibrator() as cal:
+        cal.add_samples([1.0, 2.0], [3.0, 4.0])
+        for bad in (math.nan, math.inf, -math.inf):
+            with pytest.raises(magcal.MagcalError) as e:
+                cal.add_samples([1.0, 2.0, 3.0], [1.0, bad, 3.0])
+            assert e.value.status == magcal.STATUS_INVALID_ARGUMENT
+            assert str(e.value)
+            assert len(cal) == 2
+            with pytest.raises(magcal.MagcalError):
+                cal.add_samples(np.array([bad, 1.0]), np.array([1.0, 2.0]))
+            assert len(cal) == 2
+        with pytest.raises(ValueError):
+            cal.add_samples([1.0, 2.0], [1.0])
+        with pytest.raises(ValueError):
+            cal.add_samples(np.zeros((2, 2)), np.zeros((2, 2)))
+        with pytest.raises((TypeError, ValueError)):
+            cal.add_samples(["a"], [1.0])
+        assert len(cal) == 2
+        # Any 1-D float-convertible input, no per-sample Python loop.
+        cal.add_samples([], [])
+        cal.add_samples(np.array([5.0]), (6,))
+        cal.add_samples((float(i) for i in range(3)), range(3))
+        cal.add_samples(np.arange(4, dtype=np.float32), np.arange(8)[::2])
+        cal.add_samples(array("d", [1.0]), array("d", [2.0]))
+        assert len(cal) == 11
+
+
+def test_max_samples_window():
+    with magcal.Calibrator(max_samples=100) as cal:
+        compass, reference = training_set(150)
+        cal.add_samples(compass, reference)
+        assert len(cal) == 100
+        for c, r in zip(compass[:20], reference[:20]):
+            cal.add_sample(c, r)
+        assert len(cal) == 100
+
+
+def test_coverage_and_clear_samples(trained):
+    compass, reference = training_set()
+    with magcal.Calibrator(seed=11) as cal:
+        assert cal.coverage() == [0] * 36
+        cal.add_samples(compass[:360], reference[:360])  # 0..180 degrees
+        bins = cal.coverage()
+        assert len(bins) == 36 and sum(bins) == len(cal) == 360
+        assert bins[:18] == [20] * 18 and bins[18:] == [0] * 18
+        cal.add_samples(compass[360:], reference[360:])
+        assert cal.coverage() == [20] * 36
+        cal.train()
+        cal.clear_samples()
+        assert len(cal) == 0 and cal.coverage() == [0] * 36
+        # The model stays in use.
+        assert cal.correct(100.0) == trained[0].correct(100.0)
+
+
+def test_add_mag_sample_with_tilt():
+    """Raw, tilted magnetometer readings of the distorted compass: the
+    calibrator levels them (z down) and learns the heading correction."""
+    rng = np.random.default_rng(2)
+    with magcal.Calibrator(seed=4) as cal:
+        for psi in np.arange(0, 360, 0.5):
+            roll, pitch = rng.uniform(-20, 20, 2)
+            m_level = _level_field(psi)
+            mx, my, mz = _tilt(m_level, roll, pitch)
+            cal.add_mag_sample(mx, my, mz, roll, pitch, psi)
+        assert len(cal) == 720
+        cal.train()
+        truth = rng.uniform(0, 360, 200)
+        # These readings carry no declination (it is in simulated_compass).
+        compass = wrap360(simulated_compass(truth) - DECLINATION)
+        err = angle_error(cal.correct(compass), truth)
+        assert np.abs(err).max() < 0.5
+        with pytest.raises(magcal.MagcalError) as e:
+            cal.add_mag_sample(1, 0, 0, 0, 95, 0)  # pitch outside [-90, 90]
+        assert e.value.status == magcal.STATUS_INVALID_ARGUMENT and str(e.value)
+        with pytest.raises(magcal.MagcalError):
+            cal.add_mag_sample(0, 0, 1, 0, 0, 0)  # no horizontal field
+        assert len(cal) == 720
+
+
+def _level_field(psi_deg):
+    """Levelled, distorted field whose compass heading is simulated_compass(psi) - declination."""
+    psi = math.radians(psi_deg)
+    return (SF[0] * math.cos(psi) + BIAS[0], -(SF[1] * math.sin(psi)) + BIAS[1], 0.4)
+
+
+def _tilt(m_level, roll_deg, pitch_deg):
+    """Body-frame field of a level field seen with roll and pitch (z down):
+    the inverse of the levelling of eq. (1), m_level = Ry(pitch) Rx(roll) m_body."""
+    p, r = math.radians(pitch_deg), math.radians(roll_deg)
+    x, y, z = m_level
+    # Ry(pitch)^T
+    x, z = math.cos(p) * x - math.sin(p) * z, math.sin(p) * x + math.cos(p) * z
+    # Rx(roll)^T
+    y, z = math.cos(r) * y + math.sin(r) * z, -math.sin(r) * y + math.cos(r) * z
+    return x, y, z
+
+
+def test_compass_heading():
+    assert magcal.compass_heading(1, 0, 0.5, 0, 0) == pytest.approx(0.0, abs=1e-12)
+    assert magcal.compass_heading(0, -1, 0.5, 0, 0) == pytest.approx(90.0)
+    assert magcal.compass_heading(-1, 0, 0.5, 0, 0) == pytest.approx(180.0)
+    assert magcal.compass_heading(0, 1, 0.5, 0, 0) == pytest.approx(270.0)
+    # Tilt compensation: the heading of a tilted sensor is the level one.
+    for roll, pitch in [(10, 0), (0, 15), (-25, 30), (40, -60)]:
+        body = _tilt((0.3, -0.3, 0.5), roll, pitch)
+        assert magcal.compass_heading(*body, roll, pitch) == pytest.approx(45.0)
+    for args in [(math.nan, 0, 0, 0, 0), (1, 0, 0, 0, 91), (0, 0, 1, 0, 0)]:
+        with pytest.raises(magcal.MagcalError) as e:
+            magcal.compass_heading(*args)
+        assert e.value.status == magcal.STATUS_INVALID_ARGUMENT and str(e.value)
+
+
+# --- configuration -----------------------------------------------------------
+
+
+def test_every_config_keyword():
+    compass, reference = training_set(360)
+    kwargs = dict(
+        hidden_neurons=6,
+        seed=2**64 - 1,
+        max_samples=5000,
+        restarts=2,
+        max_iterations=50,
+        weight_decay=0.5,
+        max_gap_deg=30,
+        robust=False,
+        model="network",
+        harmonic_order=3,
+    )
+    with magcal.Calibrator(**kwargs) as cal:
+        cal.add_samples(compass, reference)
+        report = cal.train()
+        assert report.samples_used == 360 and report.samples_rejected == 0
+    # The paper's network (scalar input) breaks at the 0/360 seam: its
+    # robust loss rejects the seam's samples, so it is trained plainly.
+    for model in ["network", "harmonic", "paper_network", "HARMONIC", magcal.MODEL_HARMONIC, 1, magcal.Model.PAPER_NETWORK]:
+        with magcal.Calibrator(model=model, seed=1, robust=False) as cal:
+            cal.add_samples(compass, reference)
+            cal.train()
+
+
+def test_config_defaults_are_kept():
+    compass, reference = training_set()
+    with magcal.Calibrator() as a, magcal.Calibrator(
+        hidden_neurons=12, max_samples=10000, restarts=3, max_iterations=100,
+        weight_decay=1.0, max_gap_deg=45.0, robust=True, model="network", harmonic_order=4,
+    ) as b:
+        for cal in (a, b):
+            cal.add_samples(compass, reference)
+            cal.train()
+        assert a.to_bytes() == b.to_bytes()
+
+
+def test_harmonic_model_needs_fewer_samples():
+    compass, reference = training_set(36)
+    with magcal.Calibrator() as net:
+        net.add_samples(compass, reference)
+        with pytest.raises(magcal.MagcalError) as e:
+            net.train()
+        assert e.value.status == magcal.STATUS_INSUFFICIENT_DATA
+    with magcal.Calibrator(model="harmonic", harmonic_order=8) as harm:
+        harm.add_samples(compass, reference)
+        harm.train()
+        truth = np.linspace(0, 359, 500)
+        assert np.abs(angle_error(harm.correct(simulated_compass(truth)), truth)).max() < 0.5
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(hidden_neurons=0),
+        dict(hidden_neurons=65),
+        dict(hidden_neurons=2**32 + 12),  # ctypes would wrap it to 12
+        dict(hidden_neurons=-1),
+        dict(seed=-1),
+        dict(seed=2**64),
+        dict(max_samples=0),
+        dict(restarts=0),
+        dict(max_iterations=0),
+        dict(weight_decay=-1.0),
+        dict(weight_decay=math.nan),
+        dict(max_gap_deg=0.0),
+        dict(max_gap_deg=181.0),
+        dict(robust=2),
+        dict(model="bogus"),
+        dict(model=7),
+        dict(harmonic_order=0),
+        dict(harmonic_order=33),
+    ],
+)
+def test_invalid_config_values(kwargs):
+    with pytest.raises(magcal.MagcalError) as e:
+        magcal.Calibrator(**kwargs)
+    assert e.value.status == magcal.STATUS_INVALID_ARGUMENT
+    assert e.value.status_name == "MAGCAL_STATUS_INVALID_ARGUMENT"
+    assert str(e.value)
+
+
+def test_config_type_errors():
+    with pytest.raises(TypeError):
+        magcal.Calibrator(hidden_neurons="12")
+    with pytest.raises(TypeError):
+        magcal.Calibrator(hidden_neurons=12.0)
+    with pytest.raises(TypeError):
+        magcal.Calibrator(weight_decay="1")
+    with pytest.raises(TypeError):
+        magcal.Calibrator(hiden_neurons=12)  # misspelt
+    with pytest.raises(TypeError):
+        magcal.Calibrator(12)  # keywords only
+
+
+# --- errors ------------------------------------------------------------------
+
+
+def _raises(status, func, *args):
+    with pytest.raises(magcal.MagcalError) as e:
+        func(*args)
+    err = e.value
+    assert err.status == status and isinstance(err.status, int)
+    assert err.status_name == "MAGCAL_STATUS_" + magcal.Status(status).name
+    assert str(err) and str(err) == err.message
+    assert "MagcalError" in repr(err)
+    return err
+
+
+def test_errors(trained, tmp_path):
+    cal, _ = trained
+    with magcal.Calibrator() as fresh:
+        err = _raises(magcal.STATUS_INVALID_ARGUMENT, fresh.add_sample, math.nan, 1.0)
+        assert "finite" in str(err) or "NaN" in str(err)
+        _raises(magcal.STATUS_INVALID_ARGUMENT, fresh.add_sample, 1.0, math.inf)
+        assert len(fresh) == 0
+        err = _raises(magcal.STATUS_NOT_TRAINED, fresh.correct, 10.0)
+        assert "train" in str(err)
+        _raises(magcal.STATUS_NOT_TRAINED, fresh.correct, [10.0, 20.0])
+        _raises(magcal.STATUS_NOT_TRAINED, lambda: fresh.report)
+        _raises(magcal.STATUS_NOT_TRAINED, fresh.save, tmp_path / "m.json")
+        _raises(magcal.STATUS_NOT_TRAINED, fresh.to_bytes)
+        assert not fresh.is_trained
+        for c, r in zip(*training_set(5)):
+            fresh.add_sample(c, r)
+        err = _raises(magcal.STATUS_INSUFFICIENT_DATA, fresh.train)
+        assert "sample" in str(err)
+    assert cal.is_trained
+    _raises(magcal.STATUS_INVALID_ARGUMENT, cal.correct, math.nan)
+    _raises(magcal.STATUS_INVALID_ARGUMENT, cal.correct, np.array([1.0, math.nan]))
+    err = _raises(magcal.STATUS_IO, magcal.Calibrator.load, tmp_path / "missing.json")
+    assert "missing.json" in str(err)
+    _raises(magcal.STATUS_FORMAT, magcal.Calibrator.from_bytes, b"junk")
+    _raises(magcal.STATUS_FORMAT, magcal.Calibrator.from_bytes, b"")
+    (tmp_path / "junk.json").write_bytes(b"{}")
+    _raises(magcal.STATUS_FORMAT, magcal.Calibrator.load, tmp_path / "junk.json")
+    _raises(magcal.STATUS_INVALID_ARGUMENT, cal.save, "")
+    _raises(magcal.STATUS_INVALID_ARGUMENT, cal.save, str(tmp_path / "a\0b.json"))
+    _raises(magcal.STATUS_IO, cal.save, tmp_path / "no" / "such" / "dir.json")
+    # A failed training keeps the previous model.
+    before = cal.correct(123.0)
+    with pytest.raises(magcal.MagcalError):
+        magcal.Calibrator().train()
+    assert cal.correct(123.0) == before
+
+
+def test_error_message_is_this_calls(trained):
+    cal, _ = trained
+    try:
+        cal.correct(math.inf)
+    except magcal.MagcalError as e:
+        first = str(e)
+    cal.correct(1.0)  # a success clears the library's message...
+    assert _ffi.last_error_message() == ""
+    assert "finite" in first or "inf" in first.lower()  # ...but the error kept it
+
+
+def test_error_pickles():
+    err = magcal.MagcalError(magcal.STATUS_IO, "disk on fire")
+    back = pickle.loads(pickle.dumps(err))
+    assert (back.status, back.status_name, str(back)) == (6, "MAGCAL_STATUS_IO", "disk on fire")
+    unknown = magcal.MagcalError(1234, "")
+    assert unknown.status == 1234 and unknown.status_name == "MAGCAL_STATUS_UNKNOWN"
+
+
+# --- persistence -------------------------------------------------------------
+
+
+def _grid():
+    return np.linspace(0, 360, 3601)
+
+
+def test_save_load_round_trip(trained, tmp_path):
+    cal, report = trained
+    expected = cal.correct(_grid())
+    as_str = str(tmp_path / "model-str.json")
+    as_path = tmp_path / "model-path.json"
+    as_bytes = os.fsencode(tmp_path / "model-bytes.json")
+    unicode = tmp_path / "kompaß-模型.json"
+    cal.save(as_str)
+    cal.save(as_path)
+    cal.save(as_bytes)
+    cal.save(unicode)
+    contents = {pathlib.Path(os.fsdecode(p)).read_bytes() for p in (as_str, as_path, as_bytes, unicode)}
+    assert len(contents) == 1 and contents == {cal.to_bytes()}
+    for path in (as_str, as_path, as_bytes, unicode):
+        loaded = magcal.Calibrator.load(path)
+        assert isinstance(loaded, magcal.Calibrator)
+        assert np.array_equal(loaded.correct(_grid()), expected)  # bit-identical
+        assert loaded.report == report
+        assert len(loaded) == 0
+        loaded.close()
+    # Saving over an existing file replaces it.
+    cal.save(as_path)
+    assert as_path.read_bytes() == cal.to_bytes()
+
+
+def test_to_bytes_from_bytes(trained):
+    cal, report = trained
+    blob = cal.to_bytes()
+    assert isinstance(blob, bytes) and blob.startswith(b"{") and b"magcal-model" in blob
+    for data in (blob, bytearray(blob), memoryview(blob)):
+        with magcal.Calibrator.from_bytes(data) as back:
+            assert np.array_equal(back.correct(_grid()), cal.correct(_grid()))
+            assert back.report == report
+            assert back.to_bytes() == blob
+    with pytest.raises(TypeError):
+        magcal.Calibrator.from_bytes(blob.decode())
+
+
+def test_retrain_after_load(trained):
+    cal, _ = trained
+    compass, reference = training_set()
+    with magcal.Calibrator.from_bytes(cal.to_bytes()) as loaded:
+        loaded.add_samples(compass, reference)
+        assert len(loaded) == 720
+        loaded.train()
+        assert loaded.is_trained
+
+
+# --- lifetime ----------------------------------------------------------------
+
+
+def test_close_is_idempotent_and_use_after_close_raises(tmp_path):
+    cal = magcal.Calibrator()
+    assert not cal.closed
+    cal.close()
+    cal.close()
+    assert cal.closed
+    assert "closed" in repr(cal)
+    calls = [
+        lambda: cal.add_sample(1, 2),
+        lambda: cal.add_samples([1.0], [2.0]),
+        lambda: cal.add_mag_sample(1, 0, 0, 0, 0, 0),
+        lambda: cal.clear_samples(),
+        lambda: len(cal),
+        lambda: cal.coverage(),
+        lambda: cal.train(),
+        lambda: cal.report,
+        lambda: cal.is_trained,
+        lambda: cal.correct(1.0),
+        lambda: cal.correct([1.0]),
+        lambda: cal.save(tmp_path / "x.json"),
+        lambda: cal.to_bytes(),
+    ]
+    for call in calls:
+        with pytest.raises(magcal.MagcalError) as e:
+            call()
+        assert e.value.status == magcal.STATUS_NULL_POINTER
+        assert "closed" in str(e.value)
+    with pytest.raises(magcal.MagcalError):
+        with cal:
+            pass
+
+
+def test_with_and_len():
+    with magcal.Calibrator() as cal:
+        assert len(cal) == 0
+        cal.add_sample(10, 20)
+        cal.add_sample(370, -340)  # wrapped: any finite degrees
+        assert len(cal) == 2
+        assert repr(cal) == "<magcal.Calibrator 2 samples, untrained>"
+    assert cal.closed
+    # The block's exception propagates and the calibrator is closed.
+    with pytest.raises(ZeroDivisionError):
+        with magcal.Calibrator() as other:
+            1 / 0
+    assert other.closed
+
+
+def test_garbage_collection_frees():
+    for _ in range(200):
+        cal = magcal.Calibrator()
+        cal.add_sample(1, 2)
+        del cal
+    gc.collect()
+
+
+def test_cannot_pickle(trained):
+    with pytest.raises(TypeError, match="to_bytes"):
+        pickle.dumps(trained[0])
+
+
+def test_threads_share_a_calibrator(trained):
+    """Parallel readers and a writer on one handle: serialised as the C API
+    requires, with the same answers as alone."""
+    cal = magcal.Calibrator.from_bytes(trained[0].to_bytes())
+    grid = _grid()
+    expected = cal.correct(grid)
+    failures = []
+
+    def reader():
+        for _ in range(50):
+            if not np.array_equal(cal.correct(grid), expected):
+                failures.append("mismatch")
+
+    def writer():
+        for i in range(2000):
+            cal.add_sample(i % 360, i % 360)
+
+    threads = [threading.Thread(target=reader) for _ in range(3)] + [threading.Thread(target=writer)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not failures
+    assert len(cal) == 2000
+    # close() waits for calls in flight; afterwards calls raise.
+    outcomes = []
+
+    def reader_until_closed():
+        try:
+            for _ in range(200):
+                outcomes.append(np.array_equal(cal.correct(grid), expected))
+        except magcal.MagcalError as e:
+            outcomes.append(e.status)
+
+    closer = threading.Thread(target=cal.close)
+    reading = threading.Thread(target=reader_until_closed)
+    reading.start()
+    closer.start()
+    reading.join()
+    closer.join()
+    assert cal.closed
+    assert all(o is True for o in outcomes[:-1])
+    assert outcomes[-1] in (True, magcal.STATUS_NULL_POINTER)
