@@ -10,115 +10,18 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-/// Warnings are errors: the header and the programs must compile cleanly.
-const CXX_FLAGS: &[&str] = &["-std=c++17", "-Wall", "-Wextra", "-Werror", "-pedantic"];
+mod common;
+use common::*;
 
-fn manifest_dir() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// The triple `cc` configures its compiler for: `TARGET` if set, otherwise
-/// this test's own architecture on Linux.
-fn target_triple() -> String {
-    std::env::var("TARGET").unwrap_or_else(|_| {
-        let env = if cfg!(target_env = "musl") {
-            "musl"
-        } else {
-            "gnu"
-        };
-        format!("{}-unknown-linux-{env}", std::env::consts::ARCH)
-    })
-}
-
-/// The C++ compiler with `cc`'s flags for the target, outside a build
-/// script: everything cargo would pass through the environment is set by
-/// hand.
+/// The C++ compiler with the strict flags and the include directory.
 fn cxx_compiler(out_dir: &Path) -> Command {
-    let target = target_triple();
-    let mut cmd = cc::Build::new()
-        .cargo_metadata(false)
-        .cargo_warnings(false)
-        .target(&target)
-        .host(&target)
-        .opt_level(1)
-        .debug(false)
-        .cpp(true)
-        .out_dir(out_dir)
-        .get_compiler()
-        .to_command();
+    let mut cmd = compiler(true, out_dir);
     cmd.args(CXX_FLAGS)
         .arg("-I")
         .arg(manifest_dir().join("include"));
     cmd
-}
-
-/// The directory holding the `libmagcal.so` built for this test run. This
-/// test binary is `target/<profile>/deps/cpp_wrapper-*`. Cargo writes the
-/// library's cdylib into `deps/` whenever it builds the library, and copies
-/// it up to `target/<profile>/` only when the library itself was asked for,
-/// so `deps/` is preferred: after `cargo test --test cpp_wrapper` the copy
-/// one level up may be older than the code.
-fn library_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("path of the test binary");
-    let deps = exe.parent().expect("the test binary's directory");
-    let candidates = [deps, deps.parent().expect("the profile directory")];
-    for dir in candidates {
-        if dir.join("libmagcal.so").is_file() {
-            return dir.to_path_buf();
-        }
-    }
-    panic!(
-        "libmagcal.so not found in {} or its parent; Cargo.toml must keep crate-type cdylib",
-        deps.display()
-    );
-}
-
-/// A fresh, empty directory under cargo's temporary directory.
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("cpp_wrapper")
-        .join(name);
-    if dir.exists() {
-        fs::remove_dir_all(&dir).unwrap_or_else(|e| panic!("remove {}: {e}", dir.display()));
-    }
-    fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("create {}: {e}", dir.display()));
-    dir
-}
-
-fn show(output: &Output) -> String {
-    format!(
-        "status: {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
-        output.status,
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    )
-}
-
-/// Runs a compiler command and fails the test with its output on an error.
-fn run_compiler(mut cmd: Command, what: &str) {
-    let output = cmd
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run the compiler for {what}: {e}\n{cmd:?}"));
-    assert!(
-        output.status.success(),
-        "compiling {what} failed\n{cmd:?}\n{}",
-        show(&output)
-    );
-}
-
-/// Adds the link against `libmagcal.so`: `-l:` names the file, so the .a
-/// beside it is never picked; the rpath lets the program run without
-/// LD_LIBRARY_PATH.
-fn link_shared(cmd: &mut Command) {
-    let lib_dir = library_dir();
-    cmd.arg("-L")
-        .arg(&lib_dir)
-        .arg("-l:libmagcal.so")
-        .arg(format!("-Wl,-rpath,{}", lib_dir.display()))
-        .arg("-pthread")
-        .arg("-lm");
 }
 
 /// Compiles `sources` (relative to the crate root) into the executable
@@ -132,29 +35,9 @@ fn build(sources: &[PathBuf], name: &str, build_dir: &Path) -> PathBuf {
     exe
 }
 
-/// Runs `exe` with `arg` in `dir`, without LD_LIBRARY_PATH (cargo sets one
-/// for tests; the program must find the library through its rpath), and
-/// fails the test with the program's output unless it exits with 0.
-fn run_program(exe: &Path, arg: &Path, dir: &Path) -> Output {
-    let output = Command::new(exe)
-        .arg(arg)
-        .current_dir(dir)
-        .env_remove("LD_LIBRARY_PATH")
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {}: {e}", exe.display()));
-    assert!(
-        output.status.success(),
-        "{} {} failed\n{}",
-        exe.display(),
-        arg.display(),
-        show(&output)
-    );
-    output
-}
-
 /// Build and run directories under a fresh `name` directory.
 fn build_and_run_dirs(name: &str) -> (PathBuf, PathBuf) {
-    let base = fresh_dir(name);
+    let base = fresh_dir("cpp_wrapper", name);
     let (build_dir, run_dir) = (base.join("build"), base.join("run"));
     fs::create_dir_all(&build_dir).unwrap();
     fs::create_dir_all(&run_dir).unwrap();
@@ -211,7 +94,7 @@ fn cpp_wrapper_tests() {
 /// program (no non-inline definitions), it builds and runs.
 #[test]
 fn cpp_header_is_clean_and_inline() {
-    let dir = fresh_dir("header");
+    let dir = fresh_dir("cpp_wrapper", "header");
     let header = manifest_dir().join("include").join("magcal.hpp");
 
     let mut alone = cxx_compiler(&dir);

@@ -19,114 +19,29 @@ use magcal::angle::{wrap_180, wrap_360};
 use magcal::rng::Rng;
 use magcal::sim::{paper_draw, test_set, SimConfig, SimSample};
 
-/// Warnings are errors: the example must compile cleanly.
-const C_FLAGS: &[&str] = &["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"];
+mod common;
+use common::*;
 
 /// The tool's exit statuses (see the comment at the top of magcal_csv.c).
 const EXIT_LIBRARY: i32 = 1;
 const EXIT_DATA: i32 = 2;
 const EXIT_USAGE: i32 = 64;
 
-fn manifest_dir() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// The triple `cc` configures its compiler for: `TARGET` if set, otherwise
-/// this test's own architecture on Linux.
-fn target_triple() -> String {
-    std::env::var("TARGET").unwrap_or_else(|_| {
-        let env = if cfg!(target_env = "musl") {
-            "musl"
-        } else {
-            "gnu"
-        };
-        format!("{}-unknown-linux-{env}", std::env::consts::ARCH)
-    })
-}
-
-/// The C compiler with `cc`'s flags for the target, outside a build script.
-fn compiler(out_dir: &Path) -> Command {
-    let target = target_triple();
-    cc::Build::new()
-        .cargo_metadata(false)
-        .cargo_warnings(false)
-        .target(&target)
-        .host(&target)
-        .opt_level(1)
-        .debug(false)
-        .out_dir(out_dir)
-        .get_compiler()
-        .to_command()
-}
-
-/// The directory holding the `libmagcal.so` built for this test run: `deps/`
-/// beside this test binary first (always fresh), then the profile directory
-/// (see tests/c_programs.rs).
-fn library_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("path of the test binary");
-    let deps = exe.parent().expect("the test binary's directory");
-    let candidates = [deps, deps.parent().expect("the profile directory")];
-    for dir in candidates {
-        if dir.join("libmagcal.so").is_file() {
-            return dir.to_path_buf();
-        }
-    }
-    panic!(
-        "libmagcal.so not found in {} or its parent; Cargo.toml must keep crate-type cdylib",
-        deps.display()
-    );
-}
-
-/// A fresh, empty directory under cargo's temporary directory.
-fn fresh_dir(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("csv_tool")
-        .join(name);
-    if dir.exists() {
-        fs::remove_dir_all(&dir).unwrap_or_else(|e| panic!("remove {}: {e}", dir.display()));
-    }
-    fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("create {}: {e}", dir.display()));
-    dir
-}
-
-fn show(output: &Output) -> String {
-    format!(
-        "status: {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
-        output.status,
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    )
-}
-
 /// The tool, compiled once per test run (the tests share it).
 fn tool() -> &'static Path {
     static TOOL: OnceLock<PathBuf> = OnceLock::new();
     TOOL.get_or_init(|| {
-        let dir = fresh_dir("build");
-        let lib_dir = library_dir();
+        let dir = fresh_dir("csv_tool", "build");
         let exe = dir.join("magcal_csv");
-        let mut cmd = compiler(&dir);
+        let mut cmd = compiler(false, &dir);
         cmd.args(C_FLAGS)
             .arg("-I")
             .arg(manifest_dir().join("include"))
             .arg(manifest_dir().join("examples/c/magcal_csv.c"))
             .arg("-o")
-            .arg(&exe)
-            // `-l:` names the file, so a libmagcal.a beside it is never
-            // picked; the rpath lets the tool run without LD_LIBRARY_PATH.
-            .arg("-L")
-            .arg(&lib_dir)
-            .arg("-l:libmagcal.so")
-            .arg(format!("-Wl,-rpath,{}", lib_dir.display()))
-            .arg("-lm");
-        let output = cmd
-            .output()
-            .unwrap_or_else(|e| panic!("cannot run the compiler: {e}\n{cmd:?}"));
-        assert!(
-            output.status.success(),
-            "compiling examples/c/magcal_csv.c failed\n{cmd:?}\n{}",
-            show(&output)
-        );
+            .arg(&exe);
+        link_shared(&mut cmd);
+        run_compiler(cmd, "examples/c/magcal_csv.c");
         exe
     })
 }
@@ -274,7 +189,7 @@ fn train_paper_model(dir: &Path, seed: u64, model: &str) -> magcal::sim::Scenari
 
 #[test]
 fn heading_log_trains_and_corrects_accurately() {
-    let dir = fresh_dir("heading");
+    let dir = fresh_dir("csv_tool", "heading");
     let scenario = train_paper_model(&dir, 1001, "model.json");
 
     // A fresh noise-free test set, with its reference column.
@@ -399,7 +314,7 @@ const DECLINATION: f64 = 3.5;
 
 #[test]
 fn magnetometer_log_trains_and_corrects_accurately() {
-    let dir = fresh_dir("magnetometer");
+    let dir = fresh_dir("csv_tool", "magnetometer");
     let mut rng = Rng::new(2024);
 
     // One turn, a sample every half degree: level on even samples, tilted
@@ -525,7 +440,7 @@ fn magnetometer_log_trains_and_corrects_accurately() {
 /// default of 10000 samples; --max-samples keeps only the newest.
 #[test]
 fn whole_file_is_used_by_default() {
-    let dir = fresh_dir("window");
+    let dir = fresh_dir("csv_tool", "window");
     let errors = paper_draw(&SimConfig::paper(0.0), 5).errors;
     let mut text = String::new();
     let n = 12_000;
@@ -598,7 +513,7 @@ fn check_malformed(dir: &Path, args: &[&str], name: &str, content: &[u8], line: 
 
 #[test]
 fn malformed_training_lines_are_rejected_with_their_line_number() {
-    let dir = fresh_dir("malformed-train");
+    let dir = fresh_dir("csv_tool", "malformed-train");
     let long_line = format!("{},5\n", "1".repeat(2000));
     let cases: &[(&[u8], u32, &str)] = &[
         // Header, comment and blank lines count as lines.
@@ -654,7 +569,7 @@ fn malformed_training_lines_are_rejected_with_their_line_number() {
 
 #[test]
 fn malformed_correction_lines_are_rejected_with_their_line_number() {
-    let dir = fresh_dir("malformed-correct");
+    let dir = fresh_dir("csv_tool", "malformed-correct");
     train_paper_model(&dir, 1002, "model.json");
     let cases: &[(&[u8], u32, &str)] = &[
         (
@@ -696,7 +611,7 @@ fn malformed_correction_lines_are_rejected_with_their_line_number() {
 
 #[test]
 fn library_errors_exit_with_1_and_the_status_name() {
-    let dir = fresh_dir("library-errors");
+    let dir = fresh_dir("csv_tool", "library-errors");
 
     // Ten samples are far too few for 12 hidden neurons.
     let mut text = String::from("compass_deg,reference_deg\n");
@@ -782,7 +697,7 @@ fn library_errors_exit_with_1_and_the_status_name() {
 
 #[test]
 fn wrong_usage_exits_with_64() {
-    let dir = fresh_dir("usage");
+    let dir = fresh_dir("csv_tool", "usage");
     let cases: &[&[&str]] = &[
         &[],
         &["frobnicate"],

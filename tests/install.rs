@@ -35,6 +35,9 @@ use std::process::{Command, Output};
 use std::sync::Mutex;
 use std::time::Instant;
 
+mod common;
+use common::show;
+
 const VERSION: &str = env!("CARGO_PKG_VERSION");
 const MAJOR: &str = env!("CARGO_PKG_VERSION_MAJOR");
 
@@ -125,15 +128,6 @@ fn command(program: impl AsRef<OsStr>) -> Command {
     let mut cmd = Command::new(program);
     cmd.env_remove("LD_LIBRARY_PATH");
     cmd
-}
-
-fn show(output: &Output) -> String {
-    format!(
-        "status: {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
-        output.status,
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    )
 }
 
 /// Runs `cmd`, whatever its exit status.

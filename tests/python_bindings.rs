@@ -22,6 +22,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::Instant;
 
+mod common;
+use common::show;
+
 const INSTALL_HINT: &str = "install Python 3 (>= 3.8) with venv and pip \
      (Debian/Ubuntu: apt-get install python3 python3-venv python3-pip), \
      or point MAGCAL_TEST_PYTHON at such an interpreter";
@@ -44,15 +47,6 @@ fn target_dir() -> PathBuf {
 
 fn work_dir() -> PathBuf {
     Path::new(env!("CARGO_TARGET_TMPDIR")).join("python_bindings")
-}
-
-fn show(output: &Output) -> String {
-    format!(
-        "status: {}\n--- stdout ---\n{}\n--- stderr ---\n{}",
-        output.status,
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    )
 }
 
 /// Runs `cmd`, failing the test with `why` and the command's output unless
