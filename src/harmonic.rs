@@ -9,7 +9,12 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::robust::{huber_weight, mad_sigma, tukey_weight, HUBER_K};
+use crate::robust::{mad_sigma, running_median, tukey_weight, TUKEY_C};
+
+/// Half-width of the running-median window the robust fit starts from.
+const START_HALF_WIDTH_DEG: f64 = 20.0;
+/// Headings at which the running median is taken (every 5 degrees).
+const START_GRID: usize = 72;
 
 /// Coefficients of `c0 + sum_k (a_k cos kx + b_k sin kx)`, x in radians.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -135,7 +140,7 @@ pub struct RobustFit {
     pub rounds: usize,
 }
 
-/// Least squares, then Huber, then Tukey reweighting until the weights settle.
+/// Tukey reweighting from a running-median start until the weights settle.
 pub fn fit_robust(
     cos: &[f64],
     sin: &[f64],
@@ -145,7 +150,22 @@ pub fn fit_robust(
     sigma_floor: f64,
 ) -> Option<RobustFit> {
     let n = cos.len();
-    let mut weights = vec![1.0; n];
+    // Start from the residuals about a running median (a robust local level
+    // round the circle): least squares would start from a fit dragged by
+    // the disturbances.
+    let angles: Vec<f64> = sin.iter().zip(cos).map(|(s, c)| s.atan2(*c)).collect();
+    let level = running_median(
+        &angles,
+        target,
+        START_HALF_WIDTH_DEG.to_radians(),
+        START_GRID,
+    );
+    let start: Vec<f64> = target.iter().zip(&level).map(|(t, l)| t - l).collect();
+    let start_sigma = mad_sigma(&start, sigma_floor);
+    let mut weights: Vec<f64> = start
+        .iter()
+        .map(|&r| tukey_weight(r, TUKEY_C * start_sigma))
+        .collect();
     let mut fit = fit_weighted(cos, sin, target, &weights, order)?;
     let mut residuals = vec![0.0; n];
     let mut sigma = sigma_floor;
@@ -155,23 +175,18 @@ pub fn fit_robust(
             out[i] = target[i] - fit.eval(cos[i], sin[i]);
         }
     };
-    for round in 0..20 {
+    for _ in 0..20 {
         residuals_of(&fit, &mut residuals);
         sigma = mad_sigma(&residuals, sigma_floor);
-        let huber = round < 3;
         let mut change = 0.0f64;
         for i in 0..n {
-            let w = if huber {
-                huber_weight(residuals[i], HUBER_K * sigma)
-            } else {
-                tukey_weight(residuals[i], tukey_c * sigma)
-            };
+            let w = tukey_weight(residuals[i], tukey_c * sigma);
             change = change.max((w - weights[i]).abs());
             weights[i] = w;
         }
         fit = fit_weighted(cos, sin, target, &weights, order)?;
         rounds += 1;
-        if !huber && change < 1e-3 {
+        if change < 1e-3 {
             break;
         }
     }
@@ -198,7 +213,7 @@ mod tests {
         for t in target.iter_mut().skip(100).take(20) {
             *t += 0.5;
         }
-        let fit = fit_robust(&cos, &sin, &target, 3, crate::robust::TUKEY_C, 1e-6).unwrap();
+        let fit = fit_robust(&cos, &sin, &target, 3, TUKEY_C, 1e-6).unwrap();
         for &x in &xs {
             let got = fit.harmonic.eval(x.cos(), x.sin());
             assert!((got - truth(x)).abs() < 1e-6, "at {x}: {got}");

@@ -2,13 +2,11 @@
 //!
 //! Disturbed samples (a magnet near the sensor, a passing truck) give
 //! residuals far outside the noise. Tukey's biweight gives them zero weight,
-//! so they stop pulling the fit; Huber's weight is the gentler first step
-//! that gets a least-squares start close enough for Tukey to be safe.
+//! so they stop pulling the fit; a running median round the circle gives it
+//! a start that the disturbances have not dragged.
 
 /// Tukey's biweight tuning constant: 95 % efficiency on Gaussian noise.
 pub const TUKEY_C: f64 = 4.685;
-/// Huber's tuning constant: 95 % efficiency on Gaussian noise.
-pub const HUBER_K: f64 = 1.345;
 /// Consistency factor turning a median absolute deviation into a standard
 /// deviation for Gaussian data.
 pub const MAD_TO_SIGMA: f64 = 1.4826;
@@ -46,19 +44,75 @@ pub fn tukey_weight(r: f64, c: f64) -> f64 {
     }
 }
 
-/// Huber weight: 1 inside `|r| <= k`, `k/|r|` outside.
-pub fn huber_weight(r: f64, k: f64) -> f64 {
-    let a = r.abs();
-    if a <= k {
-        1.0
-    } else {
-        k / a
+/// A robust local level of `values` round the circle: the median of the
+/// values whose angle lies within `half_width` (radians) of each of
+/// `grid` evenly spaced angles, interpolated linearly to every sample.
+/// Disturbed stretches shorter than half a window cannot move it, so it is a
+/// safe start where least squares is dragged by many disturbances.
+pub fn running_median(angles: &[f64], values: &[f64], half_width: f64, grid: usize) -> Vec<f64> {
+    let tau = std::f64::consts::TAU;
+    let mut level = vec![f64::NAN; grid];
+    let mut window = Vec::new();
+    for (g, l) in level.iter_mut().enumerate() {
+        let centre = tau * g as f64 / grid as f64;
+        window.clear();
+        for (&a, &v) in angles.iter().zip(values) {
+            let d = (a - centre + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI;
+            if d.abs() <= half_width {
+                window.push(v);
+            }
+        }
+        if !window.is_empty() {
+            *l = median(&mut window);
+        }
     }
+    // Empty grid points take their nearest filled neighbour's level.
+    if level.iter().all(|l| l.is_nan()) {
+        return vec![0.0; angles.len()];
+    }
+    for g in 0..grid {
+        if level[g].is_nan() {
+            let mut k = 1;
+            level[g] = loop {
+                let (a, b) = (level[(g + k) % grid], level[(g + grid - k % grid) % grid]);
+                if !a.is_nan() {
+                    break a;
+                }
+                if !b.is_nan() {
+                    break b;
+                }
+                k += 1;
+            };
+        }
+    }
+    angles
+        .iter()
+        .map(|&a| {
+            let t = a.rem_euclid(tau) / tau * grid as f64;
+            let i0 = (t.floor() as usize) % grid;
+            let u = t - t.floor();
+            (1.0 - u) * level[i0] + u * level[(i0 + 1) % grid]
+        })
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn running_median_ignores_a_short_disturbed_stretch() {
+        let tau = std::f64::consts::TAU;
+        let angles: Vec<f64> = (0..720).map(|i| i as f64 / 720.0 * tau).collect();
+        let mut values: Vec<f64> = angles.iter().map(|a| 0.2 * a.sin()).collect();
+        for v in values.iter_mut().skip(100).take(30) {
+            *v += 1.0; // 15 degrees of disturbance inside a 40-degree window
+        }
+        let level = running_median(&angles, &values, 20f64.to_radians(), 72);
+        for (i, (&a, &l)) in angles.iter().zip(&level).enumerate() {
+            assert!((l - 0.2 * a.sin()).abs() < 0.05, "sample {i}: {l}");
+        }
+    }
 
     #[test]
     fn median_and_mad() {
@@ -74,7 +128,5 @@ mod tests {
         assert_eq!(tukey_weight(0.0, 1.0), 1.0);
         assert_eq!(tukey_weight(1.0, 1.0), 0.0);
         assert!((tukey_weight(0.5, 1.0) - 0.5625).abs() < 1e-12);
-        assert_eq!(huber_weight(0.5, 1.0), 1.0);
-        assert_eq!(huber_weight(-4.0, 1.0), 0.25);
     }
 }
