@@ -11,7 +11,7 @@ use crate::model::TrainedModel;
 use crate::model_file::{write_atomically, ModelFile, FORMAT_TAG, FORMAT_VERSION};
 use crate::report::TrainReport;
 use crate::samples::{Sample, SampleWindow};
-use crate::train::{self, TrainData, TrainSettings, CV_FOLDS};
+use crate::train::{self, TrainData, TrainSettings};
 
 /// Learns the compass's heading error from reference headings and removes it.
 ///
@@ -208,7 +208,7 @@ impl Calibrator {
             data.correction
                 .push(wrap_180(s.reference_deg - s.compass_deg - offset_deg).to_radians());
             data.reference_turns.push(s.reference_deg / 360.0);
-            data.fold.push(coverage::bin_of(s.reference_deg) % CV_FOLDS);
+            data.sector.push(coverage::bin_of(s.reference_deg));
         }
         let settings = TrainSettings {
             model: self.config.model,

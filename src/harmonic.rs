@@ -15,6 +15,12 @@ use crate::robust::{mad_sigma, running_median, tukey_weight, TUKEY_C};
 const START_HALF_WIDTH_DEG: f64 = 20.0;
 /// Headings at which the running median is taken (every 5 degrees).
 const START_GRID: usize = 72;
+/// Random five-sample subsets the consensus start tries.
+const CONSENSUS_TRIALS: usize = 200;
+/// Most samples a consensus candidate is scored on.
+const CONSENSUS_SCORED: usize = 2000;
+/// Fixed seed of the consensus start: the same data give the same start.
+const CONSENSUS_SEED: u64 = 0x5eed_c0de;
 
 /// Coefficients of `c0 + sum_k (a_k cos kx + b_k sin kx)`, x in radians.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -150,9 +156,11 @@ pub fn fit_robust(
     sigma_floor: f64,
 ) -> Option<RobustFit> {
     let n = cos.len();
-    // Start from the residuals about a running median (a robust local level
-    // round the circle): least squares would start from a fit dragged by
-    // the disturbances.
+    // Start from weights least squares cannot give: the residuals about the
+    // second-order curve most samples agree with (MSAC), its threshold set by
+    // the spread about a running median (a robust local level round the
+    // circle). Least squares would start from a fit dragged by the
+    // disturbances.
     let angles: Vec<f64> = sin.iter().zip(cos).map(|(s, c)| s.atan2(*c)).collect();
     let level = running_median(
         &angles,
@@ -160,8 +168,12 @@ pub fn fit_robust(
         START_HALF_WIDTH_DEG.to_radians(),
         START_GRID,
     );
-    let start: Vec<f64> = target.iter().zip(&level).map(|(t, l)| t - l).collect();
-    let start_sigma = mad_sigma(&start, sigma_floor);
+    let mut start: Vec<f64> = target.iter().zip(&level).map(|(t, l)| t - l).collect();
+    let mut start_sigma = mad_sigma(&start, sigma_floor);
+    if let Some(r) = consensus_residuals(cos, sin, target, start_sigma) {
+        start = r;
+        start_sigma = mad_sigma(&start, sigma_floor);
+    }
     let mut weights: Vec<f64> = start
         .iter()
         .map(|&r| tukey_weight(r, TUKEY_C * start_sigma))
@@ -196,6 +208,48 @@ pub fn fit_robust(
         sigma,
         rounds,
     })
+}
+
+/// Residuals of the second-order series that most samples agree with
+/// (MSAC: random minimal subsets of five samples, each scored by its
+/// truncated squared residuals over all samples). A smooth curve through the
+/// majority cannot bend to follow a run of disturbed samples, even where
+/// they outnumber the clean ones locally.
+fn consensus_residuals(cos: &[f64], sin: &[f64], target: &[f64], sigma: f64) -> Option<Vec<f64>> {
+    let n = cos.len();
+    if n < 10 {
+        return None;
+    }
+    let tau2 = (3.0 * sigma).max(1e-9).powi(2);
+    // Candidates are scored on an evenly strided subset of a large data set.
+    let stride = n.div_ceil(CONSENSUS_SCORED).max(1);
+    let mut rng = crate::rng::Rng::new(CONSENSUS_SEED);
+    let mut best: Option<(f64, Harmonic)> = None;
+    let mut w = vec![0.0; n];
+    for _ in 0..CONSENSUS_TRIALS {
+        for x in w.iter_mut() {
+            *x = 0.0;
+        }
+        for _ in 0..5 {
+            w[rng.below(n)] = 1.0;
+        }
+        let Some(fit) = fit_weighted(cos, sin, target, &w, 2) else {
+            continue;
+        };
+        let cost: f64 = (0..n)
+            .step_by(stride)
+            .map(|i| (target[i] - fit.eval(cos[i], sin[i])).powi(2).min(tau2))
+            .sum();
+        if best.as_ref().is_none_or(|(b, _)| cost < *b) {
+            best = Some((cost, fit));
+        }
+    }
+    let (_, fit) = best?;
+    Some(
+        (0..n)
+            .map(|i| target[i] - fit.eval(cos[i], sin[i]))
+            .collect(),
+    )
 }
 
 #[cfg(test)]

@@ -36,8 +36,9 @@ pub struct TrainData {
     pub correction: Vec<f64>,
     /// Reference heading in turns, `[0, 1)` (the paper network's target).
     pub reference_turns: Vec<f64>,
-    /// Cross-validation fold of each sample, `0..CV_FOLDS`.
-    pub fold: Vec<usize>,
+    /// 10-degree sector of each sample's reference heading, `0..36`; the
+    /// cross-validation fold is `sector % CV_FOLDS`.
+    pub sector: Vec<usize>,
 }
 
 impl TrainData {
@@ -144,7 +145,7 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
                 unit_deg: 1f64.to_degrees(),
             };
             let fitted = fit_mlp(&features, start, s, periodic_start)?;
-            let cv = cross_validate_mlp(&features, &fitted, s, &data.fold);
+            let cv = cross_validate_mlp(&features, &fitted, s, &data.sector);
             let network = Network::from_params(s.hidden, &fitted.theta);
             fitted.into_outcome(
                 Correction::Network {
@@ -176,7 +177,7 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
                 ..start
             };
             let fitted = fit_mlp(&features, start, s, scalar_start)?;
-            let cv = cross_validate_mlp(&features, &fitted, s, &data.fold);
+            let cv = cross_validate_mlp(&features, &fitted, s, &data.sector);
             let network = ScalarNetwork::from_params(s.hidden, &fitted.theta);
             fitted.into_outcome(Correction::PaperNetwork { network }, cv)
         }
@@ -335,12 +336,18 @@ fn fit_mlp(
 /// Cross-validated RMS (degrees) of a fitted network over the kept samples:
 /// each fold is refitted, warm-started from the final weights, without its
 /// samples, and predicts them.
-fn cross_validate_mlp(f: &Features, fitted: &FittedMlp, s: &TrainSettings, fold: &[usize]) -> f64 {
+fn cross_validate_mlp(
+    f: &Features,
+    fitted: &FittedMlp,
+    s: &TrainSettings,
+    sector: &[usize],
+) -> f64 {
     let decay = decay_vector(fitted.theta.len(), s.weight_decay);
-    let (mut sum, mut count) = (0.0, 0usize);
+    let fold = |i: usize| sector[i] % CV_FOLDS;
+    let mut errors = SectorRms::default();
     for k in 0..CV_FOLDS {
-        let held_out: Vec<usize> = (0..fold.len())
-            .filter(|&i| fold[i] == k && fitted.weights[i] > 0.0)
+        let held_out: Vec<usize> = (0..sector.len())
+            .filter(|&i| fold(i) == k && fitted.weights[i] > 0.0)
             .collect();
         if held_out.is_empty() {
             continue;
@@ -348,20 +355,53 @@ fn cross_validate_mlp(f: &Features, fitted: &FittedMlp, s: &TrainSettings, fold:
         // Large data sets refit on a strided subset, so the estimate's cost
         // stays bounded; it is then slightly pessimistic.
         let train = f
-            .problem(&fitted.weights, fitted.sigma, |i| fold[i] != k)
+            .problem(&fitted.weights, fitted.sigma, |i| fold(i) != k)
             .strided(CV_SAMPLES);
         let mut theta = fitted.theta.clone();
         lm::levenberg_marquardt(&mut theta, s.hidden, &train, &decay, CV_ITERATIONS);
         for &i in &held_out {
-            let r = f.residual(&theta, s.hidden, i) * f.unit_deg;
-            sum += r * r;
-            count += 1;
+            errors.add(sector[i], f.residual(&theta, s.hidden, i) * f.unit_deg);
         }
     }
-    if count == 0 {
-        0.0
-    } else {
-        (sum / count as f64).sqrt()
+    errors.rms()
+}
+
+/// Cross-validated errors accumulated per 10-degree sector, so that the
+/// estimate weighs every heading alike: a car that drove mostly straight
+/// legs has most samples at four headings, and a per-sample RMS would
+/// hide how badly the sparse turns are predicted.
+struct SectorRms {
+    sum: [f64; 36],
+    count: [usize; 36],
+}
+
+impl Default for SectorRms {
+    fn default() -> Self {
+        SectorRms {
+            sum: [0.0; 36],
+            count: [0; 36],
+        }
+    }
+}
+
+impl SectorRms {
+    fn add(&mut self, sector: usize, error_deg: f64) {
+        let k = sector.min(35);
+        self.sum[k] += error_deg * error_deg;
+        self.count[k] += 1;
+    }
+
+    /// RMS over the sectors that have errors, each sector weighing alike.
+    fn rms(&self) -> f64 {
+        let means: Vec<f64> = (0..36)
+            .filter(|&k| self.count[k] > 0)
+            .map(|k| self.sum[k] / self.count[k] as f64)
+            .collect();
+        if means.is_empty() {
+            0.0
+        } else {
+            (means.iter().sum::<f64>() / means.len() as f64).sqrt()
+        }
     }
 }
 
@@ -430,17 +470,17 @@ fn fit_harmonic(
         (fit, start.weights, start.sigma, start.iterations + 1)
     };
     let residual = |h: &Harmonic, i: usize| wrap_pi(data.correction[i] - h.eval(cos[i], sin[i]));
-    let (mut sum, mut count) = (0.0, 0usize);
+    let fold = |i: usize| data.sector[i] % CV_FOLDS;
+    let mut errors = SectorRms::default();
     for k in 0..CV_FOLDS {
         let w: Vec<f64> = (0..data.len())
-            .map(|i| if data.fold[i] == k { 0.0 } else { weights[i] })
+            .map(|i| if fold(i) == k { 0.0 } else { weights[i] })
             .collect();
         let Some(fold_fit) = harmonic::fit_weighted(cos, sin, &data.correction, &w, order) else {
             continue;
         };
-        for i in (0..data.len()).filter(|&i| data.fold[i] == k && weights[i] > 0.0) {
-            sum += residual(&fold_fit, i).to_degrees().powi(2);
-            count += 1;
+        for i in (0..data.len()).filter(|&i| fold(i) == k && weights[i] > 0.0) {
+            errors.add(data.sector[i], residual(&fold_fit, i).to_degrees());
         }
     }
     let sigma = if s.robust {
@@ -457,11 +497,7 @@ fn fit_harmonic(
         weights,
         sigma,
         iterations,
-        cv_rms_deg: if count == 0 {
-            0.0
-        } else {
-            (sum / count as f64).sqrt()
-        },
+        cv_rms_deg: errors.rms(),
     })
 }
 
@@ -477,7 +513,7 @@ mod tests {
             d.compass_rad.push(x);
             d.correction.push(f(x));
             d.reference_turns.push(((x + f(x)) / TAU).rem_euclid(1.0));
-            d.fold.push((i * 36 / n) % CV_FOLDS);
+            d.sector.push(i * 36 / n);
         }
         d
     }
