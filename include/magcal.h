@@ -149,7 +149,8 @@ typedef struct MagcalReport {
   /**
    * Out-of-sample error estimate, degrees: the RMS error to expect from
    * corrected headings as noisy as the training data (cross-validation
-   * over heading sectors; rejected samples not scored).
+   * over heading sectors, every sector weighing alike; rejected samples
+   * not scored).
    */
   double cv_rms_deg;
 } MagcalReport;

@@ -24,7 +24,9 @@ pub struct TrainReport {
     /// headings with inputs as noisy as the training data, by
     /// cross-validation over heading sectors (each fold leaves out every
     /// fifth 10-degree sector of reference heading and is predicted by a
-    /// model trained on the rest). Rejected samples are not scored.
+    /// model trained on the rest; the errors are averaged per 10-degree
+    /// sector, so every heading weighs alike). Rejected samples are not
+    /// scored.
     pub cv_rms_deg: f64,
 }
 

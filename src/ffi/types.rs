@@ -131,7 +131,8 @@ pub struct MagcalReport {
     pub offset_deg: f64,
     /// Out-of-sample error estimate, degrees: the RMS error to expect from
     /// corrected headings as noisy as the training data (cross-validation
-    /// over heading sectors; rejected samples not scored).
+    /// over heading sectors, every sector weighing alike; rejected samples
+    /// not scored).
     pub cv_rms_deg: f64,
 }
 
