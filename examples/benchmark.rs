@@ -97,4 +97,14 @@ fn main() {
         "correct_batch, 100k headings: {:>5.1} ns per heading",
         median(batch) * 1e9
     );
+
+    let sample = std::mem::size_of::<magcal::Sample>();
+    let config = magcal::Config::default();
+    println!(
+        "\nmemory: {sample} bytes per sample in the window ({} KiB for the default {} samples), \
+         model file {} bytes",
+        sample * config.max_samples as usize / 1024,
+        config.max_samples,
+        cal.to_bytes().map(|b| b.len()).unwrap_or(0)
+    );
 }
