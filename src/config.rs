@@ -121,7 +121,7 @@ impl Config {
     pub fn min_samples(&self) -> usize {
         let h = self.hidden_neurons as usize;
         match self.model {
-            ModelKind::Network => 4 * h + 1,
+            ModelKind::Network => crate::network::Network::weight_count(h),
             ModelKind::PaperNetwork => 3 * h + 1,
             ModelKind::Harmonic => 2 * self.harmonic_order as usize + 1,
         }

@@ -1,13 +1,13 @@
-//! A trained correction: the network, its offset, and a lookup table that
-//! evaluates it in a few nanoseconds.
+//! A trained correction (the network, or another model kind) and a lookup
+//! table that evaluates it in a few nanoseconds.
 //!
-//! The network maps the compass heading to the correction
-//! `reference - compass - offset` in radians. Evaluating twelve logsig
-//! neurons costs twelve exponentials, so once trained (or loaded) the network
-//! is tabulated with its exact slope at 2048 headings and `correct` runs a
-//! cubic Hermite interpolation: it differs from the network by less than
-//! 1e-6 degrees (a test checks it) and is built deterministically from the
-//! weights, so a loaded model corrects bit-identically to the saved one.
+//! Every model maps the compass heading to the correction `true - compass`.
+//! Evaluating twelve logsig neurons costs twelve exponentials, so once
+//! trained (or loaded) the model is tabulated with its exact slope at 2048
+//! headings and `correct` runs a cubic Hermite interpolation: it differs
+//! from the model by less than 1e-6 degrees (a test checks it) and is built
+//! deterministically from the weights, so a loaded model corrects
+//! bit-identically to the saved one.
 
 use serde::{Deserialize, Serialize};
 
