@@ -22,9 +22,10 @@
 //! Makefile using pkg-config, ditto) and `tests/cmake_subdir_consumer`
 //! (add_subdirectory and FetchContent of this source tree).
 //!
-//! Needs cmake, pkg-config, make and binutils (readelf, nm) on PATH: without
-//! one of them the tests fail and say what to install (`.ci/run` installs
-//! them).
+//! Needs pkg-config, make and binutils (readelf, nm) on PATH: without one
+//! of them the tests fail and say what to install (`.ci/run` installs them).
+//! CMake is taken from PATH, or else installed from PyPI into a venv under
+//! cargo's temporary directory.
 #![cfg(target_os = "linux")]
 
 use std::collections::BTreeSet;
@@ -32,7 +33,7 @@ use std::ffi::OsStr;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 use std::time::Instant;
 
 mod common;
@@ -82,11 +83,8 @@ fn shared_file() -> String {
 // --- running things ----------------------------------------------------------
 
 /// The tools the tests run, with what to install when one is missing.
+/// CMake is not among them: [`cmake`] falls back to PyPI's.
 const TOOLS: &[(&str, &str)] = &[
-    (
-        "cmake",
-        "install CMake (3.16 or later): `apt-get install cmake` or `pip install cmake`",
-    ),
     (
         "pkg-config",
         "install it: `apt-get install pkg-config` (or pkgconf)",
@@ -120,6 +118,44 @@ fn require_tools() {
          (.ci/run installs them with apt-get)",
         missing.join("\n")
     );
+}
+
+/// CMake: the one on PATH, or else one installed from PyPI (the `cmake`
+/// package ships the binary) into a venv under cargo's temporary directory,
+/// so that `cargo test` needs no set-up on a machine that has Python but not
+/// CMake.
+fn cmake() -> PathBuf {
+    static CMAKE: OnceLock<PathBuf> = OnceLock::new();
+    CMAKE
+        .get_or_init(|| {
+            if on_path("cmake") {
+                return PathBuf::from("cmake");
+            }
+            let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cmake-venv");
+            let bin = venv.join("bin/cmake");
+            if !bin.is_file() {
+                let python = if on_path("python3") {
+                    "python3"
+                } else {
+                    "python"
+                };
+                run(Command::new(python).arg("-m").arg("venv").arg(&venv));
+                run(Command::new(venv.join("bin/python")).args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "cmake>=3.16",
+                ]));
+            }
+            assert!(
+                bin.is_file(),
+                "CMake is not on PATH and could not be installed from PyPI: \
+                 install it (`apt-get install cmake` or `pip install cmake`)"
+            );
+            bin
+        })
+        .clone()
 }
 
 /// A command without cargo's `LD_LIBRARY_PATH` (it holds `target/debug/deps`,
@@ -203,7 +239,7 @@ fn install() -> Installed {
     let prefix = fresh_dir(&work.join("prefix"));
     // Kept between runs and shared by concurrent ones (cargo locks it).
     let cargo_target = base().join("cargo");
-    run(command("cmake")
+    run(command(cmake())
         .arg("-S")
         .arg(root())
         .arg("-B")
@@ -213,8 +249,8 @@ fn install() -> Installed {
             "-DMAGCAL_CARGO_TARGET_DIR={}",
             cargo_target.display()
         )));
-    run(command("cmake").arg("--build").arg(&build));
-    run(command("cmake")
+    run(command(cmake()).arg("--build").arg(&build));
+    run(command(cmake())
         .arg("--install")
         .arg(&build)
         .arg("--prefix")
@@ -301,13 +337,13 @@ fn check_consumers(dir: &Path, lib_dir: &Path) {
 /// `build`, and runs its programs.
 fn cmake_consumer(prefix: &Path, build: &Path) {
     let build = fresh_dir(build);
-    run(command("cmake")
+    run(command(cmake())
         .arg("-S")
         .arg(root().join("tests/cmake_consumer"))
         .arg("-B")
         .arg(&build)
         .arg(format!("-DCMAKE_PREFIX_PATH={}", prefix.display())));
-    run(command("cmake").arg("--build").arg(&build));
+    run(command(cmake()).arg("--build").arg(&build));
     check_consumers(&build, &prefix.join("lib"));
 }
 
@@ -331,7 +367,7 @@ fn pkgconfig_consumer(prefix: &Path, build: &Path) {
 fn subdir_consumer(name: &str, fetchcontent: bool) {
     let installed = installed();
     let build = fresh_dir(&work().join(name));
-    run(command("cmake")
+    run(command(cmake())
         .arg("-S")
         .arg(root().join("tests/cmake_subdir_consumer"))
         .arg("-B")
@@ -346,7 +382,7 @@ fn subdir_consumer(name: &str, fetchcontent: bool) {
             "-DMAGCAL_CARGO_TARGET_DIR={}",
             installed.cargo_target.display()
         )));
-    run(command("cmake").arg("--build").arg(&build));
+    run(command(cmake()).arg("--build").arg(&build));
     let lib_dir = if fetchcontent {
         build.join("_deps/magcal-build/lib")
     } else {
@@ -560,7 +596,7 @@ fn cmake_version_requirement() {
     let installed = installed();
     let build = fresh_dir(&work().join("cmake-consumer-1.0"));
     let out = output_of(
-        command("cmake")
+        command(cmake())
             .arg("-S")
             .arg(root().join("tests/cmake_consumer"))
             .arg("-B")
