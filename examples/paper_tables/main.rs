@@ -206,8 +206,18 @@ fn paper_protocol() {
             );
         }
         println!(
-            "  {:<36} {paper_mean:>+7.3} {paper_rms:>7.3}\n",
+            "  {:<36} {paper_mean:>+7.3} {paper_rms:>7.3}",
             "Wang & Gao 2006 (paper)"
+        );
+        let floors: Vec<f64> = draws
+            .iter()
+            .map(|s| truncation_floor_deg(&s.errors, 4))
+            .collect();
+        println!(
+            "  order-4 truncation floor: the best any 4th-order series can do on these draws,\n  \
+             noise-free RMS0 {:.3} on average, {:.3} on the worst draw\n",
+            mean(&floors),
+            floors.iter().copied().fold(0.0, f64::max)
         );
     }
     println!(
@@ -215,6 +225,32 @@ fn paper_protocol() {
          test set; CV ok: draws whose cross-validated estimate is within 30 % of the noisy test RMS;\n\
          precision/recall: rejected samples against the simulator's disturbed ones.\n"
     );
+}
+
+/// RMS (degrees) of the best least-squares harmonic series of `order` to the
+/// sensor's exact correction over the circle: what truncating the series
+/// costs even without noise or disturbances. Large scale-factor ratios need
+/// high harmonics.
+fn truncation_floor_deg(e: &magcal::sim::SensorErrors, order: usize) -> f64 {
+    let n = 3600;
+    let (mut cos, mut sin, mut target) = (vec![], vec![], vec![]);
+    for k in 0..n {
+        let c = k as f64 * 0.1;
+        let Some(t) = e.true_heading_of(c) else {
+            return f64::NAN;
+        };
+        cos.push(c.to_radians().cos());
+        sin.push(c.to_radians().sin());
+        target.push(magcal::angle::wrap_180(t - c).to_radians());
+    }
+    let Some(fit) = magcal::harmonic::fit_weighted(&cos, &sin, &target, &vec![1.0; n], order)
+    else {
+        return f64::NAN;
+    };
+    let sq: f64 = (0..n)
+        .map(|i| (target[i] - fit.eval(cos[i], sin[i])).powi(2))
+        .sum();
+    (sq / n as f64).sqrt().to_degrees()
 }
 
 /// The harder cases: each method either calibrates or refuses with a reason.
