@@ -355,10 +355,12 @@ impl Calibrator {
 }
 
 /// A training is refused when its cross-validated error exceeds this many
-/// times the noise...
-const QUALITY_RATIO: f64 = 2.0;
+/// times the noise (on the simulator, good models stay below 1.22, while
+/// models fitted to clustered headings that fail between them reach
+/// 1.57)...
+const QUALITY_RATIO: f64 = 1.4;
 /// ...and the noise by this many degrees (noise-free data has tiny noise).
-const QUALITY_MARGIN_DEG: f64 = 1.0;
+const QUALITY_MARGIN_DEG: f64 = 0.5;
 
 fn check_finite(name: &str, v: f64) -> Result<(), Error> {
     if v.is_finite() {
