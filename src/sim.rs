@@ -55,6 +55,11 @@ pub struct SimConfig {
     pub reference_noise_deg: f64,
     /// The reference heading lags the truth by this many samples.
     pub reference_lag_samples: usize,
+    /// If set, the drawn biases are scaled so that the hard iron is this
+    /// many times the (scale-factored) field: above 1 the field locus no
+    /// longer encloses the origin and the compass heading covers only part
+    /// of the circle.
+    pub hard_iron_ratio: Option<f64>,
 }
 
 /// How the vehicle turns while training samples are taken.
@@ -126,7 +131,76 @@ impl SimConfig {
             pattern: HeadingPattern::Sweep,
             reference_noise_deg: 0.0,
             reference_lag_samples: 0,
+            hard_iron_ratio: None,
         }
+    }
+
+    /// The cases beyond the paper's set-up that `examples/paper_tables` runs
+    /// and `tests/harder_cases.rs` checks, each with a label: 40 % of the
+    /// data disturbed, biases up to 0.9 of the field, scale factors up to 3,
+    /// 96 samples, a car driving rectangles, a 60-degree coverage gap, a
+    /// noisy and lagging reference, a hard iron stronger than the field.
+    pub fn harder_cases() -> Vec<(&'static str, SimConfig)> {
+        let base = SimConfig::paper(0.125);
+        vec![
+            ("40 % disturbed", SimConfig::paper(0.40)),
+            (
+                "biases up to 0.9 of the field",
+                SimConfig {
+                    bias_max: 0.9,
+                    ..base.clone()
+                },
+            ),
+            (
+                "scale factors up to 3",
+                SimConfig {
+                    sf_max: 3.0,
+                    ..base.clone()
+                },
+            ),
+            (
+                "96 training samples",
+                SimConfig {
+                    samples: 96,
+                    ..base.clone()
+                },
+            ),
+            (
+                "car driving rectangles (few samples in turns)",
+                SimConfig {
+                    pattern: HeadingPattern::Rectangle {
+                        laps: 2,
+                        turn_fraction: 0.08,
+                    },
+                    ..base.clone()
+                },
+            ),
+            (
+                "a 60-degree gap in coverage",
+                SimConfig {
+                    pattern: HeadingPattern::Gap {
+                        start_deg: 100.0,
+                        width_deg: 60.0,
+                    },
+                    ..base.clone()
+                },
+            ),
+            (
+                "reference noise 2 deg and a lag of 3 samples",
+                SimConfig {
+                    reference_noise_deg: 2.0,
+                    reference_lag_samples: 3,
+                    ..base.clone()
+                },
+            ),
+            (
+                "hard iron 1.2 times the field",
+                SimConfig {
+                    hard_iron_ratio: Some(1.2),
+                    ..base.clone()
+                },
+            ),
+        ]
     }
 }
 
@@ -206,7 +280,12 @@ impl SensorErrors {
 /// `cfg.samples` true headings, noise, and disturbance segments.
 pub fn paper_draw(cfg: &SimConfig, seed: u64) -> Scenario {
     let mut rng = Rng::new(seed);
-    let errors = SensorErrors::draw(cfg, &mut rng);
+    let mut errors = SensorErrors::draw(cfg, &mut rng);
+    if let Some(ratio) = cfg.hard_iron_ratio {
+        let k = ratio / (errors.bias_x / errors.sf_x).hypot(errors.bias_y / errors.sf_y);
+        errors.bias_x *= k;
+        errors.bias_y *= k;
+    }
     training_draw(errors, cfg, &mut rng)
 }
 

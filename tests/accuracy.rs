@@ -10,7 +10,7 @@
 //! cross-validated estimate within 30 % of the noisy test RMS in at least 9
 //! of 10 draws.
 
-use magcal::sim::{draw_with, paper_draw, score, Score, SimConfig};
+use magcal::sim::{paper_draw, score, Score, SimConfig};
 use magcal::{Calibrator, Config, Error, TrainReport};
 
 fn run_level(fraction: f64) -> Vec<(Score, TrainReport)> {
@@ -112,14 +112,12 @@ fn rejected_samples_are_mostly_disturbed_ones() {
 
 #[test]
 fn a_hard_iron_stronger_than_the_field_is_refused_with_the_reason() {
-    let cfg = SimConfig::paper(0.125);
+    let cfg = SimConfig {
+        hard_iron_ratio: Some(1.2),
+        ..SimConfig::paper(0.125)
+    };
     for d in 0..5u64 {
-        let mut e = paper_draw(&cfg, 2000 + d).errors;
-        // 1.2 times the (scaled) field: the origin is outside the locus.
-        let k = 1.2 / (e.bias_x / e.sf_x).hypot(e.bias_y / e.sf_y);
-        e.bias_x *= k;
-        e.bias_y *= k;
-        let s = draw_with(e, &cfg, d);
+        let s = paper_draw(&cfg, 2000 + d);
         let mut cal = Calibrator::new(Config::default()).unwrap();
         for x in &s.training {
             cal.add_sample(x.compass_deg, x.reference_deg).unwrap();

@@ -12,7 +12,7 @@
 
 use std::time::Instant;
 
-use magcal::sim::{draw_with, paper_draw, score, HeadingPattern, Scenario, Score, SimConfig};
+use magcal::sim::{paper_draw, score, Scenario, Score, SimConfig};
 
 mod figures;
 use magcal::{Calibrator, Config, Error, ModelKind, TrainReport};
@@ -255,78 +255,14 @@ fn truncation_floor_deg(e: &magcal::sim::SensorErrors, order: usize) -> f64 {
 
 /// The harder cases: each method either calibrates or refuses with a reason.
 fn harder_cases() {
-    let base = SimConfig::paper(0.125);
-    let cases: Vec<(&str, SimConfig)> = vec![
-        ("40 % disturbed", SimConfig::paper(0.40)),
-        (
-            "biases up to 0.9 of the field",
-            SimConfig {
-                bias_max: 0.9,
-                ..base.clone()
-            },
-        ),
-        (
-            "scale factors up to 3",
-            SimConfig {
-                sf_max: 3.0,
-                ..base.clone()
-            },
-        ),
-        (
-            "96 training samples",
-            SimConfig {
-                samples: 96,
-                ..base.clone()
-            },
-        ),
-        (
-            "car driving rectangles (few samples in turns)",
-            SimConfig {
-                pattern: HeadingPattern::Rectangle {
-                    laps: 2,
-                    turn_fraction: 0.08,
-                },
-                ..base.clone()
-            },
-        ),
-        (
-            "a 60-degree gap in coverage",
-            SimConfig {
-                pattern: HeadingPattern::Gap {
-                    start_deg: 100.0,
-                    width_deg: 60.0,
-                },
-                ..base.clone()
-            },
-        ),
-        (
-            "reference noise 2 deg and a lag of 3 samples",
-            SimConfig {
-                reference_noise_deg: 2.0,
-                reference_lag_samples: 3,
-                ..base.clone()
-            },
-        ),
-        (
-            "hard iron larger than the field (1.2 field magnitudes)",
-            base.clone(),
-        ),
-    ];
+    let cases = SimConfig::harder_cases();
     println!("Beyond the paper's set-up: 10 draws each, noise-free test RMS0 in degrees (mean / worst), or refusals");
     for (label, cfg) in cases {
         println!("  {label}:");
         for (name, config) in methods() {
             let (mut rms0, mut refused, mut reason) = (vec![], 0, String::new());
             for d in 0..10u64 {
-                let mut s = paper_draw(&cfg, 2000 + d);
-                if label.starts_with("hard iron") {
-                    let mut e = s.errors;
-                    // 1.2 times the (scaled) field: the origin is outside the locus.
-                    let k = 1.2 / (e.bias_x / e.sf_x).hypot(e.bias_y / e.sf_y);
-                    e.bias_x *= k;
-                    e.bias_y *= k;
-                    s = draw_with(e, &cfg, 2000 + d);
-                }
+                let s = paper_draw(&cfg, 2000 + d);
                 let o = run(&s, &cfg, &config, 7000 + d);
                 match (o.result, o.score) {
                     (Ok(_), Some(sc)) => rms0.push(sc.clean_rms_deg),
