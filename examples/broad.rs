@@ -16,45 +16,14 @@
 //! that regime (a body-fixed hard iron is a calibration, not a disturbance)
 //! and does not fit the magnet-free stretch it is scored on.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use magcal::angle::wrap_180;
 use magcal::{compass_heading, Calibrator, Config};
 
-struct Row {
-    t: f64,
-    mag: [f64; 3],
-    roll: f64,
-    pitch: f64,
-    heading: f64,
-    moving: bool,
-    deviation: f64,
-}
-
-fn read(path: &Path) -> Result<Vec<Row>, Box<dyn std::error::Error>> {
-    let text = std::fs::read_to_string(path)?;
-    let mut rows = vec![];
-    for (i, line) in text.lines().enumerate().skip(1) {
-        let f: Vec<f64> = line
-            .split(',')
-            .map(|x| x.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|e| format!("{}:{}: {e}", path.display(), i + 1))?;
-        if f.len() != 12 {
-            return Err(format!("{}:{}: expected 12 fields", path.display(), i + 1).into());
-        }
-        rows.push(Row {
-            t: f[0],
-            mag: [f[1], f[2], f[3]],
-            roll: f[7],
-            pitch: f[8],
-            heading: f[9],
-            moving: f[10] == 1.0,
-            deviation: f[11],
-        });
-    }
-    Ok(rows)
-}
+#[path = "../tests/common/broad.rs"]
+mod broad;
+use broad::{read, Row};
 
 fn rms(e: &[f64]) -> f64 {
     (e.iter().map(|x| x * x).sum::<f64>() / e.len().max(1) as f64).sqrt()

@@ -19,7 +19,9 @@ fn outcomes(label: &str, cfg: &SimConfig) -> (usize, Vec<String>) {
         }
         match cal.train() {
             Ok(report) => {
-                let sc = score(&s.errors, 960, cfg.noise_sd, 7000 + d, |c| cal.correct(c).unwrap());
+                let sc = score(&s.errors, 960, cfg.noise_sd, 7000 + d, |c| {
+                    cal.correct(c).unwrap()
+                });
                 assert!(
                     sc.clean_rms_deg <= 2.0,
                     "{label}, draw {d}: a model with noise-free RMS {:.2} deg was returned ({report:?})",
@@ -42,11 +44,19 @@ fn every_harder_case_calibrates_well_or_refuses_with_a_reason() {
         match label {
             "a 60-degree gap in coverage" => {
                 assert_eq!(trained, 0, "{label}");
-                assert!(reasons.iter().all(|m| m.contains("largest gap") && m.contains("100-160")), "{reasons:?}");
+                assert!(
+                    reasons
+                        .iter()
+                        .all(|m| m.contains("largest gap") && m.contains("100-160")),
+                    "{reasons:?}"
+                );
             }
             "hard iron 1.2 times the field" => {
                 assert_eq!(trained, 0, "{label}");
-                assert!(reasons.iter().all(|m| m.contains("hard iron")), "{reasons:?}");
+                assert!(
+                    reasons.iter().all(|m| m.contains("hard iron")),
+                    "{reasons:?}"
+                );
             }
             "40 % disturbed"
             | "biases up to 0.9 of the field"

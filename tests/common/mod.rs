@@ -4,6 +4,8 @@
 //! what it needs.
 #![allow(dead_code)]
 
+pub mod broad;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
