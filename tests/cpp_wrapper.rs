@@ -74,19 +74,7 @@ fn cpp_wrapper_tests() {
     let source = manifest_dir().join("tests/cpp/test_wrapper.cpp");
     let exe = build(&[source], "test_wrapper", &build_dir);
     let output = run_program(&exe, &run_dir, &run_dir);
-    // The last line is "N passed, M failed": the program ran to its end.
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let last = stdout.lines().last().unwrap_or_default();
-    let counts: Vec<u64> = last
-        .strip_suffix(" failed")
-        .and_then(|s| s.split_once(" passed, "))
-        .map(|(p, f)| [p, f].iter().filter_map(|n| n.parse().ok()).collect())
-        .unwrap_or_default();
-    assert!(
-        counts.len() == 2 && counts[0] > 0 && counts[1] == 0,
-        "expected a last line \"N passed, 0 failed\"\n{}",
-        show(&output)
-    );
+    assert_all_passed(&output);
 }
 
 /// magcal.hpp alone compiles cleanly; included twice in one translation

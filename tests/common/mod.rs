@@ -149,6 +149,24 @@ pub fn run_program(exe: &Path, arg: &Path, dir: &Path) -> Output {
     output
 }
 
+/// Fails the test unless the program's last line is "N passed, 0 failed"
+/// with N > 0: the C and C++ test programs end with that line, so a crash
+/// half-way (or a program that checked nothing) is caught too.
+pub fn assert_all_passed(output: &Output) {
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let last = stdout.lines().last().unwrap_or_default();
+    let counts: Vec<u64> = last
+        .strip_suffix(" failed")
+        .and_then(|s| s.split_once(" passed, "))
+        .map(|(p, f)| [p, f].iter().filter_map(|n| n.parse().ok()).collect())
+        .unwrap_or_default();
+    assert!(
+        counts.len() == 2 && counts[0] > 0 && counts[1] == 0,
+        "expected a last line \"N passed, 0 failed\"\n{}",
+        show(output)
+    );
+}
+
 /// Runs a compiler command and fails the test with its output on an error.
 pub fn run_compiler(mut cmd: Command, what: &str) {
     let output = cmd
