@@ -108,7 +108,9 @@ const SCREEN_ITERATIONS: usize = 15;
 /// network's noise-free error at 25 % disturbed data from 0.52 to 0.36
 /// degrees for a loss of 0.006 at 6.25 % (`examples/paper_tables`).
 const REJECT_C: f64 = 3.0;
-/// Most samples the restarts see (see [`Problem::strided`]).
+/// Most samples a fit sees (see [`Problem::strided`]).
+const FIT_SAMPLES: usize = 50_000;
+/// Most samples the restarts see.
 const RESTART_SAMPLES: usize = 2000;
 /// Tukey reweighting rounds after the restarts.
 const REWEIGHT_ROUNDS: usize = 4;
@@ -272,9 +274,13 @@ fn fit_mlp(
     } = start;
     let decay = decay_vector(lm::param_count(f.inputs, h), s.weight_decay);
     let mut rng = Rng::new(s.seed);
-    let active = f.problem(&weights, sigma, |_| true);
-    // Restarts run on an evenly strided subset of a large data set, so their
-    // cost does not grow with it; the winner is then refined on everything.
+    // Beyond FIT_SAMPLES an evenly strided subset carries the fit: 49
+    // weights gain nothing measurable from more, and the Jacobian of ten
+    // million samples would need gigabytes. Robust weights are still set for
+    // every sample.
+    let active = f.problem(&weights, sigma, |_| true).strided(FIT_SAMPLES);
+    // Restarts run on a smaller subset still, so their cost does not grow
+    // with the data; the winner is then refined on the larger one.
     let subset = active.strided(RESTART_SAMPLES);
     // With several restarts each is screened by a short run and only the
     // best is run to convergence.
@@ -317,7 +323,7 @@ fn fit_mlp(
             if change < 1e-3 {
                 break;
             }
-            let active = f.problem(&weights, sigma, |_| true);
+            let active = f.problem(&weights, sigma, |_| true).strided(FIT_SAMPLES);
             iterations +=
                 lm::levenberg_marquardt(&mut theta, h, &active, &decay, s.max_iterations).1;
         }
