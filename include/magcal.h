@@ -153,6 +153,16 @@ typedef struct MagcalReport {
    * not scored).
    */
   double cv_rms_deg;
+  /**
+   * RMS of (reference - compass) over the samples kept: the compass with
+   * no calibration, to set `cv_rms_deg` against.
+   */
+  double uncalibrated_rms_deg;
+  /**
+   * Samples the full window dropped (oldest first) since the previous
+   * successful training: data that training never saw.
+   */
+  uint32_t samples_dropped;
 } MagcalReport;
 
 /**

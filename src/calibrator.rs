@@ -279,10 +279,18 @@ impl Calibrator {
             noise_deg,
             offset_deg: model.correction().offset_deg(),
             cv_rms_deg: outcome.cv_rms_deg,
+            uncalibrated_rms_deg: (kept
+                .iter()
+                .map(|s| wrap_180(s.reference_deg - s.compass_deg).powi(2))
+                .sum::<f64>()
+                / kept.len() as f64)
+                .sqrt(),
+            samples_dropped: self.window.dropped().min(u32::MAX as u64) as u32,
         };
         for (sample, &w) in self.window.iter_mut().zip(&outcome.weights) {
             sample.rejected = w == 0.0;
         }
+        self.window.reset_dropped();
         self.model = Some((model, report.clone()));
         Ok(report)
     }

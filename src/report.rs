@@ -28,6 +28,14 @@ pub struct TrainReport {
     /// sector, so every heading weighs alike). Rejected samples are not
     /// scored.
     pub cv_rms_deg: f64,
+    /// RMS of (reference - compass) over the samples kept: the compass with
+    /// no calibration, to set `cv_rms_deg` against.
+    #[serde(default)]
+    pub uncalibrated_rms_deg: f64,
+    /// Samples the full window dropped (oldest first) since the previous
+    /// successful training: data that training never saw.
+    #[serde(default)]
+    pub samples_dropped: u32,
 }
 
 impl TrainReport {
@@ -39,6 +47,7 @@ impl TrainReport {
             ("noise_deg", self.noise_deg),
             ("offset_deg", self.offset_deg),
             ("cv_rms_deg", self.cv_rms_deg),
+            ("uncalibrated_rms_deg", self.uncalibrated_rms_deg),
         ] {
             if !v.is_finite() {
                 return Err(format!("report field {name} is not finite"));

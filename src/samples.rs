@@ -28,6 +28,7 @@ pub struct Sample {
 pub struct SampleWindow {
     samples: VecDeque<Sample>,
     capacity: usize,
+    dropped: u64,
 }
 
 impl SampleWindow {
@@ -36,6 +37,7 @@ impl SampleWindow {
         SampleWindow {
             samples: VecDeque::new(),
             capacity: capacity.max(1),
+            dropped: 0,
         }
     }
 
@@ -43,6 +45,7 @@ impl SampleWindow {
     pub fn push(&mut self, s: Sample) {
         if self.samples.len() == self.capacity {
             self.samples.pop_front();
+            self.dropped += 1;
         }
         self.samples.push_back(s);
     }
@@ -50,6 +53,17 @@ impl SampleWindow {
     /// Number of samples held.
     pub fn len(&self) -> usize {
         self.samples.len()
+    }
+
+    /// Samples dropped because the window was full, since the last
+    /// [`SampleWindow::reset_dropped`].
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Starts counting dropped samples afresh.
+    pub fn reset_dropped(&mut self) {
+        self.dropped = 0;
     }
 
     /// Drops every sample.
@@ -86,6 +100,9 @@ mod tests {
         assert_eq!(w.len(), 3);
         let kept: Vec<f64> = w.iter().map(|s| s.compass_deg).collect();
         assert_eq!(kept, vec![2.0, 3.0, 4.0]);
+        assert_eq!(w.dropped(), 2);
+        w.reset_dropped();
+        assert_eq!(w.dropped(), 0);
         w.clear();
         assert_eq!(w.len(), 0);
     }

@@ -134,6 +134,12 @@ pub struct MagcalReport {
     /// over heading sectors, every sector weighing alike; rejected samples
     /// not scored).
     pub cv_rms_deg: f64,
+    /// RMS of (reference - compass) over the samples kept: the compass with
+    /// no calibration, to set `cv_rms_deg` against.
+    pub uncalibrated_rms_deg: f64,
+    /// Samples the full window dropped (oldest first) since the previous
+    /// successful training: data that training never saw.
+    pub samples_dropped: u32,
 }
 
 impl From<&TrainReport> for MagcalReport {
@@ -147,6 +153,8 @@ impl From<&TrainReport> for MagcalReport {
             noise_deg: r.noise_deg,
             offset_deg: r.offset_deg,
             cv_rms_deg: r.cv_rms_deg,
+            uncalibrated_rms_deg: r.uncalibrated_rms_deg,
+            samples_dropped: r.samples_dropped,
         }
     }
 }

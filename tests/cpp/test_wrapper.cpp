@@ -139,7 +139,9 @@ bool reports_equal(const MagcalReport &a, const MagcalReport &b) {
     return a.samples_used == b.samples_used && a.samples_rejected == b.samples_rejected &&
            a.iterations == b.iterations && a.train_rms_deg == b.train_rms_deg &&
            a.max_gap_deg == b.max_gap_deg && a.noise_deg == b.noise_deg &&
-           a.offset_deg == b.offset_deg && a.cv_rms_deg == b.cv_rms_deg;
+           a.offset_deg == b.offset_deg && a.cv_rms_deg == b.cv_rms_deg &&
+           a.uncalibrated_rms_deg == b.uncalibrated_rms_deg &&
+           a.samples_dropped == b.samples_dropped;
 }
 
 // Both calibrators correct every compass heading of a fine grid to the same bits.

@@ -96,6 +96,11 @@ class Report:
     offset_deg: float
     #: Out-of-sample RMS error estimate (cross-validation), degrees.
     cv_rms_deg: float
+    #: RMS of (reference - compass) over the samples kept: the compass with
+    #: no calibration, to set ``cv_rms_deg`` against.
+    uncalibrated_rms_deg: float
+    #: Samples the full window dropped since the previous successful training.
+    samples_dropped: int
 
     @classmethod
     def _from_c(cls, report):

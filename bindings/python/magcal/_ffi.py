@@ -96,6 +96,8 @@ class MagcalReport(Structure):
         ("noise_deg", c_double),
         ("offset_deg", c_double),
         ("cv_rms_deg", c_double),
+        ("uncalibrated_rms_deg", c_double),
+        ("samples_dropped", c_uint32),
     ]
 
 
