@@ -156,6 +156,62 @@ impl Calibrator {
     /// Trains on the samples in the window. On success the new model
     /// replaces the old; on failure the old model (if any) stays in use.
     pub fn train(&mut self) -> Result<TrainReport, Error> {
+        let gap = self.check_coverage()?;
+        let offset_deg = circular_mean_deg(
+            self.window
+                .iter()
+                .map(|s| wrap_180(s.reference_deg - s.compass_deg)),
+        )
+        .map(wrap_180)
+        .unwrap_or(0.0);
+        let outcome = train::fit(
+            &self.train_data(offset_deg),
+            &self.train_settings(offset_deg),
+        )
+        .map_err(Error::TrainingFailed)?;
+        let noise_deg = match self.config.model {
+            ModelKind::PaperNetwork => outcome.sigma * 360.0,
+            _ => outcome.sigma.to_degrees(),
+        };
+        let kept: Vec<&Sample> = self
+            .window
+            .iter()
+            .zip(&outcome.weights)
+            .filter(|(_, &w)| w > 0.0)
+            .map(|(s, _)| s)
+            .collect();
+        self.check_outcome(&kept, outcome.cv_rms_deg, noise_deg)?;
+
+        let model = TrainedModel::new(outcome.correction);
+        let rms_over_kept = |error: &dyn Fn(&Sample) -> f64| {
+            (kept.iter().map(|s| error(s).powi(2)).sum::<f64>() / kept.len() as f64).sqrt()
+        };
+        let report = TrainReport {
+            samples_used: self.window.len() as u32,
+            samples_rejected: (self.window.len() - kept.len()) as u32,
+            iterations: outcome.iterations as u32,
+            train_rms_deg: rms_over_kept(&|s| {
+                wrap_180(s.reference_deg - model.correct(s.compass_deg))
+            }),
+            max_gap_deg: gap,
+            noise_deg,
+            offset_deg: model.correction().offset_deg(),
+            cv_rms_deg: outcome.cv_rms_deg,
+            uncalibrated_rms_deg: rms_over_kept(&|s| wrap_180(s.reference_deg - s.compass_deg)),
+            samples_dropped: self.window.dropped().min(u32::MAX as u64) as u32,
+        };
+        for (sample, &w) in self.window.iter_mut().zip(&outcome.weights) {
+            sample.rejected = w == 0.0;
+        }
+        self.window.reset_dropped();
+        self.model = Some((model, report.clone()));
+        Ok(report)
+    }
+
+    /// Before training: enough samples, no gap too wide to bridge, and a
+    /// compass that turns once when the vehicle does. Returns the largest
+    /// gap between reference headings.
+    fn check_coverage(&self) -> Result<f64, Error> {
         let n = self.window.len();
         let needed = self.config.min_samples();
         let gap = coverage::largest_gap_deg(self.window.iter().map(|s| s.reference_deg));
@@ -175,33 +231,27 @@ impl Calibrator {
             )));
         }
         match coverage::winding(self.window.iter().map(|s| (s.compass_deg, s.reference_deg))) {
-            1 => {}
+            1 => Ok(gap),
             0 => {
                 let span =
                     360.0 - coverage::largest_gap_deg(self.window.iter().map(|s| s.compass_deg));
-                return Err(Error::InsufficientData(format!(
+                Err(Error::InsufficientData(format!(
                     "the compass heading does not turn once while the reference heading does \
                      (it spans about {span:.0} of 360 deg): the hard iron is stronger than the \
                      Earth's horizontal field, so one compass heading belongs to two true \
                      headings and no heading-only calibration can work; move the sensor away \
                      from the iron or calibrate the magnetometer itself"
-                )));
-            }
-            w => {
-                return Err(Error::InsufficientData(format!(
-                    "the compass heading turns {w} times while the reference heading turns once: \
-                     check the axis convention (x forward, y right, z down) and the heading sign"
                 )))
             }
+            w => Err(Error::InsufficientData(format!(
+                "the compass heading turns {w} times while the reference heading turns once: \
+                 check the axis convention (x forward, y right, z down) and the heading sign"
+            ))),
         }
+    }
 
-        let offset_deg = circular_mean_deg(
-            self.window
-                .iter()
-                .map(|s| wrap_180(s.reference_deg - s.compass_deg)),
-        )
-        .map(wrap_180)
-        .unwrap_or(0.0);
+    /// The window in the trainer's units, corrections centred on `offset_deg`.
+    fn train_data(&self, offset_deg: f64) -> TrainData {
         let mut data = TrainData::default();
         for s in self.window.iter() {
             data.compass_rad.push(s.compass_deg.to_radians());
@@ -210,7 +260,11 @@ impl Calibrator {
             data.reference_turns.push(s.reference_deg / 360.0);
             data.sector.push(coverage::bin_of(s.reference_deg));
         }
-        let settings = TrainSettings {
+        data
+    }
+
+    fn train_settings(&self, offset_deg: f64) -> TrainSettings {
+        TrainSettings {
             model: self.config.model,
             harmonic_order: self.config.harmonic_order as usize,
             offset_deg,
@@ -220,18 +274,21 @@ impl Calibrator {
             weight_decay: self.config.weight_decay,
             robust: self.config.robust,
             seed: self.config.seed,
-        };
-        let outcome = train::fit(&data, &settings).map_err(Error::TrainingFailed)?;
+        }
+    }
 
-        let kept: Vec<&Sample> = self
-            .window
-            .iter()
-            .zip(&outcome.weights)
-            .filter(|(_, &w)| w > 0.0)
-            .map(|(s, _)| s)
-            .collect();
+    /// After training: enough clean samples left, still no wide gap once the
+    /// disturbed ones are out, and (robust loss only) a model that predicts
+    /// left-out headings about as well as the noise allows.
+    fn check_outcome(
+        &self,
+        kept: &[&Sample],
+        cv_rms_deg: f64,
+        noise_deg: f64,
+    ) -> Result<(), Error> {
+        let n = self.window.len();
         let rejected = n - kept.len();
-        if kept.len() < needed || rejected * 2 > n {
+        if kept.len() < self.config.min_samples() || rejected * 2 > n {
             return Err(Error::InsufficientData(format!(
                 "{rejected} of {n} samples look disturbed; too few clean samples are left"
             )));
@@ -244,55 +301,23 @@ impl Calibrator {
                 self.config.max_gap_deg
             )));
         }
-        let noise_deg = match self.config.model {
-            ModelKind::PaperNetwork => outcome.sigma * 360.0,
-            _ => outcome.sigma.to_degrees(),
-        };
         // The quality gate: a model that predicts left-out headings much worse
         // than the noise explains has not been pinned down by the data (sparse
         // or clustered headings, disturbances it could not tell apart).
         // Plain least squares (robust off, the paper's set-up) has no gate.
         if self.config.robust
-            && outcome.cv_rms_deg > QUALITY_RATIO * noise_deg
-            && outcome.cv_rms_deg - noise_deg > QUALITY_MARGIN_DEG
+            && cv_rms_deg > QUALITY_RATIO * noise_deg
+            && cv_rms_deg - noise_deg > QUALITY_MARGIN_DEG
         {
             return Err(Error::InsufficientData(format!(
-                "the calibration does not generalise: its cross-validated error is {:.2} deg \
-                 against a noise of {noise_deg:.2} deg, so the samples do not pin the correction \
-                 down between headings; add samples at more headings (coverage per 10 degrees: \
-                 fewest {} in a bin) or with fewer disturbances",
-                outcome.cv_rms_deg,
+                "the calibration does not generalise: its cross-validated error is \
+                 {cv_rms_deg:.2} deg against a noise of {noise_deg:.2} deg, so the samples do not \
+                 pin the correction down between headings; add samples at more headings \
+                 (coverage per 10 degrees: fewest {} in a bin) or with fewer disturbances",
                 self.coverage().iter().min().copied().unwrap_or(0)
             )));
         }
-        let model = TrainedModel::new(outcome.correction);
-        let sum_sq: f64 = kept
-            .iter()
-            .map(|s| wrap_180(s.reference_deg - model.correct(s.compass_deg)).powi(2))
-            .sum();
-        let report = TrainReport {
-            samples_used: n as u32,
-            samples_rejected: rejected as u32,
-            iterations: outcome.iterations as u32,
-            train_rms_deg: (sum_sq / kept.len() as f64).sqrt(),
-            max_gap_deg: gap,
-            noise_deg,
-            offset_deg: model.correction().offset_deg(),
-            cv_rms_deg: outcome.cv_rms_deg,
-            uncalibrated_rms_deg: (kept
-                .iter()
-                .map(|s| wrap_180(s.reference_deg - s.compass_deg).powi(2))
-                .sum::<f64>()
-                / kept.len() as f64)
-                .sqrt(),
-            samples_dropped: self.window.dropped().min(u32::MAX as u64) as u32,
-        };
-        for (sample, &w) in self.window.iter_mut().zip(&outcome.weights) {
-            sample.rejected = w == 0.0;
-        }
-        self.window.reset_dropped();
-        self.model = Some((model, report.clone()));
-        Ok(report)
+        Ok(())
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees.

@@ -130,7 +130,10 @@ fn window_is_bounded_and_retraining_follows_the_environment() {
     assert_eq!(report.samples_dropped, 720);
     assert_eq!(cal.train().unwrap().samples_dropped, 0);
     // The compass uncalibrated is far worse than the calibration promises.
-    assert!(report.uncalibrated_rms_deg > 5.0 && report.cv_rms_deg < 0.5, "{report:?}");
+    assert!(
+        report.uncalibrated_rms_deg > 5.0 && report.cv_rms_deg < 0.5,
+        "{report:?}"
+    );
     cal.clear_samples();
     assert_eq!(cal.sample_count(), 0);
     assert!(cal.correct(50.0).is_ok());
