@@ -33,6 +33,24 @@ pub fn mad_sigma(residuals: &[f64], floor: f64) -> f64 {
     (MAD_TO_SIGMA * median(&mut abs)).max(floor)
 }
 
+/// [`mad_sigma`] of the samples still kept (`weights[i] > 0`). Over every
+/// sample, a large disturbed fraction inflates the scale (by about two at
+/// 40 %) and with it the rejection threshold; over the kept ones it stays
+/// the noise's. Falls back to every sample when none is kept.
+pub fn mad_sigma_kept(residuals: &[f64], weights: &[f64], floor: f64) -> f64 {
+    let kept: Vec<f64> = residuals
+        .iter()
+        .zip(weights)
+        .filter(|(_, &w)| w > 0.0)
+        .map(|(&r, _)| r)
+        .collect();
+    if kept.is_empty() {
+        mad_sigma(residuals, floor)
+    } else {
+        mad_sigma(&kept, floor)
+    }
+}
+
 /// Tukey biweight: `(1 - (r/c)^2)^2` inside `|r| < c`, zero outside.
 pub fn tukey_weight(r: f64, c: f64) -> f64 {
     let u = r / c;

@@ -1,0 +1,245 @@
+//! The physical deviation model, used to find the disturbed samples.
+//!
+//! A levelled compass with hard iron `q`, soft iron and scale factors `P`
+//! (any 2x2 matrix, which also absorbs declination) measures a horizontal
+//! field along `P u(psi) + q`, where `u(psi) = (cos psi, sin psi)` and `psi`
+//! is the true heading; the compass heading `psi_c` is that direction. So
+//! every clean sample satisfies, up to noise,
+//!
+//! `sin psi_c (p11 c + p12 s + q1) - cos psi_c (p21 c + p22 s + q2) = 0`,
+//!
+//! which is linear and homogeneous in the six unknowns: five samples fix
+//! them. The model is exact for the paper's sensor and close for any rigid
+//! installation, with five free parameters where a harmonic series has
+//! nine or thirteen, so a consensus of random five-sample subsets finds the
+//! clean majority even where disturbed stretches outnumber clean samples
+//! locally. The network and the harmonic series are then fitted on the
+//! samples it keeps; they, not this model, carry the calibration, since a
+//! real installation also has effects this model lacks.
+
+use nalgebra::{Matrix6, SymmetricEigen, Vector6};
+
+use crate::rng::Rng;
+use crate::robust::{mad_sigma_kept, tukey_weight, TUKEY_C};
+
+/// Random five-sample subsets the consensus tries.
+const TRIALS: usize = 300;
+/// Most samples a candidate is scored on.
+const SCORED: usize = 2000;
+/// Fixed seed: the same data give the same consensus.
+const SEED: u64 = 0x1e0_f1e1d;
+/// Reweighted refits of the consensus model.
+const REFITS: usize = 5;
+
+/// `P` (row-major) and `q` of the model, up to a common scale.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IronModel {
+    theta: Vector6<f64>,
+}
+
+impl IronModel {
+    /// Direction of the predicted measured field at true heading `(c, s)`.
+    fn field(&self, c: f64, s: f64) -> (f64, f64) {
+        let t = &self.theta;
+        (t[0] * c + t[1] * s + t[4], t[2] * c + t[3] * s + t[5])
+    }
+
+    /// Compass-heading residual (radians, measured minus predicted) of a
+    /// sample with compass heading `(cc, sc)` and true heading `(c, s)`.
+    pub fn residual(&self, cc: f64, sc: f64, c: f64, s: f64) -> f64 {
+        let (wx, wy) = self.field(c, s);
+        (sc * wx - cc * wy).atan2(cc * wx + sc * wy)
+    }
+
+    /// Weighted algebraic least-squares fit: the unit six-vector that
+    /// minimises the weighted squared equation errors.
+    fn fit(rows: &[[f64; 6]], weights: impl Fn(usize) -> f64) -> Option<IronModel> {
+        let mut ata = Matrix6::<f64>::zeros();
+        for (i, r) in rows.iter().enumerate() {
+            let w = weights(i);
+            if w == 0.0 {
+                continue;
+            }
+            let v = Vector6::from_row_slice(r);
+            ata += w * v * v.transpose();
+        }
+        let eig = SymmetricEigen::new(ata);
+        let k = eig.eigenvalues.imin();
+        let theta = eig.eigenvectors.column(k).into_owned();
+        theta
+            .iter()
+            .all(|x| x.is_finite())
+            .then_some(IronModel { theta })
+    }
+}
+
+/// The equation row of a sample: compass heading `(cc, sc)`, true `(c, s)`.
+fn row(cc: f64, sc: f64, c: f64, s: f64) -> [f64; 6] {
+    [sc * c, sc * s, -cc * c, -cc * s, sc, -cc]
+}
+
+/// Residuals of every sample, with the model's sign fixed so that most
+/// samples point along, not against, the predicted field.
+fn residuals(model: &mut IronModel, pairs: &[(f64, f64, f64, f64)]) -> Vec<f64> {
+    let mut r: Vec<f64> = pairs
+        .iter()
+        .map(|&(cc, sc, c, s)| model.residual(cc, sc, c, s))
+        .collect();
+    let along = r
+        .iter()
+        .filter(|x| x.abs() < std::f64::consts::FRAC_PI_2)
+        .count();
+    if 2 * along < r.len() {
+        model.theta = -model.theta;
+        for x in r.iter_mut() {
+            *x = crate::angle::wrap_pi(*x + std::f64::consts::PI);
+        }
+    }
+    r
+}
+
+/// The consensus model of samples with compass headings `compass` and
+/// reference headings `reference` (radians), refined by Tukey reweighting,
+/// and each sample's weight under it (0 = disturbed). `sigma` is a rough
+/// noise scale (radians) for the consensus threshold; `floor` the smallest
+/// noise scale assumed. `None` with fewer than ten samples or when no
+/// subset gives a usable model.
+pub fn consensus_weights(
+    compass: &[f64],
+    reference: &[f64],
+    sigma: f64,
+    floor: f64,
+) -> Option<Vec<f64>> {
+    let n = compass.len();
+    if n < 10 {
+        return None;
+    }
+    let pairs: Vec<(f64, f64, f64, f64)> = compass
+        .iter()
+        .zip(reference)
+        .map(|(&a, &b)| {
+            let (sa, ca) = a.sin_cos();
+            let (sb, cb) = b.sin_cos();
+            (ca, sa, cb, sb)
+        })
+        .collect();
+    let rows: Vec<[f64; 6]> = pairs
+        .iter()
+        .map(|&(cc, sc, c, s)| row(cc, sc, c, s))
+        .collect();
+    let tau2 = (3.0 * sigma).max(1e-9).powi(2);
+    let stride = n.div_ceil(SCORED).max(1);
+    let mut rng = Rng::new(SEED);
+    let mut best: Option<(f64, IronModel)> = None;
+    let mut subset = [0usize; 5];
+    for _ in 0..TRIALS {
+        for k in subset.iter_mut() {
+            *k = rng.below(n);
+        }
+        let Some(mut model) =
+            IronModel::fit(&rows, |i| if subset.contains(&i) { 1.0 } else { 0.0 })
+        else {
+            continue;
+        };
+        let scored: Vec<(f64, f64, f64, f64)> = pairs.iter().step_by(stride).copied().collect();
+        let cost: f64 = residuals(&mut model, &scored)
+            .iter()
+            .map(|r| (r * r).min(tau2))
+            .sum();
+        if best.as_ref().is_none_or(|(b, _)| cost < *b) {
+            best = Some((cost, model));
+        }
+    }
+    let (_, mut model) = best?;
+    // The consensus's inliers set the first noise scale; each refit's kept
+    // samples the next.
+    let r = residuals(&mut model, &pairs);
+    let mut weights: Vec<f64> = r
+        .iter()
+        .map(|x| if x * x < tau2 { 1.0 } else { 0.0 })
+        .collect();
+    for round in 0..=REFITS {
+        if round > 0 {
+            model = IronModel::fit(&rows, |i| weights[i])?;
+        }
+        let r = residuals(&mut model, &pairs);
+        let s = mad_sigma_kept(&r, &weights, floor);
+        for i in 0..n {
+            weights[i] = tukey_weight(r[i], TUKEY_C * s);
+        }
+    }
+    Some(weights)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{paper_draw, SimConfig};
+
+    #[test]
+    fn keeps_the_clean_majority_of_a_heavily_disturbed_draw() {
+        let cfg = SimConfig::paper(0.40);
+        let s = paper_draw(&cfg, 2002);
+        let compass: Vec<f64> = s
+            .training
+            .iter()
+            .map(|x| x.compass_deg.to_radians())
+            .collect();
+        let reference: Vec<f64> = s
+            .training
+            .iter()
+            .map(|x| x.reference_deg.to_radians())
+            .collect();
+        let w = consensus_weights(&compass, &reference, 0.05, 1e-4).unwrap();
+        let clean = s.training.iter().filter(|x| !x.disturbed).count();
+        let kept_clean = s
+            .training
+            .iter()
+            .zip(&w)
+            .filter(|(x, &w)| !x.disturbed && w > 0.0)
+            .count();
+        assert!(kept_clean * 100 >= clean * 97, "{kept_clean} of {clean}");
+        // A disturbance along the field leaves the heading alone; those that
+        // turn it by more than five noise sigmas (0.035 of a unit field is
+        // two degrees) must go.
+        let offset = |x: &crate::sim::SimSample| {
+            let clean = s
+                .errors
+                .compass_of(s.errors.measure(x.true_deg, [0.0, 0.0]));
+            crate::angle::wrap_180(x.compass_deg - clean).abs()
+        };
+        let harmful: Vec<f64> = s
+            .training
+            .iter()
+            .zip(&w)
+            .filter(|(x, _)| x.disturbed && offset(x) > 10.0)
+            .map(|(_, &w)| w)
+            .collect();
+        let kept = harmful.iter().filter(|&&w| w > 0.0).count();
+        assert!(harmful.len() > 100, "{}", harmful.len());
+        assert!(kept * 50 < harmful.len(), "{kept} of {}", harmful.len());
+    }
+
+    #[test]
+    fn recovers_an_exact_sensor() {
+        let errors = crate::sim::SensorErrors {
+            bias_x: 0.4,
+            bias_y: -0.3,
+            sf_x: 1.0,
+            sf_y: 1.6,
+            declination_deg: 12.0,
+        };
+        let (mut compass, mut reference) = (vec![], vec![]);
+        for k in 0..90 {
+            let t = k as f64 * 4.0;
+            compass.push(
+                errors
+                    .compass_of(errors.measure(t, [0.0, 0.0]))
+                    .to_radians(),
+            );
+            reference.push(t.to_radians());
+        }
+        let w = consensus_weights(&compass, &reference, 0.01, 1e-9).unwrap();
+        assert!(w.iter().all(|&w| w > 0.99), "{w:?}");
+    }
+}

@@ -1,0 +1,188 @@
+//! Disturbed runs: stretches of consecutive samples offset alike.
+//!
+//! A disturbance lasts: a magnet placed near the sensor or a truck driving
+//! past offsets every sample of a stretch by about the same amount. One such
+//! sample can hide in the noise, where the Tukey weights cannot tell it from
+//! a clean one, but the mean residual of the stretch cannot: over `m`
+//! samples the noise averages down by `sqrt(m)` and the offset does not.
+//! This scan looks for such stretches in time order (the order samples were
+//! added), so it works whatever headings the vehicle turned through.
+
+/// Run lengths scanned, in kept samples.
+const RUN_LENGTHS: [usize; 9] = [4, 6, 8, 12, 16, 24, 32, 48, 64];
+/// The lower quartile of `|x|` for Gaussian `x`, in sigmas: the spread of
+/// the run means is read off there, below the disturbed runs.
+const QUARTILE_TO_SIGMA: f64 = 0.3186;
+/// Most runs one scan marks; each costs a pass over the samples.
+const MAX_RUNS: usize = 64;
+/// How many standard errors a run's mean residual must be from zero. Six
+/// keeps false alarms negligible (about 2e-9 per window on Gaussian noise)
+/// even over a million samples and nine run lengths.
+const RUN_Z: f64 = 6.0;
+/// Smallest offset a run must have, in noise sigmas. The model's own smooth
+/// misfit also gives runs of like-signed residuals; on noise-free data they
+/// would be significant at any length, but they stay below the spread they
+/// themselves set (`sigma`), so this keeps them.
+const MIN_OFFSET_SIGMAS: f64 = 1.0;
+
+/// Marks in `flagged` the kept samples (`weights[i] > 0`) of runs of
+/// consecutive kept samples whose mean residual is significantly off zero,
+/// and returns how many it newly marked. `sigma` is the residuals' robust
+/// noise scale. Runs are taken greedily, the most significant first, so a
+/// run is marked at its own length and its clean neighbours are not.
+///
+/// Real noise is rarely independent from sample to sample (a vehicle's
+/// tilt, a hand's sway), and then runs of every length look significant
+/// against `sigma / sqrt(m)`. So the standard error of a run's mean is also
+/// measured: the spread of all the run means of that length, read off
+/// their lower quartile, which the disturbed runs, being a minority, do not
+/// reach. The larger of the two
+/// is used.
+pub fn flag_runs(residuals: &[f64], weights: &[f64], sigma: f64, flagged: &mut [bool]) -> usize {
+    let kept = |flagged: &[bool]| -> Vec<usize> {
+        (0..residuals.len())
+            .filter(|&i| weights[i] > 0.0 && !flagged[i])
+            .collect()
+    };
+    let limits: Vec<f64> = {
+        let k = kept(flagged);
+        let prefix = prefix_sums(residuals, &k);
+        RUN_LENGTHS
+            .iter()
+            .map(|&m| {
+                let independent = sigma / (m as f64).sqrt();
+                let measured = if m <= k.len() {
+                    let mut means: Vec<f64> = (0..=k.len() - m)
+                        .map(|s| ((prefix[s + m] - prefix[s]) / m as f64).abs())
+                        .collect();
+                    let q = means.len() / 4;
+                    means.select_nth_unstable_by(q, f64::total_cmp);
+                    means[q] / QUARTILE_TO_SIGMA
+                } else {
+                    0.0
+                };
+                (RUN_Z * independent.max(measured)).max(MIN_OFFSET_SIGMAS * sigma)
+            })
+            .collect()
+    };
+    let mut newly = 0;
+    for _ in 0..MAX_RUNS {
+        let k = kept(flagged);
+        let Some((start, m)) = most_significant_run(residuals, &k, &limits) else {
+            break;
+        };
+        for &i in &k[start..start + m] {
+            flagged[i] = true;
+        }
+        newly += m;
+    }
+    newly
+}
+
+/// `[0, r0, r0 + r1, ...]` over the `kept` residuals.
+fn prefix_sums(residuals: &[f64], kept: &[usize]) -> Vec<f64> {
+    let mut prefix = Vec::with_capacity(kept.len() + 1);
+    prefix.push(0.0);
+    for &i in kept {
+        prefix.push(prefix.last().copied().unwrap_or(0.0) + residuals[i]);
+    }
+    prefix
+}
+
+/// The run of `kept` samples (start, length) whose mean residual exceeds
+/// its length's limit by the largest factor, if any does.
+fn most_significant_run(
+    residuals: &[f64],
+    kept: &[usize],
+    limits: &[f64],
+) -> Option<(usize, usize)> {
+    let prefix = prefix_sums(residuals, kept);
+    let mut best: Option<(f64, usize, usize)> = None;
+    for (&m, &limit) in RUN_LENGTHS.iter().zip(limits) {
+        if m > kept.len() {
+            break;
+        }
+        for start in 0..=kept.len() - m {
+            let excess = ((prefix[start + m] - prefix[start]) / m as f64).abs() / limit;
+            if excess > 1.0 && best.is_none_or(|(b, _, _)| excess > b) {
+                best = Some((excess, start, m));
+            }
+        }
+    }
+    best.map(|(_, start, m)| (start, m))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    #[test]
+    fn finds_an_offset_stretch_the_noise_hides() {
+        let mut rng = Rng::new(7);
+        let n = 2000;
+        let mut r: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        // 20 samples offset by 2 sigma: most are inside a 3-sigma cut, but
+        // the mean of 16 of them is 8 standard errors off.
+        for x in &mut r[700..720] {
+            *x += 2.0;
+        }
+        let w = vec![1.0; n];
+        let mut flagged = vec![false; n];
+        let newly = flag_runs(&r, &w, 1.0, &mut flagged);
+        assert_eq!(newly, flagged.iter().filter(|&&f| f).count());
+        let inside = flagged[700..720].iter().filter(|&&f| f).count();
+        assert!(inside >= 16, "found {inside} of 20");
+        let outside = flagged.iter().filter(|&&f| f).count() - inside;
+        assert!(outside <= 8, "{outside} false alarms");
+        // A second scan with the run flagged finds nothing new.
+        assert_eq!(flag_runs(&r, &w, 1.0, &mut flagged), 0);
+    }
+
+    #[test]
+    fn leaves_pure_noise_and_rejected_samples_alone() {
+        let mut rng = Rng::new(8);
+        let n = 20_000;
+        let mut r: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        let mut w = vec![1.0; n];
+        // Samples the per-sample cut already rejected do not count.
+        for i in 100..200 {
+            r[i] = 50.0;
+            w[i] = 0.0;
+        }
+        let mut flagged = vec![false; n];
+        assert_eq!(flag_runs(&r, &w, 1.0, &mut flagged), 0);
+    }
+
+    #[test]
+    fn leaves_correlated_noise_alone() {
+        // Noise that wanders slowly (an AR(1) process with a correlation
+        // time of about 20 samples): long runs of like sign everywhere.
+        let mut rng = Rng::new(9);
+        let n = 5000;
+        let mut x = 0.0;
+        let r: Vec<f64> = (0..n)
+            .map(|_| {
+                x = 0.95 * x + 0.312 * rng.normal();
+                x
+            })
+            .collect();
+        let sigma = crate::robust::mad_sigma(&r, 0.0);
+        let mut flagged = vec![false; n];
+        let newly = flag_runs(&r, &vec![1.0; n], sigma, &mut flagged);
+        assert!(newly * 100 < n, "{newly} of {n} flagged");
+    }
+
+    #[test]
+    fn leaves_a_smooth_misfit_below_its_own_spread() {
+        // Noise-free residuals of a model that misses a slow wave: every run
+        // is "significant", but none is offset by more than the spread.
+        let n = 960;
+        let r: Vec<f64> = (0..n)
+            .map(|i| 0.01 * (i as f64 * std::f64::consts::TAU * 3.0 / n as f64).sin())
+            .collect();
+        let sigma = crate::robust::mad_sigma(&r, 1e-9);
+        let mut flagged = vec![false; n];
+        assert_eq!(flag_runs(&r, &vec![1.0; n], sigma, &mut flagged), 0);
+    }
+}
