@@ -9,7 +9,8 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::robust::{mad_sigma, running_median, tukey_weight, TUKEY_C};
+use crate::robust::{mad_sigma, mad_sigma_kept, running_median, tukey_weight, TUKEY_C};
+use crate::runs::flag_runs;
 
 /// Half-width of the running-median window the robust fit starts from.
 const START_HALF_WIDTH_DEG: f64 = 20.0;
@@ -19,6 +20,10 @@ const START_GRID: usize = 72;
 const CONSENSUS_TRIALS: usize = 200;
 /// Most samples a consensus candidate is scored on.
 const CONSENSUS_SCORED: usize = 2000;
+/// Most weighted least-squares solves of a robust fit.
+const MAX_ROUNDS: usize = 40;
+/// Most scans for disturbed runs, each followed by reweighting.
+const RUN_SCANS: usize = 3;
 /// Fixed seed of the consensus start: the same data give the same start.
 const CONSENSUS_SEED: u64 = 0x5eed_c0de;
 
@@ -146,7 +151,9 @@ pub struct RobustFit {
     pub rounds: usize,
 }
 
-/// Tukey reweighting from a running-median start until the weights settle.
+/// Tukey reweighting until the weights settle, with runs of samples offset
+/// alike (in the order given) rejected as well. It starts from the `start`
+/// weights if given, else from a consensus of second-order curves.
 pub fn fit_robust(
     cos: &[f64],
     sin: &[f64],
@@ -154,30 +161,13 @@ pub fn fit_robust(
     order: usize,
     tukey_c: f64,
     sigma_floor: f64,
+    start: Option<&[f64]>,
 ) -> Option<RobustFit> {
     let n = cos.len();
-    // Start from weights least squares cannot give: the residuals about the
-    // second-order curve most samples agree with (MSAC), its threshold set by
-    // the spread about a running median (a robust local level round the
-    // circle). Least squares would start from a fit dragged by the
-    // disturbances.
-    let angles: Vec<f64> = sin.iter().zip(cos).map(|(s, c)| s.atan2(*c)).collect();
-    let level = running_median(
-        &angles,
-        target,
-        START_HALF_WIDTH_DEG.to_radians(),
-        START_GRID,
-    );
-    let mut start: Vec<f64> = target.iter().zip(&level).map(|(t, l)| t - l).collect();
-    let mut start_sigma = mad_sigma(&start, sigma_floor);
-    if let Some(r) = consensus_residuals(cos, sin, target, start_sigma) {
-        start = r;
-        start_sigma = mad_sigma(&start, sigma_floor);
-    }
-    let mut weights: Vec<f64> = start
-        .iter()
-        .map(|&r| tukey_weight(r, TUKEY_C * start_sigma))
-        .collect();
+    let mut weights = match start {
+        Some(w) => w.to_vec(),
+        None => consensus_weights(cos, sin, target, sigma_floor),
+    };
     let mut fit = fit_weighted(cos, sin, target, &weights, order)?;
     let mut residuals = vec![0.0; n];
     let mut sigma = sigma_floor;
@@ -187,19 +177,31 @@ pub fn fit_robust(
             out[i] = target[i] - fit.eval(cos[i], sin[i]);
         }
     };
-    for _ in 0..20 {
+    // Once the weights settle, runs of samples offset alike are rejected
+    // too (`runs`), and the weights settle again without them.
+    let mut in_runs = vec![false; n];
+    let mut scans = 0;
+    for _ in 0..MAX_ROUNDS {
         residuals_of(&fit, &mut residuals);
-        sigma = mad_sigma(&residuals, sigma_floor);
+        sigma = mad_sigma_kept(&residuals, &weights, sigma_floor);
         let mut change = 0.0f64;
         for i in 0..n {
-            let w = tukey_weight(residuals[i], tukey_c * sigma);
+            let w = if in_runs[i] {
+                0.0
+            } else {
+                tukey_weight(residuals[i], tukey_c * sigma)
+            };
             change = change.max((w - weights[i]).abs());
             weights[i] = w;
         }
         fit = fit_weighted(cos, sin, target, &weights, order)?;
         rounds += 1;
         if change < 1e-3 {
-            break;
+            residuals_of(&fit, &mut residuals);
+            if scans == RUN_SCANS || flag_runs(&residuals, &weights, sigma, &mut in_runs) == 0 {
+                break;
+            }
+            scans += 1;
         }
     }
     Some(RobustFit {
@@ -208,6 +210,45 @@ pub fn fit_robust(
         sigma,
         rounds,
     })
+}
+
+/// Start weights least squares cannot give: Tukey weights of the residuals
+/// about the second-order curve most samples agree with (MSAC), its
+/// threshold set by [`local_spread`]. Least squares would start from a fit
+/// dragged by the disturbances.
+fn consensus_weights(cos: &[f64], sin: &[f64], target: &[f64], sigma_floor: f64) -> Vec<f64> {
+    let spread = local_spread(cos, sin, target, sigma_floor);
+    let (start, sigma) = match consensus_residuals(cos, sin, target, spread) {
+        Some(r) => {
+            let sigma = mad_sigma(&r, sigma_floor);
+            (r, sigma)
+        }
+        None => (local_residuals(cos, sin, target), spread),
+    };
+    start
+        .iter()
+        .map(|&r| tukey_weight(r, TUKEY_C * sigma))
+        .collect()
+}
+
+/// Residuals about a running median of `target` round the circle (a robust
+/// local level, which disturbed stretches shorter than its window cannot
+/// move).
+fn local_residuals(cos: &[f64], sin: &[f64], target: &[f64]) -> Vec<f64> {
+    let angles: Vec<f64> = sin.iter().zip(cos).map(|(s, c)| s.atan2(*c)).collect();
+    let level = running_median(
+        &angles,
+        target,
+        START_HALF_WIDTH_DEG.to_radians(),
+        START_GRID,
+    );
+    target.iter().zip(&level).map(|(t, l)| t - l).collect()
+}
+
+/// A rough robust noise scale of `target` that needs no model: the spread
+/// of its residuals about a running median, at least `sigma_floor`.
+pub fn local_spread(cos: &[f64], sin: &[f64], target: &[f64], sigma_floor: f64) -> f64 {
+    mad_sigma(&local_residuals(cos, sin, target), sigma_floor)
 }
 
 /// Residuals of the second-order series that most samples agree with
@@ -267,7 +308,7 @@ mod tests {
         for t in target.iter_mut().skip(100).take(20) {
             *t += 0.5;
         }
-        let fit = fit_robust(&cos, &sin, &target, 3, TUKEY_C, 1e-6).unwrap();
+        let fit = fit_robust(&cos, &sin, &target, 3, TUKEY_C, 1e-6, None).unwrap();
         for &x in &xs {
             let got = fit.harmonic.eval(x.cos(), x.sin());
             assert!((got - truth(x)).abs() < 1e-6, "at {x}: {got}");

@@ -2,16 +2,21 @@
 //!
 //! For every model kind:
 //!
-//! 1. a robust harmonic pre-fit finds the disturbed samples and the noise
-//!    scale before the model sees any data, so no restart starts from a fit
-//!    dragged by the disturbances;
-//! 2. the model is fitted by weighted least squares: Levenberg-Marquardt
+//! 1. a consensus of the physical deviation model (`iron`: hard and soft
+//!    iron, five parameters) marks the disturbed samples, even where they
+//!    outnumber the clean ones locally;
+//! 2. from its weights, a stiff robust harmonic pre-fit (4th order) settles
+//!    the weights and the noise scale before the model sees any data, so no
+//!    restart starts from a fit dragged by the disturbances;
+//! 3. the model is fitted by weighted least squares: Levenberg-Marquardt
 //!    with weight decay for the networks (several seeded restarts, screened
 //!    by short runs on a strided subset, the best run to convergence),
 //!    linear least squares for the harmonic series;
-//! 3. Tukey reweighting on the model's own residuals, warm-started, until
-//!    the weights settle (iteratively reweighted least squares);
-//! 4. cross-validation over heading sectors estimates the out-of-sample
+//! 4. Tukey reweighting on the model's own residuals, warm-started, until
+//!    the weights settle (iteratively reweighted least squares), the noise
+//!    scale taken over the kept samples; then runs of consecutive samples
+//!    offset alike are rejected too (`runs`) and the weights settle again;
+//! 5. cross-validation over heading sectors estimates the out-of-sample
 //!    error: each fold leaves out every fifth 10-degree sector of reference
 //!    heading and is refitted from the final model with the final weights.
 //!
@@ -21,11 +26,13 @@
 use crate::angle::wrap_pi;
 use crate::config::ModelKind;
 use crate::harmonic::{self, Harmonic};
+use crate::iron;
 use crate::lm::{self, Problem};
 use crate::model::Correction;
 use crate::network::{Network, ScalarNetwork};
 use crate::rng::Rng;
-use crate::robust::{mad_sigma, tukey_weight, TUKEY_C};
+use crate::robust::{mad_sigma, mad_sigma_kept, tukey_weight};
+use crate::runs::flag_runs;
 
 /// Training samples in the models' own units.
 #[derive(Debug, Clone, Default)]
@@ -94,11 +101,16 @@ pub struct TrainOutcome {
 /// Number of cross-validation folds.
 pub const CV_FOLDS: usize = 5;
 
-/// Smallest noise scale the robust weights assume (radians, ~0.006 deg):
-/// noise-free data would otherwise make the Tukey cut reject model error.
-const SIGMA_FLOOR: f64 = 1e-4;
-/// Order of the robust harmonic pre-fit.
-const PREFIT_ORDER: usize = 6;
+/// Smallest noise scale the robust weights assume (radians, ~0.06 deg, finer
+/// than magnetic compasses resolve): on noise-free data the Tukey cut would
+/// otherwise reject the model's own small misfit as disturbances.
+const SIGMA_FLOOR: f64 = 1e-3;
+/// Order of the robust harmonic pre-fit. It is stiff on purpose: a 6th
+/// order follows disturbed stretches where they outnumber the clean samples
+/// locally. Over 100 draws of the paper's protocol at 40 % disturbed data, 4
+/// against 6 gives the network 0.47 against 0.60 degrees noise-free (worst
+/// draw 1.2 against 3.5), for a loss of 0.002 at 6.25 %.
+const PREFIT_ORDER: usize = 4;
 /// Iterations each restart gets before the best one is run to convergence.
 const SCREEN_ITERATIONS: usize = 15;
 /// Tukey's constant for the reweighting rounds, in noise sigmas. The
@@ -114,6 +126,8 @@ const FIT_SAMPLES: usize = 50_000;
 const RESTART_SAMPLES: usize = 2000;
 /// Tukey reweighting rounds after the restarts.
 const REWEIGHT_ROUNDS: usize = 4;
+/// Scans for disturbed runs after the reweighting settles.
+const RUN_SCANS: usize = 3;
 /// Levenberg-Marquardt iterations of a cross-validation refit: it starts
 /// from the final model, a few steps from the fold's own optimum.
 const CV_ITERATIONS: usize = 10;
@@ -125,8 +139,29 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
     let n = data.len();
     let (sin, cos): (Vec<f64>, Vec<f64>) = data.compass_rad.iter().map(|x| x.sin_cos()).unzip();
     let order = PREFIT_ORDER.min(n.saturating_sub(1) / 4).max(1);
-    let prefit = harmonic::fit_robust(&cos, &sin, &data.correction, order, TUKEY_C, SIGMA_FLOOR)
-        .ok_or("the harmonic pre-fit is singular (too few distinct headings)")?;
+    // The physical model's consensus finds the disturbed samples first;
+    // the harmonic fits start from its weights.
+    let start_weights = if s.robust {
+        let reference: Vec<f64> = data
+            .reference_turns
+            .iter()
+            .map(|t| t * std::f64::consts::TAU)
+            .collect();
+        let spread = harmonic::local_spread(&cos, &sin, &data.correction, SIGMA_FLOOR);
+        iron::consensus_weights(&data.compass_rad, &reference, spread, SIGMA_FLOOR)
+    } else {
+        None
+    };
+    let prefit = harmonic::fit_robust(
+        &cos,
+        &sin,
+        &data.correction,
+        order,
+        REJECT_C,
+        SIGMA_FLOOR,
+        start_weights.as_deref(),
+    )
+    .ok_or("the harmonic pre-fit is singular (too few distinct headings)")?;
     let start = Start {
         weights: if s.robust {
             prefit.weights
@@ -183,7 +218,7 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
             let network = ScalarNetwork::from_params(s.hidden, &fitted.theta);
             fitted.into_outcome(Correction::PaperNetwork { network }, cv)
         }
-        ModelKind::Harmonic => fit_harmonic(&cos, &sin, data, start, s)?,
+        ModelKind::Harmonic => fit_harmonic(&cos, &sin, data, start, start_weights.as_deref(), s)?,
     };
     outcome
         .correction
@@ -308,20 +343,47 @@ fn fit_mlp(
     }
 
     if s.robust {
+        // Reweighting until the weights settle; then runs of samples offset
+        // alike are rejected too (`runs`) and the weights settle again.
         let mut residuals = vec![0.0; n];
-        for _ in 0..REWEIGHT_ROUNDS {
+        let mut in_runs = vec![false; n];
+        let sigma_floor = SIGMA_FLOOR.to_degrees() / f.unit_deg;
+        for scan in 0..=RUN_SCANS {
+            for _ in 0..REWEIGHT_ROUNDS {
+                for (i, r) in residuals.iter_mut().enumerate() {
+                    *r = f.residual(&theta, h, i);
+                }
+                sigma = mad_sigma_kept(&residuals, &weights, sigma_floor);
+                let mut change = 0.0f64;
+                for i in 0..n {
+                    let w = if in_runs[i] {
+                        0.0
+                    } else {
+                        tukey_weight(residuals[i], REJECT_C * sigma)
+                    };
+                    change = change.max((w - weights[i]).abs());
+                    weights[i] = w;
+                }
+                if change < 1e-3 {
+                    break;
+                }
+                let active = f.problem(&weights, sigma, |_| true).strided(FIT_SAMPLES);
+                iterations +=
+                    lm::levenberg_marquardt(&mut theta, h, &active, &decay, s.max_iterations).1;
+            }
+            if scan == RUN_SCANS {
+                break;
+            }
             for (i, r) in residuals.iter_mut().enumerate() {
                 *r = f.residual(&theta, h, i);
             }
-            sigma = mad_sigma(&residuals, SIGMA_FLOOR.to_degrees() / f.unit_deg);
-            let mut change = 0.0f64;
-            for i in 0..n {
-                let w = tukey_weight(residuals[i], REJECT_C * sigma);
-                change = change.max((w - weights[i]).abs());
-                weights[i] = w;
-            }
-            if change < 1e-3 {
+            if flag_runs(&residuals, &weights, sigma, &mut in_runs) == 0 {
                 break;
+            }
+            for i in 0..n {
+                if in_runs[i] {
+                    weights[i] = 0.0;
+                }
             }
             let active = f.problem(&weights, sigma, |_| true).strided(FIT_SAMPLES);
             iterations +=
@@ -457,13 +519,22 @@ fn fit_harmonic(
     sin: &[f64],
     data: &TrainData,
     start: Start,
+    start_weights: Option<&[f64]>,
     s: &TrainSettings,
 ) -> Result<TrainOutcome, String> {
     let order = s.harmonic_order;
     let singular = "the harmonic fit is singular (too few distinct headings for its order)";
     let (harmonic, weights, sigma, iterations) = if s.robust {
-        let fit = harmonic::fit_robust(cos, sin, &data.correction, order, REJECT_C, SIGMA_FLOOR)
-            .ok_or(singular)?;
+        let fit = harmonic::fit_robust(
+            cos,
+            sin,
+            &data.correction,
+            order,
+            REJECT_C,
+            SIGMA_FLOOR,
+            start_weights,
+        )
+        .ok_or(singular)?;
         (
             fit.harmonic,
             fit.weights,

@@ -9,16 +9,25 @@
 //! and at most 1.70 at 12.5 % (the paper: 2.35); |mean| at most 0.10; the
 //! cross-validated estimate within 30 % of the noisy test RMS in at least 9
 //! of 10 draws.
+//!
+//! Ten draws' average depends on which ten (the order-4 truncation floor of
+//! draws 1000-1009 is 0.20 degrees, of 1000-1099 0.12), so the robust
+//! harmonic model is held to the peers' figures (0.22 / 0.25 / 0.47, plus
+//! the 0.05 allowed) over 100 draws, and the network must beat it there.
 
 use magcal::sim::{paper_draw, score, Score, SimConfig};
-use magcal::{Calibrator, Config, Error, TrainReport};
+use magcal::{Calibrator, Config, Error, ModelKind, TrainReport};
 
 fn run_level(fraction: f64) -> Vec<(Score, TrainReport)> {
+    run_draws(fraction, 10, &Config::default())
+}
+
+fn run_draws(fraction: f64, draws: u64, config: &Config) -> Vec<(Score, TrainReport)> {
     let cfg = SimConfig::paper(fraction);
-    (0..10u64)
+    (0..draws)
         .map(|d| {
             let s = paper_draw(&cfg, 1000 + d);
-            let mut cal = Calibrator::new(Config::default()).unwrap();
+            let mut cal = Calibrator::new(config.clone()).unwrap();
             for x in &s.training {
                 cal.add_sample(x.compass_deg, x.reference_deg).unwrap();
             }
@@ -88,6 +97,34 @@ fn paper_protocol_12_5_percent_disturbed() {
 #[test]
 fn paper_protocol_25_percent_disturbed() {
     check_level(0.25, 0.45);
+}
+
+#[test]
+fn over_100_draws_the_robust_harmonic_meets_the_peer_figures_and_the_network_beats_it() {
+    let harmonic = Config {
+        model: ModelKind::Harmonic,
+        harmonic_order: 4,
+        ..Config::default()
+    };
+    for (fraction, peer) in [(0.0625, 0.22), (0.125, 0.25), (0.25, 0.47)] {
+        let clean = |config: &Config| {
+            mean(
+                run_draws(fraction, 100, config)
+                    .iter()
+                    .map(|(s, _)| s.clean_rms_deg),
+            )
+        };
+        let (h, n) = (clean(&harmonic), clean(&Config::default()));
+        let level = fraction * 100.0;
+        assert!(
+            h <= peer + 0.05,
+            "{level} %: robust harmonic RMS0 {h:.3} > {peer} + 0.05"
+        );
+        assert!(
+            n < h,
+            "{level} %: network {n:.3} not ahead of harmonic {h:.3}"
+        );
+    }
 }
 
 #[test]

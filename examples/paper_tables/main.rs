@@ -253,6 +253,66 @@ fn truncation_floor_deg(e: &magcal::sim::SensorErrors, order: usize) -> f64 {
     (sq / n as f64).sqrt().to_degrees()
 }
 
+/// Noise-free RMS0 (degrees) at 6.25 / 12.5 / 25 % disturbed of the peers
+/// the issue measured on this protocol, 10 draws a level (its draws, not
+/// ours).
+const PEERS: [(&str, [f64; 3]); 4] = [
+    ("robust harmonic, order 4 (Tukey)", [0.22, 0.25, 0.47]),
+    ("2-12-1 net, Cauchy loss", [0.27, 0.44, 1.53]),
+    ("FANN 2-12-1, RPROP", [0.73, 1.27, 2.53]),
+    ("scikit-learn 2-12-1, L-BFGS", [0.75, 1.06, 1.65]),
+];
+
+/// Draws of the many-draw averages.
+const MANY_DRAWS: u64 = 100;
+
+/// Ten draws' average depends on which ten: the order-4 truncation floor of
+/// draws 1000-1009 is 0.20 degrees, of draws 1000-1099 0.12. So the two
+/// selectable models are also averaged over 100 draws, beside the peers'
+/// figures.
+fn many_draws() {
+    println!(
+        "Over {MANY_DRAWS} draws (seeds 1000-{}), noise-free RMS0 in degrees, mean / worst:",
+        999 + MANY_DRAWS
+    );
+    println!(
+        "  {:<36} {:>13} {:>13} {:>13}",
+        "method", "6.25 %", "12.5 %", "25 %"
+    );
+    for (name, config) in methods().into_iter().take(2) {
+        let mut cells = vec![];
+        for (fraction, ..) in PAPER {
+            let cfg = SimConfig::paper(fraction);
+            let (mut rms0, mut refused) = (vec![], 0);
+            for d in 0..MANY_DRAWS {
+                let s = paper_draw(&cfg, 1000 + d);
+                match run(&s, &cfg, &config, 5000 + d).score {
+                    Some(sc) => rms0.push(sc.clean_rms_deg),
+                    None => refused += 1,
+                }
+            }
+            let worst = rms0.iter().copied().fold(0.0, f64::max);
+            let mut cell = format!("{:.3} / {:.2}", mean(&rms0), worst);
+            if refused > 0 {
+                cell += &format!(" ({refused} refused)");
+            }
+            cells.push(cell);
+        }
+        println!(
+            "  {name:<36} {:>13} {:>13} {:>13}",
+            cells[0], cells[1], cells[2]
+        );
+    }
+    println!("  peers, as the issue measured them on this protocol (10 draws of its own):");
+    for (name, rms0) in PEERS {
+        println!(
+            "  {name:<36} {:>13.2} {:>13.2} {:>13.2}",
+            rms0[0], rms0[1], rms0[2]
+        );
+    }
+    println!();
+}
+
 /// The harder cases: each method either calibrates or refuses with a reason.
 fn harder_cases() {
     let cases = SimConfig::harder_cases();
@@ -296,6 +356,7 @@ fn main() {
         .nth(1)
         .unwrap_or_else(|| "target/figures".into());
     paper_protocol();
+    many_draws();
     harder_cases();
     match figures::write_all(std::path::Path::new(&figure_dir)) {
         Ok(files) => println!("\nfigures: {}", files.join(", ")),
