@@ -151,24 +151,60 @@ pub struct RobustFit {
     pub rounds: usize,
 }
 
+/// How a robust fit weighs and rejects samples.
+#[derive(Debug, Clone, Copy)]
+pub struct Robustness<'a> {
+    /// Tukey's constant, in noise sigmas.
+    pub tukey_c: f64,
+    /// Smallest noise scale assumed, in the target's units.
+    pub sigma_floor: f64,
+    /// Weights to start from; `None` starts from a consensus of
+    /// second-order curves.
+    pub start: Option<&'a [f64]>,
+    /// A fixed factor on each sample's least-squares weight (for example to
+    /// even out uneven heading coverage); `None` is 1 for every sample. It
+    /// does not enter the rejection.
+    pub balance: Option<&'a [f64]>,
+}
+
+impl<'a> Robustness<'a> {
+    /// Tukey's constant `tukey_c` and the floor, no start, no balance.
+    pub fn new(tukey_c: f64, sigma_floor: f64) -> Self {
+        Robustness {
+            tukey_c,
+            sigma_floor,
+            start: None,
+            balance: None,
+        }
+    }
+}
+
+/// `weights` times `balance`, sample by sample.
+pub fn balanced(weights: &[f64], balance: Option<&[f64]>) -> Vec<f64> {
+    match balance {
+        Some(b) => weights.iter().zip(b).map(|(w, b)| w * b).collect(),
+        None => weights.to_vec(),
+    }
+}
+
 /// Tukey reweighting until the weights settle, with runs of samples offset
-/// alike (in the order given) rejected as well. It starts from the `start`
-/// weights if given, else from a consensus of second-order curves.
+/// alike (in the order given) rejected as well.
 pub fn fit_robust(
     cos: &[f64],
     sin: &[f64],
     target: &[f64],
     order: usize,
-    tukey_c: f64,
-    sigma_floor: f64,
-    start: Option<&[f64]>,
+    how: &Robustness,
 ) -> Option<RobustFit> {
     let n = cos.len();
-    let mut weights = match start {
+    let (tukey_c, sigma_floor) = (how.tukey_c, how.sigma_floor);
+    let mut weights = match how.start {
         Some(w) => w.to_vec(),
         None => consensus_weights(cos, sin, target, sigma_floor),
     };
-    let mut fit = fit_weighted(cos, sin, target, &weights, order)?;
+    let solve =
+        |weights: &[f64]| fit_weighted(cos, sin, target, &balanced(weights, how.balance), order);
+    let mut fit = solve(&weights)?;
     let mut residuals = vec![0.0; n];
     let mut sigma = sigma_floor;
     let mut rounds = 1;
@@ -194,7 +230,7 @@ pub fn fit_robust(
             change = change.max((w - weights[i]).abs());
             weights[i] = w;
         }
-        fit = fit_weighted(cos, sin, target, &weights, order)?;
+        fit = solve(&weights)?;
         rounds += 1;
         if change < 1e-3 {
             residuals_of(&fit, &mut residuals);
@@ -308,7 +344,7 @@ mod tests {
         for t in target.iter_mut().skip(100).take(20) {
             *t += 0.5;
         }
-        let fit = fit_robust(&cos, &sin, &target, 3, TUKEY_C, 1e-6, None).unwrap();
+        let fit = fit_robust(&cos, &sin, &target, 3, &Robustness::new(TUKEY_C, 1e-6)).unwrap();
         for &x in &xs {
             let got = fit.harmonic.eval(x.cos(), x.sin());
             assert!((got - truth(x)).abs() < 1e-6, "at {x}: {got}");

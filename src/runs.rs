@@ -13,8 +13,6 @@ const RUN_LENGTHS: [usize; 9] = [4, 6, 8, 12, 16, 24, 32, 48, 64];
 /// The lower quartile of `|x|` for Gaussian `x`, in sigmas: the spread of
 /// the run means is read off there, below the disturbed runs.
 const QUARTILE_TO_SIGMA: f64 = 0.3186;
-/// Most runs one scan marks; each costs a pass over the samples.
-const MAX_RUNS: usize = 64;
 /// How many standard errors a run's mean residual must be from zero. Six
 /// keeps false alarms negligible (about 2e-9 per window on Gaussian noise)
 /// even over a million samples and nine run lengths.
@@ -28,88 +26,62 @@ const MIN_OFFSET_SIGMAS: f64 = 1.0;
 /// Marks in `flagged` the kept samples (`weights[i] > 0`) of runs of
 /// consecutive kept samples whose mean residual is significantly off zero,
 /// and returns how many it newly marked. `sigma` is the residuals' robust
-/// noise scale. Runs are taken greedily, the most significant first, so a
-/// run is marked at its own length and its clean neighbours are not.
+/// noise scale. Runs are taken greedily, the most significant first, each
+/// only if it overlaps none taken before, so a run is marked at its own
+/// length and its clean neighbours are not. One pass over the samples per
+/// run length, whatever the number of runs.
 ///
 /// Real noise is rarely independent from sample to sample (a vehicle's
 /// tilt, a hand's sway), and then runs of every length look significant
 /// against `sigma / sqrt(m)`. So the standard error of a run's mean is also
 /// measured: the spread of all the run means of that length, read off
 /// their lower quartile, which the disturbed runs, being a minority, do not
-/// reach. The larger of the two
-/// is used.
+/// reach. The larger of the two is used.
 pub fn flag_runs(residuals: &[f64], weights: &[f64], sigma: f64, flagged: &mut [bool]) -> usize {
-    let kept = |flagged: &[bool]| -> Vec<usize> {
-        (0..residuals.len())
-            .filter(|&i| weights[i] > 0.0 && !flagged[i])
-            .collect()
-    };
-    let limits: Vec<f64> = {
-        let k = kept(flagged);
-        let prefix = prefix_sums(residuals, &k);
-        RUN_LENGTHS
-            .iter()
-            .map(|&m| {
-                let independent = sigma / (m as f64).sqrt();
-                let measured = if m <= k.len() {
-                    let mut means: Vec<f64> = (0..=k.len() - m)
-                        .map(|s| ((prefix[s + m] - prefix[s]) / m as f64).abs())
-                        .collect();
-                    let q = means.len() / 4;
-                    means.select_nth_unstable_by(q, f64::total_cmp);
-                    means[q] / QUARTILE_TO_SIGMA
-                } else {
-                    0.0
-                };
-                (RUN_Z * independent.max(measured)).max(MIN_OFFSET_SIGMAS * sigma)
-            })
-            .collect()
-    };
-    let mut newly = 0;
-    for _ in 0..MAX_RUNS {
-        let k = kept(flagged);
-        let Some((start, m)) = most_significant_run(residuals, &k, &limits) else {
+    let kept: Vec<usize> = (0..residuals.len())
+        .filter(|&i| weights[i] > 0.0 && !flagged[i])
+        .collect();
+    let mut prefix = Vec::with_capacity(kept.len() + 1);
+    prefix.push(0.0);
+    for &i in &kept {
+        prefix.push(prefix.last().copied().unwrap_or(0.0) + residuals[i]);
+    }
+    // (excess over the limit, start, length) of every significant run.
+    let mut candidates: Vec<(f64, usize, usize)> = vec![];
+    for m in RUN_LENGTHS {
+        if m > kept.len() {
             break;
-        };
-        for &i in &k[start..start + m] {
+        }
+        let mut means: Vec<f64> = (0..=kept.len() - m)
+            .map(|s| (prefix[s + m] - prefix[s]) / m as f64)
+            .collect();
+        let mut spread: Vec<f64> = means.iter().map(|x| x.abs()).collect();
+        let q = spread.len() / 4;
+        spread.select_nth_unstable_by(q, f64::total_cmp);
+        let measured = spread[q] / QUARTILE_TO_SIGMA;
+        let independent = sigma / (m as f64).sqrt();
+        let limit = (RUN_Z * independent.max(measured)).max(MIN_OFFSET_SIGMAS * sigma);
+        for (start, mean) in means.drain(..).enumerate() {
+            let excess = mean.abs() / limit;
+            if excess > 1.0 {
+                candidates.push((excess, start, m));
+            }
+        }
+    }
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut taken = vec![false; kept.len()];
+    let mut newly = 0;
+    for (_, start, m) in candidates {
+        if taken[start..start + m].iter().any(|&t| t) {
+            continue;
+        }
+        taken[start..start + m].iter_mut().for_each(|t| *t = true);
+        for &i in &kept[start..start + m] {
             flagged[i] = true;
         }
         newly += m;
     }
     newly
-}
-
-/// `[0, r0, r0 + r1, ...]` over the `kept` residuals.
-fn prefix_sums(residuals: &[f64], kept: &[usize]) -> Vec<f64> {
-    let mut prefix = Vec::with_capacity(kept.len() + 1);
-    prefix.push(0.0);
-    for &i in kept {
-        prefix.push(prefix.last().copied().unwrap_or(0.0) + residuals[i]);
-    }
-    prefix
-}
-
-/// The run of `kept` samples (start, length) whose mean residual exceeds
-/// its length's limit by the largest factor, if any does.
-fn most_significant_run(
-    residuals: &[f64],
-    kept: &[usize],
-    limits: &[f64],
-) -> Option<(usize, usize)> {
-    let prefix = prefix_sums(residuals, kept);
-    let mut best: Option<(f64, usize, usize)> = None;
-    for (&m, &limit) in RUN_LENGTHS.iter().zip(limits) {
-        if m > kept.len() {
-            break;
-        }
-        for start in 0..=kept.len() - m {
-            let excess = ((prefix[start + m] - prefix[start]) / m as f64).abs() / limit;
-            if excess > 1.0 && best.is_none_or(|(b, _, _)| excess > b) {
-                best = Some((excess, start, m));
-            }
-        }
-    }
-    best.map(|(_, start, m)| (start, m))
 }
 
 #[cfg(test)]

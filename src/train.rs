@@ -25,7 +25,7 @@
 
 use crate::angle::wrap_pi;
 use crate::config::ModelKind;
-use crate::harmonic::{self, Harmonic};
+use crate::harmonic::{self, Harmonic, Robustness};
 use crate::iron;
 use crate::lm::{self, Problem};
 use crate::model::Correction;
@@ -152,16 +152,15 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
     } else {
         None
     };
-    let prefit = harmonic::fit_robust(
-        &cos,
-        &sin,
-        &data.correction,
-        order,
-        REJECT_C,
-        SIGMA_FLOOR,
-        start_weights.as_deref(),
-    )
-    .ok_or("the harmonic pre-fit is singular (too few distinct headings)")?;
+    let balance = coverage_balance(&data.sector);
+    let robustness = Robustness {
+        tukey_c: REJECT_C,
+        sigma_floor: SIGMA_FLOOR,
+        start: start_weights.as_deref(),
+        balance: Some(&balance),
+    };
+    let prefit = harmonic::fit_robust(&cos, &sin, &data.correction, order, &robustness)
+        .ok_or("the harmonic pre-fit is singular (too few distinct headings)")?;
     let start = Start {
         weights: if s.robust {
             prefit.weights
@@ -180,6 +179,7 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
                 target: &data.correction,
                 wrap: wrap_pi,
                 unit_deg: 1f64.to_degrees(),
+                balance: &balance,
             };
             let fitted = fit_mlp(&features, start, s, periodic_start)?;
             let cv = cross_validate_mlp(&features, &fitted, s, &data.sector);
@@ -206,6 +206,7 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
                 target: &data.reference_turns,
                 wrap: |t| t - t.round(),
                 unit_deg: 360.0,
+                balance: &balance,
             };
             // The paper's targets are headings, not corrections: their noise
             // scale in turns is the pre-fit's in radians over 2 pi.
@@ -218,7 +219,7 @@ pub fn fit(data: &TrainData, s: &TrainSettings) -> Result<TrainOutcome, String> 
             let network = ScalarNetwork::from_params(s.hidden, &fitted.theta);
             fitted.into_outcome(Correction::PaperNetwork { network }, cv)
         }
-        ModelKind::Harmonic => fit_harmonic(&cos, &sin, data, start, start_weights.as_deref(), s)?,
+        ModelKind::Harmonic => fit_harmonic(&cos, &sin, data, start, &robustness, s)?,
     };
     outcome
         .correction
@@ -245,6 +246,9 @@ struct Features<'a> {
     wrap: fn(f64) -> f64,
     /// Degrees per target unit.
     unit_deg: f64,
+    /// Fixed factor on each sample's least-squares weight
+    /// ([`coverage_balance`]).
+    balance: &'a [f64],
 }
 
 impl Features<'_> {
@@ -253,7 +257,7 @@ impl Features<'_> {
             self.inputs,
             (self.f1, self.f2),
             self.target,
-            weights,
+            &harmonic::balanced(weights, Some(self.balance)),
             sigma,
             keep,
         )
@@ -401,6 +405,36 @@ fn fit_mlp(
     })
 }
 
+/// Most a sample's weight is raised to even out heading coverage. Lowering
+/// the dense sectors' weight matters most; raising the sparse ones' much
+/// further lets their noise through: at 8, the rectangles of
+/// `SimConfig::harder_cases` score 0.73 degrees noise-free instead of 0.64,
+/// and BROAD trial 07's held-out error 5.04 instead of 4.87.
+const MAX_BALANCE: f64 = 2.0;
+
+/// A least-squares weight factor per sample that makes every 10-degree
+/// sector of reference heading count about alike, however long the vehicle
+/// stayed there: a car driving rectangles has most samples at four headings
+/// and few in the turns, and unbalanced the fit would give the turns up as
+/// misfit (and then reject them). The factor is the average filled
+/// sector's sample count over the sample's sector's, at most `MAX_BALANCE`,
+/// then scaled to average 1 so the weight decay means the same. On an even
+/// sweep every factor is about 1.
+pub fn coverage_balance(sector: &[usize]) -> Vec<f64> {
+    let mut count = [0usize; 36];
+    for &k in sector {
+        count[k.min(35)] += 1;
+    }
+    let filled = count.iter().filter(|&&c| c > 0).count().max(1);
+    let share = sector.len() as f64 / filled as f64;
+    let raw: Vec<f64> = sector
+        .iter()
+        .map(|&k| (share / count[k.min(35)] as f64).min(MAX_BALANCE))
+        .collect();
+    let mean = raw.iter().sum::<f64>() / raw.len().max(1) as f64;
+    raw.iter().map(|b| b / mean).collect()
+}
+
 /// Cross-validated RMS (degrees) of a fitted network over the kept samples:
 /// each fold is refitted, warm-started from the final weights, without its
 /// samples, and predicts them.
@@ -519,22 +553,14 @@ fn fit_harmonic(
     sin: &[f64],
     data: &TrainData,
     start: Start,
-    start_weights: Option<&[f64]>,
+    robustness: &Robustness,
     s: &TrainSettings,
 ) -> Result<TrainOutcome, String> {
     let order = s.harmonic_order;
     let singular = "the harmonic fit is singular (too few distinct headings for its order)";
     let (harmonic, weights, sigma, iterations) = if s.robust {
-        let fit = harmonic::fit_robust(
-            cos,
-            sin,
-            &data.correction,
-            order,
-            REJECT_C,
-            SIGMA_FLOOR,
-            start_weights,
-        )
-        .ok_or(singular)?;
+        let fit =
+            harmonic::fit_robust(cos, sin, &data.correction, order, robustness).ok_or(singular)?;
         (
             fit.harmonic,
             fit.weights,
@@ -542,8 +568,8 @@ fn fit_harmonic(
             start.iterations + fit.rounds,
         )
     } else {
-        let fit = harmonic::fit_weighted(cos, sin, &data.correction, &start.weights, order)
-            .ok_or(singular)?;
+        let w = harmonic::balanced(&start.weights, robustness.balance);
+        let fit = harmonic::fit_weighted(cos, sin, &data.correction, &w, order).ok_or(singular)?;
         (fit, start.weights, start.sigma, start.iterations + 1)
     };
     let residual = |h: &Harmonic, i: usize| wrap_pi(data.correction[i] - h.eval(cos[i], sin[i]));
@@ -553,6 +579,7 @@ fn fit_harmonic(
         let w: Vec<f64> = (0..data.len())
             .map(|i| if fold(i) == k { 0.0 } else { weights[i] })
             .collect();
+        let w = harmonic::balanced(&w, robustness.balance);
         let Some(fold_fit) = harmonic::fit_weighted(cos, sin, &data.correction, &w, order) else {
             continue;
         };
@@ -664,6 +691,31 @@ mod tests {
             .map(|k| err(300.0 + k as f64 * 0.1))
             .fold(0.0, f64::max);
         assert!(worst > 20.0, "at the seam it cannot: {worst}");
+    }
+
+    #[test]
+    fn coverage_balance_evens_out_sectors_and_averages_one() {
+        // An even sweep: every factor 1.
+        let even: Vec<usize> = (0..720).map(|i| i / 20).collect();
+        assert!(coverage_balance(&even)
+            .iter()
+            .all(|b| (b - 1.0).abs() < 1e-12));
+        // Long legs in four sectors, two samples in each other sector.
+        let mut sector = vec![];
+        for leg in [1, 10, 19, 28] {
+            sector.extend(std::iter::repeat_n(leg, 200));
+        }
+        for k in (0..36).filter(|k| k % 9 != 1) {
+            sector.extend([k, k]);
+        }
+        let b = coverage_balance(&sector);
+        let mean = b.iter().sum::<f64>() / b.len() as f64;
+        assert!((mean - 1.0).abs() < 1e-12);
+        // The average filled sector has 864 / 36 = 24 samples: a leg's
+        // factor is 24 / 200, a turn's 24 / 2 = 12, capped.
+        let (leg, turn) = (b[0], b[b.len() - 1]);
+        let want = MAX_BALANCE / (24.0 / 200.0);
+        assert!((turn / leg - want).abs() < 1e-9, "{turn} / {leg}");
     }
 
     #[test]

@@ -1,8 +1,10 @@
 //! Beyond the paper's set-up (`SimConfig::harder_cases`): the default model
 //! must either calibrate well or refuse with a reason, never return a bad
-//! model silently. "Well" here: a noise-free test RMS of at most 2 degrees
-//! on every draw (the paper's own simulation averages 2.35 on the noisy
-//! test at 12.5 % disturbed). 10 seeded draws per case.
+//! model silently. "Well" here: a noise-free test RMS of at most 1.5
+//! degrees on every draw (the paper's own simulation averages 2.35 on the
+//! noisy test at 12.5 % disturbed; a 3-sample reference lag alone costs
+//! about 1.1). 10 seeded draws per case. Only the 60-degree gap and the hard
+//! iron stronger than the field may be refused, and they must be.
 
 use magcal::sim::{paper_draw, score, SimConfig};
 use magcal::{Calibrator, Config, Error};
@@ -23,7 +25,7 @@ fn outcomes(label: &str, cfg: &SimConfig) -> (usize, Vec<String>) {
                     cal.correct(c).unwrap()
                 });
                 assert!(
-                    sc.clean_rms_deg <= 2.0,
+                    sc.clean_rms_deg <= 1.5,
                     "{label}, draw {d}: a model with noise-free RMS {:.2} deg was returned ({report:?})",
                     sc.clean_rms_deg
                 );
@@ -62,10 +64,11 @@ fn every_harder_case_calibrates_well_or_refuses_with_a_reason() {
             | "biases up to 0.9 of the field"
             | "scale factors up to 3"
             | "96 training samples"
+            | "car driving rectangles (few samples in turns)"
             | "reference noise 2 deg and a lag of 3 samples" => {
                 assert_eq!(trained, 10, "{label}: refused {reasons:?}");
             }
-            _ => {}
+            other => panic!("a harder case this test does not know: {other}"),
         }
     }
 }
