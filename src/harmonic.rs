@@ -27,6 +27,9 @@ const RUN_SCANS: usize = 3;
 /// Fixed seed of the consensus start: the same data give the same start.
 const CONSENSUS_SEED: u64 = 0x5eed_c0de;
 
+/// Most coefficients a series has (order 32).
+pub const MAX_COEFFICIENTS: usize = 65;
+
 /// Coefficients of `c0 + sum_k (a_k cos kx + b_k sin kx)`, x in radians.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Harmonic {
@@ -43,7 +46,7 @@ impl Harmonic {
     /// Checks the length (odd, order 1..=32) and finiteness.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.coefficients.len();
-        if n < 3 || n % 2 == 0 || n > 65 {
+        if n < 3 || n % 2 == 0 || n > MAX_COEFFICIENTS {
             return Err(format!(
                 "harmonic series has {n} coefficients, expected 2 * order + 1"
             ));
@@ -57,8 +60,9 @@ impl Harmonic {
     /// Value and derivative at angle `x` (radians).
     pub fn eval_with_slope(&self, x: f64) -> (f64, f64) {
         let (s, c) = x.sin_cos();
-        let mut basis = vec![0.0; self.coefficients.len()];
-        fill_basis(c, s, &mut basis);
+        let mut storage = [0.0; MAX_COEFFICIENTS];
+        let basis = &mut storage[..self.coefficients.len()];
+        fill_basis(c, s, basis);
         let mut y = self.coefficients[0];
         let mut dy = 0.0;
         for k in 1..=self.order() {
@@ -72,8 +76,9 @@ impl Harmonic {
 
     /// Evaluates the series at the angle whose cosine and sine are given.
     pub fn eval(&self, cos_x: f64, sin_x: f64) -> f64 {
-        let mut basis = vec![0.0; self.coefficients.len()];
-        fill_basis(cos_x, sin_x, &mut basis);
+        let mut storage = [0.0; MAX_COEFFICIENTS];
+        let basis = &mut storage[..self.coefficients.len()];
+        fill_basis(cos_x, sin_x, basis);
         basis
             .iter()
             .zip(&self.coefficients)

@@ -18,11 +18,14 @@ pub fn median(values: &mut [f64]) -> f64 {
     if n == 0 {
         return 0.0;
     }
-    values.sort_unstable_by(|a, b| a.total_cmp(b));
+    // Selection, not a sort: linear time on the large windows.
+    let (below, mid, _) = values.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let upper = *mid;
     if n % 2 == 1 {
-        values[n / 2]
+        upper
     } else {
-        0.5 * (values[n / 2 - 1] + values[n / 2])
+        let lower = below.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lower + upper)
     }
 }
 
