@@ -9,7 +9,7 @@
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
-use crate::robust::{mad_sigma, mad_sigma_kept, running_median, tukey_weight, TUKEY_C};
+use crate::robust::{mad_sigma, reweight, running_median, tukey_weight, TUKEY_C};
 use crate::runs::flag_runs;
 
 /// Half-width of the running-median window the robust fit starts from.
@@ -224,17 +224,8 @@ pub fn fit_robust(
     let mut scans = 0;
     for _ in 0..MAX_ROUNDS {
         residuals_of(&fit, &mut residuals);
-        sigma = mad_sigma_kept(&residuals, &weights, sigma_floor);
-        let mut change = 0.0f64;
-        for i in 0..n {
-            let w = if in_runs[i] {
-                0.0
-            } else {
-                tukey_weight(residuals[i], tukey_c * sigma)
-            };
-            change = change.max((w - weights[i]).abs());
-            weights[i] = w;
-        }
+        let (s, change) = reweight(&residuals, &mut weights, &in_runs, tukey_c, sigma_floor);
+        sigma = s;
         fit = solve(&weights)?;
         rounds += 1;
         if change < 1e-3 {

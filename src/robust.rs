@@ -54,6 +54,31 @@ pub fn mad_sigma_kept(residuals: &[f64], weights: &[f64], floor: f64) -> f64 {
     }
 }
 
+/// One reweighting step of iteratively reweighted least squares: the noise
+/// scale of `residuals` over the samples `weights` still keeps, then each
+/// sample's new Tukey weight at `c` scales (zero where `excluded`). Returns
+/// the scale and the largest change of a weight.
+pub fn reweight(
+    residuals: &[f64],
+    weights: &mut [f64],
+    excluded: &[bool],
+    c: f64,
+    floor: f64,
+) -> (f64, f64) {
+    let sigma = mad_sigma_kept(residuals, weights, floor);
+    let mut change = 0.0f64;
+    for i in 0..residuals.len() {
+        let w = if excluded[i] {
+            0.0
+        } else {
+            tukey_weight(residuals[i], c * sigma)
+        };
+        change = change.max((w - weights[i]).abs());
+        weights[i] = w;
+    }
+    (sigma, change)
+}
+
 /// Tukey biweight: `(1 - (r/c)^2)^2` inside `|r| < c`, zero outside.
 pub fn tukey_weight(r: f64, c: f64) -> f64 {
     let u = r / c;

@@ -31,7 +31,7 @@ use crate::lm::{self, Problem};
 use crate::model::Correction;
 use crate::network::{Network, ScalarNetwork};
 use crate::rng::Rng;
-use crate::robust::{mad_sigma, mad_sigma_kept, tukey_weight};
+use crate::robust::{mad_sigma, reweight};
 use crate::runs::flag_runs;
 
 /// Training samples in the models' own units.
@@ -357,17 +357,9 @@ fn fit_mlp(
                 for (i, r) in residuals.iter_mut().enumerate() {
                     *r = f.residual(&theta, h, i);
                 }
-                sigma = mad_sigma_kept(&residuals, &weights, sigma_floor);
-                let mut change = 0.0f64;
-                for i in 0..n {
-                    let w = if in_runs[i] {
-                        0.0
-                    } else {
-                        tukey_weight(residuals[i], REJECT_C * sigma)
-                    };
-                    change = change.max((w - weights[i]).abs());
-                    weights[i] = w;
-                }
+                let (s_new, change) =
+                    reweight(&residuals, &mut weights, &in_runs, REJECT_C, sigma_floor);
+                sigma = s_new;
                 if change < 1e-3 {
                     break;
                 }
@@ -384,14 +376,6 @@ fn fit_mlp(
             if flag_runs(&residuals, &weights, sigma, &mut in_runs) == 0 {
                 break;
             }
-            for i in 0..n {
-                if in_runs[i] {
-                    weights[i] = 0.0;
-                }
-            }
-            let active = f.problem(&weights, sigma, |_| true).strided(FIT_SAMPLES);
-            iterations +=
-                lm::levenberg_marquardt(&mut theta, h, &active, &decay, s.max_iterations).1;
         }
     }
     if !theta.iter().all(|x| x.is_finite()) {
