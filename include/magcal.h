@@ -252,7 +252,8 @@ void magcal_free(struct MagcalCalibrator *cal);
 /**
  * Adds a (compass heading, reference heading) pair in degrees. Any finite
  * values are accepted and wrapped to [0, 360). When the window is full the
- * oldest sample is dropped.
+ * oldest sample is dropped. Add samples in the order they were taken:
+ * training looks for disturbed stretches in that order.
  *
  * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity).
  *

@@ -57,7 +57,8 @@ impl Calibrator {
     }
 
     /// Adds a (compass heading, reference heading) pair, both in degrees; any
-    /// finite values, wrapped to `[0, 360)`.
+    /// finite values, wrapped to `[0, 360)`. Add samples in the order they
+    /// were taken: training looks for disturbed stretches in that order.
     pub fn add_sample(
         &mut self,
         compass_heading_deg: f64,
