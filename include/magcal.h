@@ -448,6 +448,27 @@ MagcalStatus magcal_coverage(const struct MagcalCalibrator *cal,
                              size_t len);
 
 /**
+ * Fills `flags[0..n]` for the `n` samples in the window, oldest first: 1
+ * where the last successful training rejected the sample as disturbed, 0
+ * where it kept it (and for samples added since). A user interface can
+ * mark them, and a logger can drop them.
+ *
+ * `*written` receives `n` on success. With `flags == NULL` it receives `n`
+ * and the call returns `OK` (a size query); with `len < n` it receives `n`
+ * and the call returns `BUFFER_TOO_SMALL`, leaving `flags` untouched.
+ *
+ * Errors: `NULL_POINTER` (cal, written), `BUFFER_TOO_SMALL`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `flags` NULL or `len` writable bytes;
+ * `written` NULL or writable.
+ */
+MagcalStatus magcal_rejected(const struct MagcalCalibrator *cal,
+                             uint8_t *flags,
+                             size_t len,
+                             size_t *written);
+
+/**
  * Compass heading in [0, 360) degrees from a body-frame field (x forward,
  * y right, z down) and roll and pitch in degrees: the paper's eq. (1), with
  * the z-down signs, and eq. (2).

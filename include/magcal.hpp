@@ -232,6 +232,16 @@ public:
         return counts;
     }
 
+    /// For each sample in the window, oldest first: true where the last
+    /// successful training rejected it as disturbed.
+    std::vector<bool> rejected() const {
+        std::size_t n = 0;
+        detail::check(magcal_rejected(handle_, nullptr, 0, &n));
+        std::vector<std::uint8_t> flags(n);
+        detail::check(magcal_rejected(handle_, flags.data(), flags.size(), &n));
+        return std::vector<bool>(flags.begin(), flags.end());
+    }
+
     /// Corrects one compass heading into a true heading in [0, 360).
     /// Throws Error (INVALID_ARGUMENT, NOT_TRAINED).
     double correct(double compass_deg) const {

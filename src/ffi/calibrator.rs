@@ -438,6 +438,48 @@ pub unsafe extern "C" fn magcal_coverage(
     })
 }
 
+/// Fills `flags[0..n]` for the `n` samples in the window, oldest first: 1
+/// where the last successful training rejected the sample as disturbed, 0
+/// where it kept it (and for samples added since). A user interface can
+/// mark them, and a logger can drop them.
+///
+/// `*written` receives `n` on success. With `flags == NULL` it receives `n`
+/// and the call returns `OK` (a size query); with `len < n` it receives `n`
+/// and the call returns `BUFFER_TOO_SMALL`, leaving `flags` untouched.
+///
+/// Errors: `NULL_POINTER` (cal, written), `BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `flags` NULL or `len` writable bytes;
+/// `written` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_rejected(
+    cal: *const MagcalCalibrator,
+    flags: *mut u8,
+    len: usize,
+    written: *mut usize,
+) -> MagcalStatus {
+    guard(|| {
+        let cal = as_ref(cal, "cal")?;
+        let written = as_mut(written, "written")?;
+        let n = cal.inner.sample_count();
+        *written = n;
+        if flags.is_null() {
+            return Ok(());
+        }
+        if len < n {
+            return Err(Failure::TooSmall(format!(
+                "the window holds {n} samples, the buffer has room for {len}"
+            )));
+        }
+        let out = std::slice::from_raw_parts_mut(flags, n);
+        for (flag, sample) in out.iter_mut().zip(cal.inner.samples()) {
+            *flag = u8::from(sample.rejected);
+        }
+        Ok(())
+    })
+}
+
 /// Compass heading in [0, 360) degrees from a body-frame field (x forward,
 /// y right, z down) and roll and pitch in degrees: the paper's eq. (1), with
 /// the z-down signs, and eq. (2).

@@ -808,6 +808,83 @@ static void test_window_and_coverage(void) {
     CHECK(sum == 720);
 }
 
+/* Which samples the last training rejected: a turn with a 20-degree
+ * stretch of headings pushed off by a disturbance. */
+static void test_rejected(void) {
+    MagcalCalibrator *cal = new_or_die(NULL);
+    MagcalReport report;
+    uint8_t flags[800];
+    size_t written = 12345, i, ones = 0, outside = 0;
+    int k;
+
+    /* Empty window: zero flags. */
+    CHECK_STATUS(magcal_rejected(cal, flags, 800, &written), MAGCAL_STATUS_OK);
+    CHECK(written == 0);
+
+    for (k = 0; k < 720; k++) {
+        double truth = 0.5 * k;
+        double disturbance = (k >= 300 && k < 340) ? 15.0 : 0.0;
+        CHECK_STATUS(magcal_add_sample(cal, compass_at(truth, 0.2) + noise(k) + disturbance,
+                                       truth),
+                     MAGCAL_STATUS_OK);
+    }
+    /* Before training nothing is rejected. */
+    memset(flags, 7, sizeof flags);
+    CHECK_STATUS(magcal_rejected(cal, flags, 800, &written), MAGCAL_STATUS_OK);
+    CHECK(written == 720);
+    for (i = 0, ones = 0; i < 720; i++) {
+        ones += flags[i];
+    }
+    CHECK(ones == 0);
+    CHECK(flags[720] == 7);
+
+    CHECK_STATUS(magcal_train(cal, &report), MAGCAL_STATUS_OK);
+    CHECK(report.samples_rejected >= 40);
+
+    /* A size query, then the flags. */
+    written = 0;
+    CHECK_STATUS(magcal_rejected(cal, NULL, 0, &written), MAGCAL_STATUS_OK);
+    CHECK(written == 720);
+    memset(flags, 7, sizeof flags);
+    CHECK_STATUS(magcal_rejected(cal, flags, 800, &written), MAGCAL_STATUS_OK);
+    CHECK(written == 720);
+    for (i = 0, ones = 0, outside = 0; i < 720; i++) {
+        CHECK(flags[i] == 0 || flags[i] == 1);
+        ones += flags[i];
+        if (i < 300 || i >= 340) {
+            outside += flags[i];
+        }
+    }
+    CHECK(ones == report.samples_rejected);
+    for (i = 300; i < 340; i++) {
+        CHECK(flags[i] == 1);
+    }
+    CHECK(outside * 20 < 720); /* few clean samples lost */
+    CHECK(flags[720] == 7);
+
+    /* Too small a buffer: the size needed, nothing written. */
+    memset(flags, 7, sizeof flags);
+    written = 0;
+    CHECK_STATUS(magcal_rejected(cal, flags, 719, &written), MAGCAL_STATUS_BUFFER_TOO_SMALL);
+    CHECK_MESSAGE("720");
+    CHECK(written == 720);
+    CHECK(flags[0] == 7 && flags[718] == 7);
+
+    /* A sample added after training is not judged yet. */
+    CHECK_STATUS(magcal_add_sample(cal, 10.0, 10.0), MAGCAL_STATUS_OK);
+    CHECK_STATUS(magcal_rejected(cal, flags, 800, &written), MAGCAL_STATUS_OK);
+    CHECK(written == 721 && flags[720] == 0 && flags[310] == 1);
+
+    /* NULL handle or count. */
+    written = 99;
+    CHECK_STATUS(magcal_rejected(NULL, flags, 800, &written), MAGCAL_STATUS_NULL_POINTER);
+    CHECK_MESSAGE("cal");
+    CHECK(written == 99);
+    CHECK_STATUS(magcal_rejected(cal, flags, 800, NULL), MAGCAL_STATUS_NULL_POINTER);
+    CHECK_MESSAGE("written");
+    magcal_free(cal);
+}
+
 static void test_clear_keeps_model(void) {
     /* Train in a small window, clear the samples: the model stays. */
     MagcalConfig c = magcal_config_default();
@@ -1214,6 +1291,7 @@ int main(int argc, char **argv) {
     test_insufficient_data();
     test_failed_train_keeps_model();
     test_window_and_coverage();
+    test_rejected();
     test_clear_keeps_model();
     test_file_round_trip();
     test_buffer_round_trip();

@@ -5,6 +5,7 @@
 // Usage: test_wrapper TEMP_DIR   (an existing, empty directory for model files)
 // Prints "N passed, M failed" last; exits non-zero if anything failed.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -543,6 +544,27 @@ void test_window_and_coverage() {
     CHECK(full.coverage()[0] == 0);
 }
 
+void test_rejected() {
+    // A turn with 40 samples pushed 15 degrees off by a disturbance.
+    magcal::Calibrator cal;
+    CHECK(cal.rejected().empty());
+    for (int i = 0; i < 720; i++) {
+        const double truth = 0.5 * i;
+        const double disturbance = (i >= 300 && i < 340) ? 15.0 : 0.0;
+        cal.add_sample(compass_at(truth) + noise(i) + disturbance, truth);
+    }
+    std::vector<bool> flags = cal.rejected();
+    CHECK(flags.size() == 720);
+    CHECK(std::count(flags.begin(), flags.end(), true) == 0);
+    const MagcalReport report = cal.train();
+    flags = cal.rejected();
+    CHECK(flags.size() == 720);
+    CHECK(std::count(flags.begin(), flags.end(), true) ==
+          static_cast<std::ptrdiff_t>(report.samples_rejected));
+    CHECK(std::all_of(flags.begin() + 300, flags.begin() + 340, [](bool f) { return f; }));
+    CHECK(std::count(flags.begin(), flags.begin() + 300, true) < 20);
+}
+
 void test_mag_samples() {
     // Rotates a navigation-frame field (north, east, down) into the body frame
     // (x forward, y right, z down) of a vehicle with the given attitude.
@@ -867,6 +889,7 @@ int main(int argc, char **argv) {
         test_insufficient_data();
         test_failed_train_keeps_model();
         test_window_and_coverage();
+        test_rejected();
         test_mag_samples();
         test_file_round_trip(trained, report);
         test_buffer_round_trip(trained, report);

@@ -23,7 +23,7 @@ import numbers
 import os
 import threading
 from array import array
-from ctypes import byref, c_double, c_size_t, c_uint32, create_string_buffer
+from ctypes import byref, c_double, c_size_t, c_uint8, c_uint32, create_string_buffer
 from dataclasses import dataclass, fields
 
 from . import _ffi
@@ -375,6 +375,17 @@ class Calibrator:
         with _Access(self, False) as h:
             _lib.magcal_coverage(h, counts, COVERAGE_BINS)
         return list(counts)
+
+    def rejected(self):
+        """For each sample in the window, oldest first: ``True`` where the
+        last successful training rejected it as disturbed (a list of bools;
+        samples added since are ``False``)."""
+        n = c_size_t(0)
+        with _Access(self, False) as h:
+            _lib.magcal_rejected(h, None, 0, byref(n))
+            flags = (c_uint8 * n.value)()
+            _lib.magcal_rejected(h, flags, n.value, byref(n))
+        return [bool(f) for f in flags]
 
     # -- training --
 

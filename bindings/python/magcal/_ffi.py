@@ -21,6 +21,7 @@ from ctypes import (
     c_double,
     c_int32,
     c_size_t,
+    c_uint8,
     c_uint32,
     c_uint64,
 )
@@ -105,6 +106,7 @@ CalPtr = POINTER(MagcalCalibrator)
 c_double_p = POINTER(c_double)
 c_size_t_p = POINTER(c_size_t)
 c_uint32_p = POINTER(c_uint32)
+c_uint8_p = POINTER(c_uint8)
 
 
 # --- Errors ------------------------------------------------------------------
@@ -188,6 +190,7 @@ _SIGNATURES = {
         [c_char_p, c_size_t, POINTER(CalPtr)],
     ),
     "magcal_coverage": (MagcalStatus, [CalPtr, c_uint32_p, c_size_t]),
+    "magcal_rejected": (MagcalStatus, [CalPtr, c_uint8_p, c_size_t, c_size_t_p]),
     "magcal_compass_heading": (
         MagcalStatus,
         [c_double, c_double, c_double, c_double, c_double, c_double_p],

@@ -113,6 +113,7 @@ def _header_functions():
 
 
 _C_TYPES = {
+    "uint8_t": "c_ubyte",
     "uint32_t": "c_uint",
     "uint64_t": "c_ulong",
     "double": "c_double",
@@ -373,6 +374,23 @@ def test_max_samples_window():
         for c, r in zip(compass[:20], reference[:20]):
             cal.add_sample(c, r)
         assert len(cal) == 100
+
+
+def test_rejected_marks_the_disturbed_samples():
+    compass, reference = training_set()
+    compass = compass.copy()
+    compass[300:340] += 15.0  # a disturbance over 20 degrees of the turn
+    with magcal.Calibrator(seed=11) as cal:
+        assert cal.rejected() == []
+        cal.add_samples(compass, reference)
+        assert cal.rejected() == [False] * 720  # not judged before training
+        report = cal.train()
+        flags = cal.rejected()
+        assert len(flags) == 720 and sum(flags) == report.samples_rejected
+        assert all(flags[300:340])
+        assert sum(flags[:300]) + sum(flags[340:]) < 36
+        cal.add_sample(10.0, 10.0)
+        assert cal.rejected()[-1] is False and len(cal.rejected()) == 721
 
 
 def test_coverage_and_clear_samples(trained):
