@@ -111,7 +111,7 @@ def rms(values):
     return math.sqrt(sum(v * v for v in values) / len(values))
 
 
-def print_report(report, compass, reference, corrected):
+def print_report(report, compass, reference, corrected, rejected):
     print("training report:")
     for name in (
         "samples_used",
@@ -130,19 +130,18 @@ def print_report(report, compass, reference, corrected):
     after = [wrap180(c - r) for c, r in zip(corrected, reference)]
     print(f"heading error on all samples, RMS: {rms(before):.3f} deg before, "
           f"{rms(after):.3f} deg after calibration")
-    outliers = likely_rejected(corrected, reference, report.samples_rejected)
-    kept = [e for i, e in enumerate(after) if i not in outliers]
-    if outliers and kept:
-        print(f"  without the {len(outliers)} largest residuals (about the rejected "
-              f"samples): {rms(kept):.3f} deg after")
+    kept = [e for i, e in enumerate(after) if i not in rejected]
+    if rejected and kept:
+        print(f"  without the {len(rejected)} samples rejected as disturbed: "
+              f"{rms(kept):.3f} deg after")
 
 
-def likely_rejected(corrected, reference, count):
-    """Indices of the ``count`` samples with the largest residuals: about the
-    samples training rejected (the report gives only their number)."""
-    residual = [abs(wrap180(c - r)) for c, r in zip(corrected, reference)]
-    order = sorted(range(len(residual)), key=residual.__getitem__, reverse=True)
-    return set(order[:count])
+def rejected_indices(cal, n):
+    """Indices into the ``n`` samples added of those the training rejected
+    as disturbed (the window holds the newest ones if ``n`` exceeds it)."""
+    flags = cal.rejected()
+    first = n - len(flags)
+    return {first + i for i, flag in enumerate(flags) if flag}
 
 
 def _broken_at_seam(xs, ys):
@@ -173,7 +172,7 @@ def plot(cal, compass, reference, png):
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 9), sharex=True,
                                       gridspec_kw={"height_ratios": [3, 2]})
     report = cal.report
-    out = likely_rejected(cal.correct(compass), reference, report.samples_rejected)
+    out = rejected_indices(cal, len(compass))
     kept = [i for i in range(len(compass)) if i not in out]
     rejected = sorted(out)
 
@@ -185,7 +184,7 @@ def plot(cal, compass, reference, png):
                 alpha=0.6, label="training samples (reference heading)")
     if rejected:
         top.scatter(pick(compass_w, rejected), pick(reference_w, rejected), s=8, marker="x",
-                    color="tab:red", alpha=0.7, label="largest residuals (about the rejected)")
+                    color="tab:red", alpha=0.7, label="rejected as disturbed")
     top.plot(*_broken_at_seam(grid, curve), color="tab:blue", lw=1.8,
              label="calibration: corrected heading")
     top.plot([0, 360], [0, 360], color="grey", lw=0.8, ls="--", label="no correction")
@@ -202,7 +201,7 @@ def plot(cal, compass, reference, png):
                    alpha=0.6, label="samples: reference - compass")
     if rejected:
         bottom.scatter(pick(compass_w, rejected), pick(deviation, rejected), s=8, marker="x",
-                       color="tab:red", alpha=0.7, label="largest residuals")
+                       color="tab:red", alpha=0.7, label="rejected as disturbed")
     bottom.plot(grid, [wrap180(t - c) for c, t in zip(grid, curve)], color="tab:blue",
                 lw=1.8, label="correction: corrected - compass")
     bottom.set_xlabel("compass heading (deg)")
@@ -252,7 +251,8 @@ def main(argv=None):
             print(f"training failed ({e.status_name}): {e}", file=sys.stderr)
             return 1
         print(f"magcal {magcal.__version__}: trained on {len(cal)} samples from {args.csv}")
-        print_report(report, compass, reference, cal.correct(compass))
+        print_report(report, compass, reference, cal.correct(compass),
+                     rejected_indices(cal, len(compass)))
         if args.save:
             cal.save(args.save)
             print(f"saved the model to {args.save}")

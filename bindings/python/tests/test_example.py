@@ -33,7 +33,10 @@ def test_demo_trains_reports_and_saves(tmp_path):
         assert field in out, out
     assert int(re.search(r"samples_used\s+(\d+)", out).group(1)) == 960
     # The simulated disturbance is found and rejected.
-    assert int(re.search(r"samples_rejected\s+(\d+)", out).group(1)) >= 20
+    rejected = int(re.search(r"samples_rejected\s+(\d+)", out).group(1))
+    assert rejected >= 20
+    # The error without them is printed, over exactly the rejected samples.
+    assert f"without the {rejected} samples rejected as disturbed" in out, out
     assert (tmp_path / "demo.csv").read_text().startswith("compass_deg,reference_deg\n")
     with magcal.Calibrator.load(tmp_path / "model.json") as cal:
         assert cal.report.samples_used == 960
