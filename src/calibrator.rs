@@ -9,6 +9,7 @@ use crate::error::Error;
 use crate::heading::{heading_of, level};
 use crate::model::TrainedModel;
 use crate::model_file::{write_atomically, ModelFile, FORMAT_TAG, FORMAT_VERSION};
+use crate::regime;
 use crate::report::TrainReport;
 use crate::samples::{Sample, SampleWindow};
 use crate::train::{self, TrainData, TrainSettings};
@@ -182,6 +183,7 @@ impl Calibrator {
             .map(|(s, _)| s)
             .collect();
         self.check_outcome(&kept, outcome.cv_rms_deg, noise_deg)?;
+        self.check_recent_change(&outcome.weights)?;
 
         let model = TrainedModel::new(outcome.correction);
         let rms_over_kept = |error: &dyn Fn(&Sample) -> f64| {
@@ -319,6 +321,30 @@ impl Calibrator {
             )));
         }
         Ok(())
+    }
+
+    /// After training (robust loss only): the newest samples must not have
+    /// been rejected across a wide range of headings, the mark of a new
+    /// magnetic signature that the older samples outvoted (`regime`).
+    fn check_recent_change(&self, weights: &[f64]) -> Result<(), Error> {
+        if !self.config.robust {
+            return Ok(());
+        }
+        let rejected: Vec<bool> = weights.iter().map(|&w| w == 0.0).collect();
+        let reference: Vec<f64> = self.window.iter().map(|s| s.reference_deg).collect();
+        match regime::recent_change(&rejected, &reference) {
+            None => Ok(()),
+            Some(c) => Err(Error::InsufficientData(format!(
+                "the newest {} samples (from sample {} of {}) disagree with the older ones \
+                 over {:.0} deg of heading, more than a passing disturbance covers: the \
+                 vehicle's magnetic signature seems to have changed (equipment moved, cargo \
+                 loaded); clear the samples and collect new ones",
+                c.count,
+                c.since + 1,
+                rejected.len(),
+                c.span_deg
+            ))),
+        }
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees.

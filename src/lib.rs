@@ -34,6 +34,7 @@ mod lm;
 mod model;
 pub mod model_file;
 pub mod network;
+mod regime;
 mod report;
 pub mod rng;
 pub mod robust;

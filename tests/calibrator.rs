@@ -436,3 +436,55 @@ fn io_errors_name_the_file() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn a_changed_magnetic_signature_is_refused_not_outvoted() {
+    // Two turns: the first with one hard iron, the second (the newest 40 %)
+    // after equipment was moved. The older samples outnumber the newer ones
+    // at every heading, so a robust fit keeps them and rejects the newer,
+    // and the model would be wrong for the vehicle as it is now.
+    let old = errors();
+    let new = SensorErrors {
+        bias_x: 0.0,
+        bias_y: 0.15,
+        ..old
+    };
+    let mut rng = Rng::new(5);
+    let mut reading = |e: &SensorErrors, t: f64| {
+        let extra = [0.035 * rng.normal(), 0.035 * rng.normal()];
+        e.compass_of(e.measure(t, extra))
+    };
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for i in 0..576 {
+        let t = i as f64 * 360.0 / 576.0;
+        cal.add_sample(reading(&old, t), t).unwrap();
+    }
+    for i in 0..384 {
+        let t = i as f64 * 360.0 / 384.0;
+        cal.add_sample(reading(&new, t), t).unwrap();
+    }
+    match cal.train() {
+        Err(Error::InsufficientData(m)) => {
+            assert!(m.contains("signature seems to have changed"), "{m}");
+            assert!(m.contains("of 960"), "{m}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(!cal.is_trained());
+    // Collected again after the change, the samples calibrate the vehicle
+    // as it is now.
+    cal.clear_samples();
+    for i in 0..720 {
+        let t = i as f64 * 0.5;
+        cal.add_sample(reading(&new, t), t).unwrap();
+    }
+    cal.train().unwrap();
+    let worst = (0..360)
+        .map(|k| {
+            let t = k as f64;
+            let c = new.compass_of(new.measure(t, [0.0, 0.0]));
+            wrap_180(cal.correct(c).unwrap() - t).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 1.0, "worst error {worst}");
+}
