@@ -14,7 +14,7 @@ use crate::coverage::largest_gap_deg;
 const REJECTED_SHARE: f64 = 0.8;
 /// Heading range (degrees) the rejected newest samples must span: wider
 /// than a passing disturbance while turning.
-pub const MIN_SPAN_DEG: f64 = 90.0;
+const MIN_SPAN_DEG: f64 = 90.0;
 /// Share of the window the newest rejected samples must make up at least.
 const MIN_WINDOW_SHARE: f64 = 0.05;
 
