@@ -9,11 +9,13 @@
 //! bias or scale factor is asked of the user.
 //!
 //! Beyond the paper: the heading enters the network as `(cos, sin)` so that
-//! 0/360 is no seam, the loss is robust (Tukey) so that disturbed stretches
-//! of data are rejected rather than fitted, weight decay keeps the fit
-//! smooth, and training refuses with a reason when the data cannot give a
-//! good calibration (too few samples, a coverage gap, a hard iron stronger
-//! than the Earth's field).
+//! 0/360 is no seam; disturbed samples are rejected rather than fitted (a
+//! consensus of the physical hard/soft-iron model, Tukey weights, and a scan
+//! for stretches offset alike); weight decay keeps the fit smooth; sparse
+//! headings weigh as much as dense ones; and training refuses with a reason
+//! when the data cannot give a good calibration (too few samples, a
+//! coverage gap, a hard iron stronger than the Earth's field, a magnetic
+//! signature that changed while the samples were taken).
 //!
 //! The C ABI over this API lives in [`ffi`]; its header is `include/magcal.h`.
 #![deny(missing_docs)]
