@@ -20,6 +20,8 @@ const START_GRID: usize = 72;
 const CONSENSUS_TRIALS: usize = 200;
 /// Most samples a consensus candidate is scored on.
 const CONSENSUS_SCORED: usize = 2000;
+/// Most samples a least-squares solve of a robust fit sees.
+const SOLVE_SAMPLES: usize = 50_000;
 /// Most weighted least-squares solves of a robust fit.
 const MAX_ROUNDS: usize = 40;
 /// Most scans for disturbed runs, each followed by reweighting.
@@ -207,8 +209,21 @@ pub fn fit_robust(
         Some(w) => w.to_vec(),
         None => consensus_weights(cos, sin, target, sigma_floor),
     };
-    let solve =
-        |weights: &[f64]| fit_weighted(cos, sin, target, &balanced(weights, how.balance), order);
+    // Beyond SOLVE_SAMPLES an evenly strided subset carries the solves (a
+    // series of at most 65 coefficients gains nothing from more); every
+    // sample still gets its weight.
+    let stride = n.div_ceil(SOLVE_SAMPLES).max(1);
+    let solve = |weights: &[f64]| {
+        let mut w = balanced(weights, how.balance);
+        if stride > 1 {
+            for (i, x) in w.iter_mut().enumerate() {
+                if i % stride != 0 {
+                    *x = 0.0;
+                }
+            }
+        }
+        fit_weighted(cos, sin, target, &w, order)
+    };
     let mut fit = solve(&weights)?;
     let mut residuals = vec![0.0; n];
     let mut sigma = sigma_floor;
