@@ -53,10 +53,9 @@ impl IronModel {
 
     /// Weighted algebraic least-squares fit: the unit six-vector that
     /// minimises the weighted squared equation errors.
-    fn fit(rows: &[[f64; 6]], weights: impl Fn(usize) -> f64) -> Option<IronModel> {
+    fn fit<'a>(weighted_rows: impl IntoIterator<Item = (&'a [f64; 6], f64)>) -> Option<IronModel> {
         let mut ata = Matrix6::<f64>::zeros();
-        for (i, r) in rows.iter().enumerate() {
-            let w = weights(i);
+        for (r, w) in weighted_rows {
             if w == 0.0 {
                 continue;
             }
@@ -131,17 +130,19 @@ pub fn consensus_weights(
     let stride = n.div_ceil(SCORED).max(1);
     let mut rng = Rng::new(SEED);
     let mut best: Option<(f64, IronModel)> = None;
+    let scored: Vec<(f64, f64, f64, f64)> = pairs.iter().step_by(stride).copied().collect();
     let mut subset = [0usize; 5];
     for _ in 0..TRIALS {
         for k in subset.iter_mut() {
             *k = rng.below(n);
         }
-        let Some(mut model) =
-            IronModel::fit(&rows, |i| if subset.contains(&i) { 1.0 } else { 0.0 })
-        else {
+        // The distinct drawn samples, in index order, each weighing 1.
+        subset.sort_unstable();
+        let mut distinct = subset.to_vec();
+        distinct.dedup();
+        let Some(mut model) = IronModel::fit(distinct.iter().map(|&i| (&rows[i], 1.0))) else {
             continue;
         };
-        let scored: Vec<(f64, f64, f64, f64)> = pairs.iter().step_by(stride).copied().collect();
         let cost: f64 = residuals(&mut model, &scored)
             .iter()
             .map(|r| (r * r).min(tau2))
@@ -160,7 +161,7 @@ pub fn consensus_weights(
         .collect();
     for round in 0..=REFITS {
         if round > 0 {
-            model = IronModel::fit(&rows, |i| weights[i])?;
+            model = IronModel::fit(rows.iter().zip(weights.iter().copied()))?;
         }
         let r = residuals(&mut model, &pairs);
         let s = mad_sigma_kept(&r, &weights, floor);
