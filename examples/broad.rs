@@ -18,7 +18,7 @@
 
 use std::path::PathBuf;
 
-use magcal::angle::wrap_180;
+use magcal::wrap_180;
 use magcal::{compass_heading, Calibrator, Config};
 
 #[path = "../tests/common/broad.rs"]

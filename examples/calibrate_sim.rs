@@ -3,8 +3,8 @@
 //!
 //! `cargo run --release --example calibrate_sim [disturbed_fraction] [seed]`
 
-use magcal::angle::wrap_180;
 use magcal::sim::{paper_draw, score, SimConfig};
+use magcal::wrap_180;
 use magcal::{Calibrator, Config};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

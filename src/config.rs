@@ -51,6 +51,11 @@ pub struct Config {
     pub harmonic_order: u32,
 }
 
+/// Most hidden neurons a network may have.
+pub(crate) const MAX_HIDDEN_NEURONS: u32 = 64;
+/// Highest order of the harmonic model.
+pub(crate) const MAX_HARMONIC_ORDER: u32 = 32;
+
 /// Default seed: the bytes of "magcal".
 pub const DEFAULT_SEED: u64 = 0x6d61_6763_616c;
 
@@ -75,9 +80,9 @@ impl Config {
     /// Checks every field against its range.
     pub fn validate(&self) -> Result<(), Error> {
         let bad = |m: String| Err(Error::InvalidArgument(m));
-        if !(1..=64).contains(&self.hidden_neurons) {
+        if !(1..=MAX_HIDDEN_NEURONS).contains(&self.hidden_neurons) {
             return bad(format!(
-                "hidden_neurons must be 1..=64, got {}",
+                "hidden_neurons must be 1..={MAX_HIDDEN_NEURONS}, got {}",
                 self.hidden_neurons
             ));
         }
@@ -108,23 +113,19 @@ impl Config {
                 self.max_gap_deg
             ));
         }
-        if !(1..=32).contains(&self.harmonic_order) {
+        if !(1..=MAX_HARMONIC_ORDER).contains(&self.harmonic_order) {
             return bad(format!(
-                "harmonic_order must be 1..=32, got {}",
+                "harmonic_order must be 1..={MAX_HARMONIC_ORDER}, got {}",
                 self.harmonic_order
             ));
         }
         Ok(())
     }
 
-    /// Fewest samples a training accepts: one per model weight.
+    /// Fewest samples a training accepts: one per free parameter of the
+    /// model.
     pub fn min_samples(&self) -> usize {
-        let h = self.hidden_neurons as usize;
-        match self.model {
-            ModelKind::Network => crate::network::Network::weight_count(h),
-            ModelKind::PaperNetwork => 3 * h + 1,
-            ModelKind::Harmonic => 2 * self.harmonic_order as usize + 1,
-        }
+        crate::models::for_config(self).min_samples()
     }
 }
 
@@ -136,6 +137,11 @@ mod tests {
     fn default_is_valid_and_ranges_are_checked() {
         assert!(Config::default().validate().is_ok());
         assert_eq!(Config::default().min_samples(), 49);
+        let harmonic = Config {
+            model: ModelKind::Harmonic,
+            ..Config::default()
+        };
+        assert_eq!(harmonic.min_samples(), 9);
         let cases: [fn(&mut Config); 11] = [
             |c| c.harmonic_order = 0,
             |c| c.harmonic_order = 33,

@@ -5,17 +5,18 @@
 //! not turn once when the vehicle does (its heading covers only part of the
 //! circle, and one compass heading belongs to two true headings). Both are
 //! detected here, before any training, with a reason a user can act on.
+//! Uneven coverage is evened out here too ([`balance`]).
 
 use crate::angle::{circular_mean_deg, wrap_180, wrap_360};
 
 /// Width of one coverage bin, degrees.
-pub const BIN_WIDTH_DEG: f64 = 10.0;
+pub(crate) const BIN_WIDTH_DEG: f64 = 10.0;
 /// Number of coverage bins round the circle.
-pub const BIN_COUNT: usize = 36;
+pub(crate) const BIN_COUNT: usize = 36;
 
 /// Largest gap, in degrees, between neighbouring headings round the circle
 /// (360 for no heading, 360 minus nothing for one).
-pub fn largest_gap_deg(headings_deg: impl IntoIterator<Item = f64>) -> f64 {
+pub(crate) fn largest_gap_deg(headings_deg: impl IntoIterator<Item = f64>) -> f64 {
     let mut h: Vec<f64> = headings_deg.into_iter().map(wrap_360).collect();
     if h.is_empty() {
         return 360.0;
@@ -29,12 +30,12 @@ pub fn largest_gap_deg(headings_deg: impl IntoIterator<Item = f64>) -> f64 {
 }
 
 /// Bin index of a heading.
-pub fn bin_of(heading_deg: f64) -> usize {
+pub(crate) fn bin_of(heading_deg: f64) -> usize {
     ((wrap_360(heading_deg) / BIN_WIDTH_DEG) as usize).min(BIN_COUNT - 1)
 }
 
 /// Sample count per 10-degree bin, bin 0 covering `[0, 10)`.
-pub fn histogram(headings_deg: impl IntoIterator<Item = f64>) -> [u32; BIN_COUNT] {
+pub(crate) fn histogram(headings_deg: impl IntoIterator<Item = f64>) -> [u32; BIN_COUNT] {
     let mut bins = [0u32; BIN_COUNT];
     for h in headings_deg {
         bins[bin_of(h)] = bins[bin_of(h)].saturating_add(1);
@@ -43,7 +44,7 @@ pub fn histogram(headings_deg: impl IntoIterator<Item = f64>) -> [u32; BIN_COUNT
 }
 
 /// Lists empty bins as ranges for a message, e.g. `"90-120, 270-280"`.
-pub fn describe_empty_bins(bins: &[u32; BIN_COUNT]) -> String {
+pub(crate) fn describe_empty_bins(bins: &[u32; BIN_COUNT]) -> String {
     let mut ranges = vec![];
     let mut k = 0;
     while k < BIN_COUNT {
@@ -68,7 +69,7 @@ pub fn describe_empty_bins(bins: &[u32; BIN_COUNT]) -> String {
 /// turns once: +1 for a usable compass, 0 when hard iron dominates, -1 for a
 /// mirrored axis. Bins the samples by reference heading and adds up the
 /// wrapped steps of the per-bin mean compass heading.
-pub fn winding(samples: impl IntoIterator<Item = (f64, f64)>) -> i64 {
+pub(crate) fn winding(samples: impl IntoIterator<Item = (f64, f64)>) -> i64 {
     let mut by_bin: Vec<Vec<f64>> = vec![vec![]; BIN_COUNT];
     for (compass, reference) in samples {
         by_bin[bin_of(reference)].push(compass);
@@ -85,6 +86,35 @@ pub fn winding(samples: impl IntoIterator<Item = (f64, f64)>) -> i64 {
         total += wrap_180(means[(k + 1) % means.len()] - means[k]);
     }
     (total / 360.0).round() as i64
+}
+
+/// Most a sample's weight is raised to even out heading coverage. Lowering
+/// the dense sectors' weight matters most; raising the sparse ones' much
+/// further lets their noise through (at 8, the rectangles of
+/// `SimConfig::harder_cases` and BROAD trial 07 both score worse).
+const MAX_BALANCE: f64 = 2.0;
+
+/// A least-squares weight factor per sample that makes every 10-degree
+/// sector of reference heading count about alike, however long the vehicle
+/// stayed there: a car driving rectangles has most samples at four headings
+/// and few in the turns, and unbalanced the fit would give the turns up as
+/// misfit (and then reject them). The factor is the average filled
+/// sector's sample count over the sample's sector's, at most `MAX_BALANCE`,
+/// then scaled to average 1 so the weight decay means the same. On an even
+/// sweep every factor is about 1. `sector` holds bin indices ([`bin_of`]).
+pub(crate) fn balance(sector: &[usize]) -> Vec<f64> {
+    let mut count = [0usize; BIN_COUNT];
+    for &k in sector {
+        count[k.min(BIN_COUNT - 1)] += 1;
+    }
+    let filled = count.iter().filter(|&&c| c > 0).count().max(1);
+    let share = sector.len() as f64 / filled as f64;
+    let raw: Vec<f64> = sector
+        .iter()
+        .map(|&k| (share / count[k.min(BIN_COUNT - 1)] as f64).min(MAX_BALANCE))
+        .collect();
+    let mean = raw.iter().sum::<f64>() / raw.len().max(1) as f64;
+    raw.iter().map(|b| b / mean).collect()
 }
 
 #[cfg(test)]
@@ -122,5 +152,28 @@ mod tests {
             (wrap_360((-y).atan2(x).to_degrees()), d as f64)
         });
         assert_eq!(winding(dominated), 0);
+    }
+
+    #[test]
+    fn balance_evens_out_sectors_and_averages_one() {
+        // An even sweep: every factor 1.
+        let even: Vec<usize> = (0..720).map(|i| i / 20).collect();
+        assert!(balance(&even).iter().all(|b| (b - 1.0).abs() < 1e-12));
+        // Long legs in four sectors, two samples in each other sector.
+        let mut sector = vec![];
+        for leg in [1, 10, 19, 28] {
+            sector.extend(std::iter::repeat_n(leg, 200));
+        }
+        for k in (0..BIN_COUNT).filter(|k| k % 9 != 1) {
+            sector.extend([k, k]);
+        }
+        let b = balance(&sector);
+        let mean = b.iter().sum::<f64>() / b.len() as f64;
+        assert!((mean - 1.0).abs() < 1e-12);
+        // The average filled sector has 864 / 36 = 24 samples: a leg's
+        // factor is 24 / 200, a turn's 24 / 2 = 12, capped.
+        let (leg, turn) = (b[0], b[b.len() - 1]);
+        let want = MAX_BALANCE / (24.0 / 200.0);
+        assert!((turn / leg - want).abs() < 1e-9, "{turn} / {leg}");
     }
 }

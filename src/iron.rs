@@ -19,7 +19,7 @@
 
 use nalgebra::{Matrix6, SymmetricEigen, Vector6};
 
-use crate::rng::Rng;
+use crate::robust::consensus::Consensus;
 use crate::robust::{mad_sigma_kept, tukey_weight, TUKEY_C};
 
 /// Random five-sample subsets the consensus tries.
@@ -33,7 +33,7 @@ const REFITS: usize = 5;
 
 /// `P` (row-major) and `q` of the model, up to a common scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct IronModel {
+pub(crate) struct IronModel {
     theta: Vector6<f64>,
 }
 
@@ -46,7 +46,7 @@ impl IronModel {
 
     /// Compass-heading residual (radians, measured minus predicted) of a
     /// sample with compass heading `(cc, sc)` and true heading `(c, s)`.
-    pub fn residual(&self, cc: f64, sc: f64, c: f64, s: f64) -> f64 {
+    pub(crate) fn residual(&self, cc: f64, sc: f64, c: f64, s: f64) -> f64 {
         let (wx, wy) = self.field(c, s);
         (sc * wx - cc * wy).atan2(cc * wx + sc * wy)
     }
@@ -103,7 +103,7 @@ fn residuals(model: &mut IronModel, pairs: &[(f64, f64, f64, f64)]) -> Vec<f64> 
 /// noise scale (radians) for the consensus threshold; `floor` the smallest
 /// noise scale assumed. `None` with fewer than ten samples or when no
 /// subset gives a usable model.
-pub fn consensus_weights(
+pub(crate) fn consensus_weights(
     compass: &[f64],
     reference: &[f64],
     sigma: f64,
@@ -127,31 +127,20 @@ pub fn consensus_weights(
         .map(|&(cc, sc, c, s)| row(cc, sc, c, s))
         .collect();
     let tau2 = (3.0 * sigma).max(1e-9).powi(2);
+    // Candidates are scored on an evenly strided subset of a large window.
     let stride = n.div_ceil(SCORED).max(1);
-    let mut rng = Rng::new(SEED);
-    let mut best: Option<(f64, IronModel)> = None;
     let scored: Vec<(f64, f64, f64, f64)> = pairs.iter().step_by(stride).copied().collect();
-    let mut subset = [0usize; 5];
-    for _ in 0..TRIALS {
-        for k in subset.iter_mut() {
-            *k = rng.below(n);
-        }
-        // The distinct drawn samples, in index order, each weighing 1.
-        subset.sort_unstable();
-        let mut distinct = subset.to_vec();
-        distinct.dedup();
-        let Some(mut model) = IronModel::fit(distinct.iter().map(|&i| (&rows[i], 1.0))) else {
-            continue;
-        };
-        let cost: f64 = residuals(&mut model, &scored)
-            .iter()
-            .map(|r| (r * r).min(tau2))
-            .sum();
-        if best.as_ref().is_none_or(|(b, _)| cost < *b) {
-            best = Some((cost, model));
-        }
-    }
-    let (_, mut model) = best?;
+    let consensus = Consensus {
+        subset_size: 5,
+        trials: TRIALS,
+        seed: SEED,
+        tau2,
+    };
+    let mut model = consensus.best(
+        n,
+        |subset| IronModel::fit(subset.iter().map(|&i| (&rows[i], 1.0))),
+        |model| residuals(model, &scored),
+    )?;
     // The consensus's inliers set the first noise scale; each refit's kept
     // samples the next.
     let r = residuals(&mut model, &pairs);

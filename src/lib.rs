@@ -17,41 +17,49 @@
 //! coverage gap, a hard iron stronger than the Earth's field, a magnetic
 //! signature that changed while the samples were taken).
 //!
-//! The C ABI over this API lives in [`ffi`]; its header is `include/magcal.h`.
+//! The API is [`Calibrator`] with its [`Config`], [`TrainReport`] and
+//! [`Error`]; the heading maths of the paper's eq. (1) and (2)
+//! ([`compass_heading`], [`level`], [`heading_of`]); and the model file
+//! ([`Calibrator::save`], [`Calibrator::load`]). The C ABI over this API
+//! lives in [`ffi`]; its header is `include/magcal.h`. The paper's
+//! simulation protocol, for tests, examples and benchmarks, is [`sim`]: it
+//! is not part of calibrating and may change between minor versions.
 #![deny(missing_docs)]
+#![allow(unsafe_op_in_unsafe_fn)]
 // Numerical loops index several arrays by the same sample or weight index,
 // as the equations do; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
 
-pub mod angle;
+mod angle;
 mod calibrator;
 mod config;
-pub mod coverage;
+mod coverage;
+mod cross_validation;
 mod error;
 pub mod ffi;
-pub mod harmonic;
-pub mod heading;
+mod gates;
+mod heading;
 mod iron;
-mod lm;
-mod model;
-pub mod model_file;
-pub mod network;
-mod regime;
+mod model_file;
+mod models;
+mod pipeline;
 mod report;
-pub mod rng;
-pub mod robust;
-mod runs;
+mod rng;
+mod robust;
 mod samples;
 pub mod sim;
-pub mod train;
+mod solve;
+mod trained;
 
+pub use angle::{wrap_180, wrap_360};
 pub use calibrator::Calibrator;
 pub use config::{Config, ModelKind, DEFAULT_SEED};
 pub use error::Error;
-pub use heading::{compass_heading, LevelledField};
-pub use model::{Correction, TrainedModel};
+pub use heading::{compass_heading, heading_of, level, LevelledField};
+pub use models::Correction;
 pub use report::TrainReport;
 pub use samples::Sample;
+pub use trained::TrainedModel;
 
 /// This library's version, `MAJOR.MINOR.PATCH`.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -15,42 +15,41 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
-use crate::config::ModelKind;
 use crate::error::Error;
-use crate::model::Correction;
+use crate::models::Correction;
 use crate::report::TrainReport;
 
 /// The `format` tag every magcal model carries.
-pub const FORMAT_TAG: &str = "magcal-model";
+pub(crate) const FORMAT_TAG: &str = "magcal-model";
 /// The version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub(crate) const FORMAT_VERSION: u32 = 1;
 
 /// The file's content.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ModelFile {
+pub(crate) struct ModelFile {
     /// Always [`FORMAT_TAG`].
-    pub format: String,
+    pub(crate) format: String,
     /// Always [`FORMAT_VERSION`] for this build.
-    pub version: u32,
+    pub(crate) version: u32,
     /// Library version that wrote the file, for diagnostics.
-    pub written_by: String,
+    pub(crate) written_by: String,
     /// The trained model.
-    pub model: Correction,
+    pub(crate) model: Correction,
     /// The configuration it was trained with.
-    pub config: Config,
+    pub(crate) config: Config,
     /// The training report.
-    pub report: TrainReport,
+    pub(crate) report: TrainReport,
 }
 
 impl ModelFile {
     /// Serialises to JSON bytes.
-    pub fn to_json(&self) -> Vec<u8> {
+    pub(crate) fn to_json(&self) -> Vec<u8> {
         // Serialising plain structs of numbers and strings cannot fail.
         serde_json::to_vec_pretty(self).unwrap_or_default()
     }
 
     /// Parses and validates JSON bytes.
-    pub fn from_json(bytes: &[u8]) -> Result<Self, Error> {
+    pub(crate) fn from_json(bytes: &[u8]) -> Result<Self, Error> {
         let probe: serde_json::Value =
             serde_json::from_slice(bytes).map_err(|e| Error::Format(format!("not JSON: {e}")))?;
         if probe.get("format").and_then(|f| f.as_str()) != Some(FORMAT_TAG) {
@@ -77,44 +76,14 @@ impl ModelFile {
         self.config
             .validate()
             .map_err(|e| Error::Format(format!("model config: {e}")))?;
-        self.model.validate().map_err(Error::Format)?;
-        let c = &self.config;
-        let mismatch = match &self.model {
-            Correction::Network { network, .. } if c.model == ModelKind::Network => {
-                (network.hidden() != c.hidden_neurons as usize).then(|| network.hidden())
-            }
-            Correction::PaperNetwork { network } if c.model == ModelKind::PaperNetwork => {
-                (network.hidden() != c.hidden_neurons as usize).then(|| network.hidden())
-            }
-            Correction::Harmonic { harmonic, .. } if c.model == ModelKind::Harmonic => {
-                if harmonic.order() != c.harmonic_order as usize {
-                    return Err(Error::Format(format!(
-                        "harmonic series has order {} but its config says {}",
-                        harmonic.order(),
-                        c.harmonic_order
-                    )));
-                }
-                None
-            }
-            _ => {
-                return Err(Error::Format(
-                    "the model's kind differs from its config's".into(),
-                ))
-            }
-        };
-        if let Some(h) = mismatch {
-            return Err(Error::Format(format!(
-                "network has {h} hidden neurons but its config says {}",
-                c.hidden_neurons
-            )));
-        }
+        self.model.check(&self.config).map_err(Error::Format)?;
         self.report.validate().map_err(Error::Format)
     }
 }
 
 /// Writes `bytes` to `path` without ever leaving a half-written file where a
 /// good one was: write a temporary file beside it, flush it to disk, rename.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     let name = path
         .file_name()
         .ok_or_else(|| Error::InvalidArgument(format!("{} is not a file path", path.display())))?;
@@ -142,7 +111,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), Error> {
 }
 
 /// An I/O error that names the file it happened to.
-pub fn with_path(e: std::io::Error, path: &Path) -> Error {
+pub(crate) fn with_path(e: std::io::Error, path: &Path) -> Error {
     Error::Io(std::io::Error::new(
         e.kind(),
         format!("{}: {e}", path.display()),

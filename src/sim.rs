@@ -10,7 +10,7 @@
 //! declination in [-20, 20] degrees, 960 samples.
 
 use crate::angle::wrap_360;
-use crate::rng::Rng;
+pub use crate::rng::Rng;
 
 /// A compass's errors (biases and scale factors relative to the horizontal
 /// field's magnitude), as the columns of the paper's tables.
@@ -273,6 +273,35 @@ impl SensorErrors {
         let k = (pq + (pq * pq - pp * (qq - 1.0)).sqrt()) / pp;
         let e = [k * p[0] - q[0], k * p[1] - q[1]];
         Some(wrap_360((-e[1]).atan2(e[0]).to_degrees()))
+    }
+
+    /// RMS (degrees) of the best least-squares harmonic series of `order`
+    /// to this sensor's exact correction over the circle: what truncating
+    /// the series costs even without noise or disturbances (large
+    /// scale-factor ratios need high harmonics). NaN where the compass
+    /// heading does not determine the true heading, or `order` is not 1..=32.
+    pub fn truncation_floor_deg(&self, order: usize) -> f64 {
+        let n = 3600;
+        let (mut cos, mut sin, mut target) = (vec![], vec![], vec![]);
+        for k in 0..n {
+            let c = k as f64 * 0.1;
+            let Some(t) = self.true_heading_of(c) else {
+                return f64::NAN;
+            };
+            cos.push(c.to_radians().cos());
+            sin.push(c.to_radians().sin());
+            target.push(crate::angle::wrap_180(t - c).to_radians());
+        }
+        if !(1..=32).contains(&order) {
+            return f64::NAN;
+        }
+        let Some(fit) = crate::models::fit_series(&cos, &sin, &target, &vec![1.0; n], order) else {
+            return f64::NAN;
+        };
+        let sq: f64 = (0..n)
+            .map(|i| (target[i] - fit.eval(cos[i], sin[i])).powi(2))
+            .sum();
+        (sq / n as f64).sqrt().to_degrees()
     }
 }
 

@@ -1,9 +1,9 @@
 //! The Rust API end to end: training, correction, the seam, the window,
 //! determinism, model files and every error path.
 
-use magcal::angle::wrap_180;
-use magcal::rng::Rng;
+use magcal::sim::Rng;
 use magcal::sim::{paper_draw, test_set, SensorErrors, SimConfig};
+use magcal::wrap_180;
 use magcal::{Calibrator, Config, Error};
 
 fn errors() -> SensorErrors {

@@ -15,9 +15,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 
-use magcal::angle::{wrap_180, wrap_360};
-use magcal::rng::Rng;
+use magcal::sim::Rng;
 use magcal::sim::{paper_draw, test_set, SimConfig, SimSample};
+use magcal::{wrap_180, wrap_360};
 
 mod common;
 use common::*;

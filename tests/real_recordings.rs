@@ -10,7 +10,7 @@
 
 use std::path::Path;
 
-use magcal::angle::wrap_180;
+use magcal::wrap_180;
 use magcal::{compass_heading, Calibrator, Config, Error};
 
 mod common;

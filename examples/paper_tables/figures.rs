@@ -5,8 +5,8 @@
 
 use std::path::Path;
 
-use magcal::angle::wrap_180;
 use magcal::sim::{draw_with, SensorErrors, SimConfig};
+use magcal::wrap_180;
 use magcal::{Calibrator, Config};
 use plotters::prelude::*;
 

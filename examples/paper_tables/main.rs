@@ -211,7 +211,7 @@ fn paper_protocol() {
         );
         let floors: Vec<f64> = draws
             .iter()
-            .map(|s| truncation_floor_deg(&s.errors, 4))
+            .map(|s| s.errors.truncation_floor_deg(4))
             .collect();
         println!(
             "  order-4 truncation floor: the best any 4th-order series can do on these draws,\n  \
@@ -225,32 +225,6 @@ fn paper_protocol() {
          test set; CV ok: draws whose cross-validated estimate is within 30 % of the noisy test RMS;\n\
          precision/recall: rejected samples against the simulator's disturbed ones.\n"
     );
-}
-
-/// RMS (degrees) of the best least-squares harmonic series of `order` to the
-/// sensor's exact correction over the circle: what truncating the series
-/// costs even without noise or disturbances. Large scale-factor ratios need
-/// high harmonics.
-fn truncation_floor_deg(e: &magcal::sim::SensorErrors, order: usize) -> f64 {
-    let n = 3600;
-    let (mut cos, mut sin, mut target) = (vec![], vec![], vec![]);
-    for k in 0..n {
-        let c = k as f64 * 0.1;
-        let Some(t) = e.true_heading_of(c) else {
-            return f64::NAN;
-        };
-        cos.push(c.to_radians().cos());
-        sin.push(c.to_radians().sin());
-        target.push(magcal::angle::wrap_180(t - c).to_radians());
-    }
-    let Some(fit) = magcal::harmonic::fit_weighted(&cos, &sin, &target, &vec![1.0; n], order)
-    else {
-        return f64::NAN;
-    };
-    let sq: f64 = (0..n)
-        .map(|i| (target[i] - fit.eval(cos[i], sin[i])).powi(2))
-        .sum();
-    (sq / n as f64).sqrt().to_degrees()
 }
 
 /// Noise-free RMS0 (degrees) at 6.25 / 12.5 / 25 % disturbed of the peers

@@ -21,20 +21,20 @@ const MIN_WINDOW_SHARE: f64 = 0.05;
 /// The newest samples the training rejected, if they look like a new
 /// magnetic signature rather than a passing disturbance.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RecentChange {
+pub(crate) struct RecentChange {
     /// Index (oldest first) of the first sample of the newest stretch.
-    pub since: usize,
+    pub(crate) since: usize,
     /// Samples in the stretch.
-    pub count: usize,
+    pub(crate) count: usize,
     /// Reference headings the stretch's rejected samples span, degrees.
-    pub span_deg: f64,
+    pub(crate) span_deg: f64,
 }
 
 /// The longest stretch of newest samples of which at least 80 % were
 /// rejected, starting at a rejected sample, if it spans `MIN_SPAN_DEG` of
 /// reference heading and 5 % of the window. `rejected` and `reference_deg`
 /// are in window order, oldest first.
-pub fn recent_change(rejected: &[bool], reference_deg: &[f64]) -> Option<RecentChange> {
+pub(crate) fn recent_change(rejected: &[bool], reference_deg: &[f64]) -> Option<RecentChange> {
     let n = rejected.len();
     let mut count_rejected = 0usize;
     let mut since = None;

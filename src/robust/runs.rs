@@ -37,7 +37,12 @@ const MIN_OFFSET_SIGMAS: f64 = 1.0;
 /// measured: the spread of all the run means of that length, read off
 /// their lower quartile, which the disturbed runs, being a minority, do not
 /// reach. The larger of the two is used.
-pub fn flag_runs(residuals: &[f64], weights: &[f64], sigma: f64, flagged: &mut [bool]) -> usize {
+pub(crate) fn flag_runs(
+    residuals: &[f64],
+    weights: &[f64],
+    sigma: f64,
+    flagged: &mut [bool],
+) -> usize {
     let kept: Vec<usize> = (0..residuals.len())
         .filter(|&i| weights[i] > 0.0 && !flagged[i])
         .collect();

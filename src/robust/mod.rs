@@ -1,19 +1,28 @@
-//! Robust statistics for iteratively reweighted least squares.
+//! The robust toolbox: every stage that tells disturbed samples from clean
+//! ones, each written once and shared by every model.
 //!
 //! Disturbed samples (a magnet near the sensor, a passing truck) give
-//! residuals far outside the noise. Tukey's biweight gives them zero weight,
-//! so they stop pulling the fit; a running median round the circle gives it
-//! a start that the disturbances have not dragged.
+//! residuals far outside the noise. This module holds the statistics
+//! (median, MAD scale, Tukey's biweight, a running median round the
+//! circle); beside it are the minimal-subset consensus that finds the clean
+//! majority before any fit ([`consensus`]), the reweighting loop that
+//! settles a fit's weights ([`reweight`]), the scan for disturbed stretches
+//! ([`runs`]) and the check for a changed magnetic signature ([`regime`]).
+
+pub(crate) mod consensus;
+pub(crate) mod regime;
+pub(crate) mod reweight;
+pub(crate) mod runs;
 
 /// Tukey's biweight tuning constant: 95 % efficiency on Gaussian noise.
-pub const TUKEY_C: f64 = 4.685;
+pub(crate) const TUKEY_C: f64 = 4.685;
 /// Consistency factor turning a median absolute deviation into a standard
 /// deviation for Gaussian data.
-pub const MAD_TO_SIGMA: f64 = 1.4826;
+pub(crate) const MAD_TO_SIGMA: f64 = 1.4826;
 
 /// Median of `values` (reorders the slice). `NaN`-free input assumed; an
 /// empty slice gives 0.
-pub fn median(values: &mut [f64]) -> f64 {
+pub(crate) fn median(values: &mut [f64]) -> f64 {
     let n = values.len();
     if n == 0 {
         return 0.0;
@@ -31,7 +40,7 @@ pub fn median(values: &mut [f64]) -> f64 {
 
 /// Robust standard deviation of residuals about zero: `1.4826 * median |r|`,
 /// never below `floor`.
-pub fn mad_sigma(residuals: &[f64], floor: f64) -> f64 {
+pub(crate) fn mad_sigma(residuals: &[f64], floor: f64) -> f64 {
     let mut abs: Vec<f64> = residuals.iter().map(|r| r.abs()).collect();
     (MAD_TO_SIGMA * median(&mut abs)).max(floor)
 }
@@ -40,7 +49,7 @@ pub fn mad_sigma(residuals: &[f64], floor: f64) -> f64 {
 /// sample, a large disturbed fraction inflates the scale (by about two at
 /// 40 %) and with it the rejection threshold; over the kept ones it stays
 /// the noise's. Falls back to every sample when none is kept.
-pub fn mad_sigma_kept(residuals: &[f64], weights: &[f64], floor: f64) -> f64 {
+pub(crate) fn mad_sigma_kept(residuals: &[f64], weights: &[f64], floor: f64) -> f64 {
     let kept: Vec<f64> = residuals
         .iter()
         .zip(weights)
@@ -54,33 +63,8 @@ pub fn mad_sigma_kept(residuals: &[f64], weights: &[f64], floor: f64) -> f64 {
     }
 }
 
-/// One reweighting step of iteratively reweighted least squares: the noise
-/// scale of `residuals` over the samples `weights` still keeps, then each
-/// sample's new Tukey weight at `c` scales (zero where `excluded`). Returns
-/// the scale and the largest change of a weight.
-pub fn reweight(
-    residuals: &[f64],
-    weights: &mut [f64],
-    excluded: &[bool],
-    c: f64,
-    floor: f64,
-) -> (f64, f64) {
-    let sigma = mad_sigma_kept(residuals, weights, floor);
-    let mut change = 0.0f64;
-    for i in 0..residuals.len() {
-        let w = if excluded[i] {
-            0.0
-        } else {
-            tukey_weight(residuals[i], c * sigma)
-        };
-        change = change.max((w - weights[i]).abs());
-        weights[i] = w;
-    }
-    (sigma, change)
-}
-
 /// Tukey biweight: `(1 - (r/c)^2)^2` inside `|r| < c`, zero outside.
-pub fn tukey_weight(r: f64, c: f64) -> f64 {
+pub(crate) fn tukey_weight(r: f64, c: f64) -> f64 {
     let u = r / c;
     if u.abs() >= 1.0 {
         0.0
@@ -95,7 +79,12 @@ pub fn tukey_weight(r: f64, c: f64) -> f64 {
 /// `grid` evenly spaced angles, interpolated linearly to every sample.
 /// Disturbed stretches shorter than half a window cannot move it, so it is a
 /// safe start where least squares is dragged by many disturbances.
-pub fn running_median(angles: &[f64], values: &[f64], half_width: f64, grid: usize) -> Vec<f64> {
+pub(crate) fn running_median(
+    angles: &[f64],
+    values: &[f64],
+    half_width: f64,
+    grid: usize,
+) -> Vec<f64> {
     let tau = std::f64::consts::TAU;
     let mut level = vec![f64::NAN; grid];
     let mut window = Vec::new();
@@ -140,6 +129,30 @@ pub fn running_median(angles: &[f64], values: &[f64], half_width: f64, grid: usi
             (1.0 - u) * level[i0] + u * level[(i0 + 1) % grid]
         })
         .collect()
+}
+
+/// Half-width of the running-median window of [`local_spread`].
+const SPREAD_HALF_WIDTH_DEG: f64 = 20.0;
+/// Headings at which [`local_spread`] takes the running median (every 5 degrees).
+const SPREAD_GRID: usize = 72;
+
+/// Residuals of `values` about their running median round the circle
+/// (`angles` in radians): a robust local level that disturbed stretches
+/// shorter than its window cannot move, so it needs no model.
+pub(crate) fn local_residuals(angles: &[f64], values: &[f64]) -> Vec<f64> {
+    let level = running_median(
+        angles,
+        values,
+        SPREAD_HALF_WIDTH_DEG.to_radians(),
+        SPREAD_GRID,
+    );
+    values.iter().zip(&level).map(|(v, l)| v - l).collect()
+}
+
+/// A rough robust noise scale of `values` that needs no model: the MAD
+/// scale of [`local_residuals`], at least `floor`.
+pub(crate) fn local_spread(angles: &[f64], values: &[f64], floor: f64) -> f64 {
+    mad_sigma(&local_residuals(angles, values), floor)
 }
 
 #[cfg(test)]

@@ -1,0 +1,152 @@
+//! The refusals: what training checks before and after fitting, each with
+//! a message that says what to do.
+//!
+//! A calibration that cannot be trusted is worse than none, since the old
+//! model (or the raw compass) stays in use when training refuses.
+
+use crate::config::Config;
+use crate::coverage;
+use crate::error::Error;
+use crate::models::Model;
+use crate::robust::regime;
+use crate::samples::SampleWindow;
+
+/// A training is refused when its cross-validated error exceeds this many
+/// times the noise (on the simulator, good models stay well below it,
+/// while models fitted to clustered headings that fail between them exceed
+/// it)...
+const QUALITY_RATIO: f64 = 1.4;
+/// ...and the noise by this many degrees (noise-free data has tiny noise).
+const QUALITY_MARGIN_DEG: f64 = 0.5;
+
+/// Before training: enough samples for `model`, no gap too wide to bridge,
+/// and a compass that turns once when the vehicle does. Returns the
+/// largest gap between reference headings, degrees.
+pub(crate) fn coverage(
+    window: &SampleWindow,
+    config: &Config,
+    model: &dyn Model,
+) -> Result<f64, Error> {
+    let n = window.len();
+    let needed = model.min_samples();
+    let gap = coverage::largest_gap_deg(window.iter().map(|s| s.reference_deg));
+    if n < needed {
+        return Err(Error::InsufficientData(format!(
+            "{n} samples, need at least {needed} for {} \
+             (largest gap between reference headings: {gap:.1} deg)",
+            model.describe()
+        )));
+    }
+    if gap > config.max_gap_deg {
+        let bins = coverage::histogram(window.iter().map(|s| s.reference_deg));
+        return Err(Error::InsufficientData(format!(
+            "the largest gap between reference headings is {gap:.1} deg, more than \
+             max_gap_deg {:.1}; empty 10-degree bins: {}",
+            config.max_gap_deg,
+            coverage::describe_empty_bins(&bins)
+        )));
+    }
+    match coverage::winding(window.iter().map(|s| (s.compass_deg, s.reference_deg))) {
+        1 => Ok(gap),
+        0 => {
+            let span = 360.0 - coverage::largest_gap_deg(window.iter().map(|s| s.compass_deg));
+            Err(Error::InsufficientData(format!(
+                "the compass heading does not turn once while the reference heading does \
+                 (it spans about {span:.0} of 360 deg): the hard iron is stronger than the \
+                 Earth's horizontal field, so one compass heading belongs to two true \
+                 headings and no heading-only calibration can work; move the sensor away \
+                 from the iron or calibrate the magnetometer itself"
+            )))
+        }
+        w => Err(Error::InsufficientData(format!(
+            "the compass heading turns {w} times while the reference heading turns once: \
+             check the axis convention (x forward, y right, z down) and the heading sign"
+        ))),
+    }
+}
+
+/// After training: enough clean samples left for `model`, and still no wide
+/// gap once the disturbed ones are out.
+pub(crate) fn kept(
+    window: &SampleWindow,
+    weights: &[f64],
+    config: &Config,
+    model: &dyn Model,
+) -> Result<(), Error> {
+    let n = window.len();
+    let kept: Vec<f64> = window
+        .iter()
+        .zip(weights)
+        .filter(|(_, &w)| w > 0.0)
+        .map(|(s, _)| s.reference_deg)
+        .collect();
+    let rejected = n - kept.len();
+    if kept.len() < model.min_samples() || rejected * 2 > n {
+        return Err(Error::InsufficientData(format!(
+            "{rejected} of {n} samples look disturbed; too few clean samples are left"
+        )));
+    }
+    let kept_gap = coverage::largest_gap_deg(kept);
+    if kept_gap > config.max_gap_deg {
+        return Err(Error::InsufficientData(format!(
+            "after rejecting {rejected} disturbed samples the largest gap between reference \
+             headings is {kept_gap:.1} deg, more than max_gap_deg {:.1}",
+            config.max_gap_deg
+        )));
+    }
+    Ok(())
+}
+
+/// After a robust training: a model that predicts left-out headings much
+/// worse than the noise explains has not been pinned down by the data
+/// (sparse or clustered headings, disturbances it could not tell apart).
+/// Plain least squares (the paper's set-up) has no such gate.
+pub(crate) fn quality(
+    window: &SampleWindow,
+    config: &Config,
+    cv_rms_deg: f64,
+    noise_deg: f64,
+) -> Result<(), Error> {
+    if config.robust
+        && cv_rms_deg > QUALITY_RATIO * noise_deg
+        && cv_rms_deg - noise_deg > QUALITY_MARGIN_DEG
+    {
+        let bins = coverage::histogram(window.iter().map(|s| s.reference_deg));
+        return Err(Error::InsufficientData(format!(
+            "the calibration does not generalise: its cross-validated error is \
+             {cv_rms_deg:.2} deg against a noise of {noise_deg:.2} deg, so the samples do not \
+             pin the correction down between headings; add samples at more headings \
+             (coverage per 10 degrees: fewest {} in a bin) or with fewer disturbances",
+            bins.iter().min().copied().unwrap_or(0)
+        )));
+    }
+    Ok(())
+}
+
+/// After a robust training: the newest samples must not have been rejected
+/// across a wide range of headings, the mark of a new magnetic signature
+/// that the older samples outvoted ([`regime`]).
+pub(crate) fn signature(
+    window: &SampleWindow,
+    weights: &[f64],
+    config: &Config,
+) -> Result<(), Error> {
+    if !config.robust {
+        return Ok(());
+    }
+    let rejected: Vec<bool> = weights.iter().map(|&w| w == 0.0).collect();
+    let reference: Vec<f64> = window.iter().map(|s| s.reference_deg).collect();
+    match regime::recent_change(&rejected, &reference) {
+        None => Ok(()),
+        Some(c) => Err(Error::InsufficientData(format!(
+            "the newest {} samples (from sample {} of {}) disagree with the older ones \
+             over {:.0} deg of heading, more than a passing disturbance covers: the \
+             vehicle's magnetic signature seems to have changed (equipment moved, cargo \
+             loaded); clear the samples and collect new ones",
+            c.count,
+            c.since + 1,
+            rejected.len(),
+            c.span_deg
+        ))),
+    }
+}

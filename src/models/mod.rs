@@ -1,0 +1,157 @@
+//! Model kinds: each maps a sample to its true heading, behind one trait.
+//!
+//! A model kind is one file here: its trained form (what the model file
+//! stores and `correct` evaluates) and its training (the [`Model`] trait the
+//! pipeline drives). The pipeline knows no kind by name; [`for_config`] is
+//! the one place a configuration picks one, and [`Correction`] the one
+//! place a file's `"kind"` tag does.
+
+mod data;
+mod harmonic;
+mod mlp;
+mod network;
+mod paper_network;
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Config, ModelKind};
+use crate::error::Error;
+
+pub(crate) use data::TrainData;
+pub(crate) use harmonic::{fit_series, HarmonicFit};
+
+/// A model kind in training, as the pipeline drives it.
+///
+/// Weights handed to a model are least-squares weights (the robust weight
+/// times the coverage balance, 0 to leave a sample out); `sigma` is the
+/// noise scale in radians of heading, which a model converts to its own
+/// units. Residuals are radians of heading, wrapped onto the circle.
+pub(crate) trait Model {
+    /// Fewest samples a training accepts: one per free parameter.
+    fn min_samples(&self) -> usize;
+
+    /// The model's size for messages ("12 hidden neurons").
+    fn describe(&self) -> String;
+
+    /// Whether the stiff robust pre-fit should settle the weights before
+    /// this model sees the data. A non-convex model needs a start the
+    /// disturbances have not dragged; a linear one fits robustly from the
+    /// consensus weights itself.
+    fn needs_prefit(&self) -> bool {
+        true
+    }
+
+    /// Refits before each run scan while reweighting (cheap linear fits can
+    /// take more).
+    fn rounds_per_scan(&self) -> usize;
+
+    /// The first fit, from the data alone. Returns the iterations taken.
+    fn fit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> Result<usize, Error>;
+
+    /// A refit with new weights, warm-started from the current fit (a
+    /// reweighting round). Returns the iterations taken.
+    fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> usize;
+
+    /// A copy refitted for a cross-validation fold (its samples weighted 0),
+    /// as cheaply as gives a fair estimate; `None` if the fold's samples fix
+    /// no model.
+    fn fold_fit(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Option<Box<dyn Model>>;
+
+    /// Residual of sample `i`, radians.
+    fn residual(&self, data: &TrainData, i: usize) -> f64;
+
+    /// The trained correction, its constant part `offset_deg`.
+    fn correction(&self, offset_deg: f64) -> Result<Correction, Error>;
+}
+
+/// The model a configuration asks for, not yet fitted.
+pub(crate) fn for_config(config: &Config) -> Box<dyn Model> {
+    let networks = mlp::NetworkSettings {
+        hidden: config.hidden_neurons as usize,
+        restarts: config.restarts as usize,
+        max_iterations: config.max_iterations as usize,
+        weight_decay: config.weight_decay,
+        seed: config.seed,
+    };
+    match config.model {
+        ModelKind::Network => Box::new(network::fit(networks)),
+        ModelKind::Harmonic => Box::new(HarmonicFit::new(config.harmonic_order as usize)),
+        ModelKind::PaperNetwork => Box::new(paper_network::fit(networks)),
+    }
+}
+
+/// A trained model in the form `correct` evaluates and the model file
+/// stores.
+pub(crate) trait HeadingCorrection {
+    /// The correction `true - compass` and its slope (degrees per degree)
+    /// at a compass heading in `[0, 360]`, evaluated from the model itself.
+    fn eval_deg(&self, compass_deg: f64) -> (f64, f64);
+
+    /// Constant part of the correction, degrees.
+    fn offset_deg(&self) -> f64;
+
+    /// Checks that the model is the one `config` describes (kind, size) and
+    /// that its numbers are usable; used when a model is loaded.
+    fn check(&self, config: &Config) -> Result<(), String>;
+}
+
+/// The trained models, by the `"kind"` tag of the model file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+enum Stored {
+    Network(network::Trained),
+    Harmonic(harmonic::Trained),
+    PaperNetwork(paper_network::Trained),
+}
+
+/// What a training produced: a model that maps a compass heading to the
+/// correction `true - compass`. Compare two with `==`; save one with
+/// [`Calibrator::save`](crate::Calibrator::save).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Correction(Stored);
+
+impl Correction {
+    fn model(&self) -> &dyn HeadingCorrection {
+        match &self.0 {
+            Stored::Network(m) => m,
+            Stored::Harmonic(m) => m,
+            Stored::PaperNetwork(m) => m,
+        }
+    }
+
+    /// The correction and its slope (degrees per degree) at a compass
+    /// heading in `[0, 360]`.
+    pub(crate) fn eval_deg(&self, compass_deg: f64) -> (f64, f64) {
+        self.model().eval_deg(compass_deg)
+    }
+
+    /// Constant part of the correction, degrees: declination plus mounting
+    /// offset (0 for the paper's network, which has none).
+    pub fn offset_deg(&self) -> f64 {
+        self.model().offset_deg()
+    }
+
+    /// Checks a loaded model against its configuration.
+    pub(crate) fn check(&self, config: &Config) -> Result<(), String> {
+        self.model().check(config)
+    }
+}
+
+/// Checks that a stored model's kind is the one its configuration names.
+fn check_kind(config: &Config, kind: ModelKind) -> Result<(), String> {
+    if config.model == kind {
+        Ok(())
+    } else {
+        Err("the model's kind differs from its config's".into())
+    }
+}
+
+/// Checks a stored offset.
+fn check_offset(offset_deg: f64) -> Result<(), String> {
+    if offset_deg.is_finite() {
+        Ok(())
+    } else {
+        Err("offset_deg is not finite".into())
+    }
+}

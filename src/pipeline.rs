@@ -1,0 +1,372 @@
+//! Training, as named stages in order: from the sample window to a trained
+//! model and its report, the same for every model kind.
+//!
+//! 1. **Coverage** ([`gates::coverage`]): enough samples for the model, no
+//!    gap too wide to bridge, a compass that turns once with the vehicle.
+//! 2. **Samples in the models' units** ([`TrainData`]): corrections
+//!    centred on their mean, sectors, the coverage balance.
+//! 3. **Consensus start** (robust only): a consensus of the physical
+//!    hard/soft-iron model ([`iron`]) marks the disturbed samples, even
+//!    where they outnumber the clean ones locally.
+//! 4. **Pre-fit** (models that need one): a stiff 4th-order harmonic
+//!    series, reweighted until settled, gives the weights and the noise
+//!    scale before the model sees the data, so no restart starts from a
+//!    fit dragged by the disturbances.
+//! 5. **The model's fit** ([`Model::fit`]), then (robust only) Tukey
+//!    reweighting on its own residuals with run scans until the weights
+//!    settle ([`reweight::settle`]).
+//! 6. **Cross-validation** over heading sectors ([`cross_validation`]).
+//! 7. **Gates after the fit**: kept samples, quality, signature change.
+//! 8. **Report.**
+//!
+//! Everything is sequential and seeded: the same samples in the same order
+//! and the same configuration give a bit-identical model on one machine.
+
+use crate::angle::{circular_mean_deg, wrap_180};
+use crate::config::Config;
+use crate::cross_validation::cv_rms_deg;
+use crate::error::Error;
+use crate::gates;
+use crate::iron;
+use crate::models::{self, HarmonicFit, Model, TrainData};
+use crate::report::TrainReport;
+use crate::robust::reweight::{self, Reweighted, SIGMA_FLOOR};
+use crate::robust::{local_residuals, local_spread, mad_sigma, tukey_weight, TUKEY_C};
+use crate::samples::SampleWindow;
+use crate::trained::TrainedModel;
+
+/// Order of the robust harmonic pre-fit. It is stiff on purpose: a 6th
+/// order follows disturbed stretches where they outnumber the clean samples
+/// locally (over 100 draws of the paper's protocol at 40 % disturbed data,
+/// 4 against 6 roughly halves the network's worst error, for a loss of
+/// 0.002 degrees at 6.25 %).
+const PREFIT_ORDER: usize = 4;
+
+/// What a successful training leaves.
+pub(crate) struct Trained {
+    /// The calibration `correct` applies.
+    pub(crate) model: TrainedModel,
+    /// Its report.
+    pub(crate) report: TrainReport,
+    /// Which samples of the window were rejected as disturbed.
+    pub(crate) rejected: Vec<bool>,
+}
+
+/// Trains the model `config` asks for on the samples of `window`.
+pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, Error> {
+    let mut model = models::for_config(config);
+    // 1. Coverage.
+    let max_gap_deg = gates::coverage(window, config, model.as_ref())?;
+    // 2. The samples in the models' units.
+    let data = TrainData::new(window.iter(), mean_offset_deg(window));
+    // 3. Consensus start.
+    let start = if config.robust {
+        consensus_start(&data)
+    } else {
+        vec![1.0; data.len()]
+    };
+    // 4. Pre-fit.
+    let mut fit = if model.needs_prefit() {
+        prefit(&data, start, config.robust)?
+    } else {
+        Fit {
+            weights: start,
+            sigma: SIGMA_FLOOR,
+            iterations: 0,
+        }
+    };
+    // 5. The model's fit, reweighted until settled.
+    fit.iterations += model.fit(&data, &data.balanced(&fit.weights), fit.sigma)?;
+    fit.settle(model.as_mut(), &data, config.robust);
+    // 6. Cross-validation.
+    let cv = cv_rms_deg(model.as_ref(), &data, &fit.weights, fit.sigma);
+    // 7. Gates after the fit.
+    let noise_deg = fit.sigma.to_degrees();
+    gates::kept(window, &fit.weights, config, model.as_ref())?;
+    gates::quality(window, config, cv, noise_deg)?;
+    gates::signature(window, &fit.weights, config)?;
+    // 8. Report.
+    let trained = TrainedModel::new(model.correction(data.offset_deg)?);
+    let report = report(window, &fit, &trained, max_gap_deg, noise_deg, cv);
+    Ok(Trained {
+        model: trained,
+        report,
+        rejected: fit.weights.iter().map(|&w| w == 0.0).collect(),
+    })
+}
+
+/// The constant part of the correction: the circular mean of `reference -
+/// compass`, degrees in `[-180, 180)`.
+fn mean_offset_deg(window: &SampleWindow) -> f64 {
+    circular_mean_deg(
+        window
+            .iter()
+            .map(|s| wrap_180(s.reference_deg - s.compass_deg)),
+    )
+    .map(wrap_180)
+    .unwrap_or(0.0)
+}
+
+/// Stage 3: the physical model's consensus weights, or (with fewer than ten
+/// samples, or none fixing a model) Tukey weights about a running median.
+fn consensus_start(data: &TrainData) -> Vec<f64> {
+    let angles: Vec<f64> = data
+        .sin
+        .iter()
+        .zip(&data.cos)
+        .map(|(s, c)| s.atan2(*c))
+        .collect();
+    let spread = local_spread(&angles, &data.correction, SIGMA_FLOOR);
+    let reference: Vec<f64> = data
+        .reference_turns
+        .iter()
+        .map(|t| t * std::f64::consts::TAU)
+        .collect();
+    iron::consensus_weights(&data.compass_rad, &reference, spread, SIGMA_FLOOR).unwrap_or_else(
+        || {
+            local_residuals(&angles, &data.correction)
+                .iter()
+                .map(|&r| tukey_weight(r, TUKEY_C * spread))
+                .collect()
+        },
+    )
+}
+
+/// Stage 4: the stiff harmonic pre-fit from the `start` weights, robust or
+/// plain. Its order drops for very few samples.
+fn prefit(data: &TrainData, start: Vec<f64>, robust: bool) -> Result<Fit, Error> {
+    let order = PREFIT_ORDER.min(data.len().saturating_sub(1) / 4).max(1);
+    let mut series = HarmonicFit::new(order);
+    let mut fit = Fit {
+        weights: start,
+        sigma: SIGMA_FLOOR,
+        iterations: 0,
+    };
+    fit.iterations += series
+        .fit(data, &data.balanced(&fit.weights), fit.sigma)
+        .map_err(|_| {
+            Error::TrainingFailed(
+                "the harmonic pre-fit is singular (too few distinct headings)".into(),
+            )
+        })?;
+    fit.settle(&mut series, data, robust);
+    Ok(fit)
+}
+
+/// A fit's sample weights (0 = rejected), noise scale (radians) and the
+/// iterations it took.
+struct Fit {
+    weights: Vec<f64>,
+    sigma: f64,
+    iterations: usize,
+}
+
+impl Fit {
+    /// Robust: reweights and refits `model` until its weights settle.
+    /// Plain: keeps the weights and measures the noise of the residuals.
+    fn settle(&mut self, model: &mut dyn Model, data: &TrainData, robust: bool) {
+        if robust {
+            let rounds = model.rounds_per_scan();
+            let mut settling = Settling {
+                model,
+                data,
+                iterations: 0,
+            };
+            self.sigma = reweight::settle(&mut settling, &mut self.weights, rounds);
+            self.iterations += settling.iterations;
+        } else {
+            let r: Vec<f64> = (0..data.len()).map(|i| model.residual(data, i)).collect();
+            self.sigma = mad_sigma(&r, SIGMA_FLOOR);
+        }
+    }
+}
+
+/// A model being reweighted: what [`reweight::settle`] drives.
+struct Settling<'a> {
+    model: &'a mut dyn Model,
+    data: &'a TrainData,
+    iterations: usize,
+}
+
+impl Reweighted for Settling<'_> {
+    fn residuals(&self, out: &mut [f64]) {
+        for (i, r) in out.iter_mut().enumerate() {
+            *r = self.model.residual(self.data, i);
+        }
+    }
+
+    fn refit(&mut self, weights: &[f64], sigma: f64) {
+        self.iterations += self
+            .model
+            .refit(self.data, &self.data.balanced(weights), sigma);
+    }
+}
+
+/// Stage 8: the report of a successful training.
+fn report(
+    window: &SampleWindow,
+    fit: &Fit,
+    trained: &TrainedModel,
+    max_gap_deg: f64,
+    noise_deg: f64,
+    cv_rms_deg: f64,
+) -> TrainReport {
+    let kept: Vec<_> = window
+        .iter()
+        .zip(&fit.weights)
+        .filter(|(_, &w)| w > 0.0)
+        .map(|(s, _)| s)
+        .collect();
+    let rms_over_kept = |error: &dyn Fn(&crate::samples::Sample) -> f64| {
+        (kept.iter().map(|s| error(s).powi(2)).sum::<f64>() / kept.len().max(1) as f64).sqrt()
+    };
+    TrainReport {
+        samples_used: window.len() as u32,
+        samples_rejected: (window.len() - kept.len()) as u32,
+        iterations: fit.iterations.min(u32::MAX as usize) as u32,
+        train_rms_deg: rms_over_kept(&|s| {
+            wrap_180(s.reference_deg - trained.correct(s.compass_deg))
+        }),
+        max_gap_deg,
+        noise_deg,
+        offset_deg: trained.correction().offset_deg(),
+        cv_rms_deg,
+        uncalibrated_rms_deg: rms_over_kept(&|s| wrap_180(s.reference_deg - s.compass_deg)),
+        samples_dropped: window.dropped().min(u32::MAX as u64) as u32,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::angle::wrap_360;
+    use crate::config::ModelKind;
+    use crate::rng::Rng;
+    use crate::samples::Sample;
+
+    /// `n` samples of one even turn whose correction is `f(compass)`
+    /// (radians), compass headings perturbed by `noise(i)` degrees.
+    fn window_from(f: impl Fn(f64) -> f64, n: usize, noise: impl Fn(usize) -> f64) -> SampleWindow {
+        let mut w = SampleWindow::new(n);
+        for i in 0..n {
+            let x = i as f64 * 360.0 / n as f64;
+            let reference = x + f(x.to_radians()).to_degrees();
+            w.push(Sample {
+                compass_deg: wrap_360(x + noise(i)),
+                reference_deg: wrap_360(reference),
+                field: None,
+                rejected: false,
+            });
+        }
+        w
+    }
+
+    fn config(model: ModelKind) -> Config {
+        Config {
+            model,
+            restarts: 2,
+            max_iterations: 200,
+            weight_decay: 1e-3,
+            seed: 1,
+            ..Config::default()
+        }
+    }
+
+    #[test]
+    fn every_model_fits_a_smooth_periodic_correction() {
+        let f = |x: f64| 0.3 * x.sin() + 0.1 * (2.0 * x).cos() - 0.05;
+        let w = window_from(f, 400, |_| 0.0);
+        for (model, tol_deg) in [(ModelKind::Network, 0.1), (ModelKind::Harmonic, 1e-6)] {
+            let t = train(&w, &config(model)).unwrap();
+            for s in w.iter() {
+                let err = wrap_180(t.model.correct(s.compass_deg) - s.reference_deg);
+                assert!(
+                    err.abs() < tol_deg,
+                    "{model:?}: {err} deg at {}",
+                    s.compass_deg
+                );
+            }
+            assert!(t.report.iterations > 0);
+            assert!(
+                t.report.cv_rms_deg < 0.5,
+                "{model:?}: cv {}",
+                t.report.cv_rms_deg
+            );
+            assert_eq!(t.report.samples_rejected, 0, "{model:?}");
+        }
+    }
+
+    #[test]
+    fn the_paper_network_breaks_at_the_seam() {
+        // A constant correction of 40 degrees: the true heading as a function
+        // of the compass heading jumps from 360 to 0 at compass 320. With
+        // noisy compass headings, samples near the jump have targets near 0
+        // and near 1 turn, and least squares averages them.
+        let mut rng = Rng::new(3);
+        let noise: Vec<f64> = (0..720).map(|_| 1.5 * rng.normal()).collect();
+        let w = window_from(|_| 40f64.to_radians(), 720, |i| noise[i]);
+        let c = Config {
+            robust: false,
+            weight_decay: 0.0,
+            ..config(ModelKind::PaperNetwork)
+        };
+        let t = train(&w, &c).unwrap();
+        let err = |x_deg: f64| wrap_180(t.model.correct(x_deg) - x_deg - 40.0).abs();
+        assert!(
+            err(100.0) < 2.0,
+            "far from the seam it fits: {}",
+            err(100.0)
+        );
+        let worst = (0..400)
+            .map(|k| err(300.0 + k as f64 * 0.1))
+            .fold(0.0, f64::max);
+        assert!(worst > 20.0, "at the seam it cannot: {worst}");
+    }
+
+    #[test]
+    fn is_deterministic() {
+        let w = window_from(|x| 0.2 * (x + 0.3).sin(), 200, |i| (i as f64 * 0.7).sin());
+        let a = train(&w, &config(ModelKind::Network)).unwrap();
+        let b = train(&w, &config(ModelKind::Network)).unwrap();
+        assert_eq!(a.model, b.model);
+        assert_eq!(a.report, b.report);
+    }
+
+    #[test]
+    fn rejects_a_disturbed_stretch_in_every_robust_model() {
+        let f = |x: f64| 0.3 * x.sin();
+        let mut w = window_from(f, 480, |_| 0.0);
+        for s in w.iter_mut().skip(200).take(15) {
+            s.compass_deg = wrap_360(s.compass_deg - 0.4f64.to_degrees());
+        }
+        for model in [ModelKind::Network, ModelKind::Harmonic] {
+            let t = train(&w, &config(model)).unwrap();
+            assert!(t.rejected[200..215].iter().all(|&r| r), "{model:?}");
+            assert_eq!(t.report.samples_rejected, 15, "{model:?}");
+            let x: f64 = 207.0 * 360.0 / 480.0;
+            let want = x + f(x.to_radians()).to_degrees();
+            let err = wrap_180(t.model.correct(x) - want);
+            assert!(err.abs() < 0.3, "{model:?}: {err} deg");
+        }
+    }
+
+    #[test]
+    fn a_harmonic_model_needs_only_its_own_coefficients() {
+        let w = window_from(|x| 0.1 * x.cos(), 12, |_| 0.0);
+        let c = Config {
+            max_gap_deg: 60.0,
+            ..config(ModelKind::Harmonic)
+        };
+        let t = train(&w, &c).unwrap();
+        assert!(t.report.train_rms_deg < 0.01, "{}", t.report.train_rms_deg);
+        let few = window_from(|x| 0.1 * x.cos(), 5, |_| 0.0);
+        let message = match train(&few, &c) {
+            Err(Error::InsufficientData(m)) => m,
+            other => panic!("{:?}", other.map(|t| t.report)),
+        };
+        assert!(
+            message.contains("need at least 9 for a harmonic series of order 4"),
+            "{message}"
+        );
+    }
+}

@@ -1,0 +1,101 @@
+//! Minimal-subset consensus (MSAC): the model most samples agree with,
+//! found without any fit that the disturbed samples could drag.
+//!
+//! Each trial fits a model exactly to a few randomly drawn samples and
+//! scores it by its truncated squared residuals, `sum min(r^2, tau^2)`,
+//! so a candidate gains from every sample it explains and loses at most
+//! `tau^2` to any sample it does not. A candidate drawn from clean samples
+//! explains the clean majority, even where disturbed stretches outnumber
+//! the clean samples locally. The draws are seeded: the same data give the
+//! same consensus.
+
+use crate::rng::Rng;
+
+/// How a consensus draws its candidates.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Consensus {
+    /// Samples a candidate is fitted to (the model's minimal subset).
+    pub subset_size: usize,
+    /// Candidates drawn.
+    pub trials: usize,
+    /// Seed of the draws.
+    pub seed: u64,
+    /// Squared residual at which a sample stops counting against a candidate.
+    pub tau2: f64,
+}
+
+impl Consensus {
+    /// The candidate with the lowest truncated cost among `trials` draws of
+    /// `subset_size` of `n` samples. `fit` fits a candidate to the given
+    /// sample indices (distinct, in increasing order), or gives `None` when
+    /// they fix no model; `residuals` scores a candidate (it may normalise
+    /// the candidate, as a homogeneous model's sign). `None` when no draw
+    /// gives a candidate.
+    pub(crate) fn best<M>(
+        &self,
+        n: usize,
+        mut fit: impl FnMut(&[usize]) -> Option<M>,
+        mut residuals: impl FnMut(&mut M) -> Vec<f64>,
+    ) -> Option<M> {
+        if n == 0 {
+            return None;
+        }
+        let mut rng = Rng::new(self.seed);
+        let mut best: Option<(f64, M)> = None;
+        let mut subset = vec![0usize; self.subset_size];
+        for _ in 0..self.trials {
+            for k in subset.iter_mut() {
+                *k = rng.below(n);
+            }
+            subset.sort_unstable();
+            let mut distinct = subset.clone();
+            distinct.dedup();
+            let Some(mut candidate) = fit(&distinct) else {
+                continue;
+            };
+            let cost: f64 = residuals(&mut candidate)
+                .iter()
+                .map(|r| (r * r).min(self.tau2))
+                .sum();
+            if best.as_ref().is_none_or(|(b, _)| cost < *b) {
+                best = Some((cost, candidate));
+            }
+        }
+        best.map(|(_, m)| m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_the_line_most_samples_lie_on() {
+        // 60 samples on y = 2x + 1, 40 on y = -x + 5: the consensus of
+        // two-sample lines is the majority's.
+        let xs: Vec<f64> = (0..100).map(|i| i as f64 * 0.1).collect();
+        let ys: Vec<f64> = xs
+            .iter()
+            .enumerate()
+            .map(|(i, x)| if i % 5 < 3 { 2.0 * x + 1.0 } else { -x + 5.0 })
+            .collect();
+        let c = Consensus {
+            subset_size: 2,
+            trials: 50,
+            seed: 1,
+            tau2: 0.01,
+        };
+        let (a, b) = c
+            .best(
+                xs.len(),
+                |s| {
+                    let [i, j] = [*s.first()?, *s.get(1)?];
+                    let a = (ys[j] - ys[i]) / (xs[j] - xs[i]);
+                    Some((a, ys[i] - a * xs[i]))
+                },
+                |&mut (a, b)| xs.iter().zip(&ys).map(|(x, y)| y - a * x - b).collect(),
+            )
+            .unwrap();
+        assert!((a - 2.0).abs() < 1e-9 && (b - 1.0).abs() < 1e-9, "{a} {b}");
+    }
+}

@@ -1,0 +1,137 @@
+//! The trained calibration as `correct` applies it: a lookup table that
+//! evaluates a model of any kind in a few nanoseconds.
+//!
+//! Every heading model maps the compass heading to the correction `true -
+//! compass`. (A model that reads the magnetometer field rather than the
+//! heading will get its own evaluator beside this one.)
+//! Evaluating twelve logsig neurons costs twelve exponentials, so once
+//! trained (or loaded) the model is tabulated with its exact slope at 2048
+//! headings and `correct` runs a cubic Hermite interpolation: it differs
+//! from the model by less than 1e-6 degrees (a test checks it) and is built
+//! deterministically from the weights, so a loaded model corrects
+//! bit-identically to the saved one.
+
+use crate::angle::wrap_360;
+use crate::models::Correction;
+
+/// Nodes of the correction table round the circle.
+const TABLE_NODES: usize = 2048;
+
+/// The calibration that `correct` applies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainedModel {
+    correction: Correction,
+    /// Correction in degrees at each node `j * 360 / N`, `j = 0..=N`.
+    values: Vec<f64>,
+    /// Slope of the correction in degrees per node step, same layout.
+    slopes: Vec<f64>,
+}
+
+impl TrainedModel {
+    /// Tabulates a trained correction.
+    pub(crate) fn new(correction: Correction) -> Self {
+        let step_deg = 360.0 / TABLE_NODES as f64;
+        let (values, slopes) = (0..=TABLE_NODES)
+            .map(|j| {
+                let (y, dy) = correction.eval_deg(j as f64 * step_deg);
+                (y, dy * step_deg)
+            })
+            .unzip();
+        TrainedModel {
+            correction,
+            values,
+            slopes,
+        }
+    }
+
+    /// The trained correction.
+    pub fn correction(&self) -> &Correction {
+        &self.correction
+    }
+
+    /// The correction `true - compass` in degrees, straight from the model.
+    pub fn correction_exact_deg(&self, compass_deg: f64) -> f64 {
+        self.correction.eval_deg(wrap_360(compass_deg)).0
+    }
+
+    /// True heading in `[0, 360)` for a compass heading in degrees (finite).
+    #[inline]
+    pub fn correct(&self, compass_deg: f64) -> f64 {
+        let x = fast_wrap_360(compass_deg);
+        let t = x * (TABLE_NODES as f64 / 360.0);
+        let i = (t as usize).min(TABLE_NODES - 1);
+        let u = t - i as f64;
+        let (y0, y1) = (self.values[i], self.values[i + 1]);
+        let (m0, m1) = (self.slopes[i], self.slopes[i + 1]);
+        // Cubic Hermite basis on [0, 1].
+        let u2 = u * u;
+        let u3 = u2 * u;
+        let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
+        let h10 = u3 - 2.0 * u2 + u;
+        let h01 = -2.0 * u3 + 3.0 * u2;
+        let h11 = u3 - u2;
+        let correction = h00 * y0 + h10 * m0 + h01 * y1 + h11 * m1;
+        fast_wrap_360(x + correction)
+    }
+}
+
+/// [`wrap_360`] without the division for the usual inputs within one turn.
+#[inline]
+fn fast_wrap_360(deg: f64) -> f64 {
+    if (0.0..360.0).contains(&deg) {
+        deg + 0.0 // -0.0 becomes 0.0
+    } else if (-360.0..0.0).contains(&deg) {
+        let r = deg + 360.0;
+        if r >= 360.0 {
+            0.0
+        } else {
+            r
+        }
+    } else if (360.0..720.0).contains(&deg) {
+        deg - 360.0
+    } else {
+        wrap_360(deg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::angle::wrap_180;
+
+    #[test]
+    fn table_matches_the_network() {
+        let m = TrainedModel::new(
+            serde_json::from_value(serde_json::json!({
+                "kind": "network",
+                "offset_deg": 12.5,
+                "network": {
+                    "w_cos": [3.0, -2.5, 0.4, 1.0],
+                    "w_sin": [-1.0, 2.0, 4.0, -3.5],
+                    "b_hidden": [0.2, -0.5, 1.0, 0.0],
+                    "v": [0.6, -0.9, 0.3, 0.45],
+                    "c": -0.1
+                }
+            }))
+            .unwrap(),
+        );
+        let mut worst = 0.0f64;
+        for k in 0..100_000 {
+            let h = k as f64 * 0.0036 - 2.0;
+            let want = wrap_360(h + m.correction_exact_deg(h));
+            let got = m.correct(h);
+            assert!((0.0..360.0).contains(&got));
+            worst = worst.max(wrap_180(got - want).abs());
+        }
+        assert!(worst < 1e-6, "table differs from network by {worst} deg");
+    }
+
+    #[test]
+    fn fast_wrap_agrees_with_wrap() {
+        for x in [
+            -1e9, -720.0, -360.0, -1e-17, 0.0, 359.999, 360.0, 719.0, 720.0, 1e12,
+        ] {
+            assert_eq!(fast_wrap_360(x), wrap_360(x), "{x}");
+        }
+    }
+}
