@@ -1,6 +1,6 @@
 # magcal for C and C++ users: builds the Rust library with cargo and installs
 #
-#   lib/libmagcal.so.X.Y.Z, lib/libmagcal.so.X, lib/libmagcal.so  (SONAME libmagcal.so.X)
+#   lib/libmagcal.so.X.Y.Z, lib/libmagcal.so.0.Y (X.Y.Z = 0.Y.Z) or .so.X, lib/libmagcal.so
 #   lib/libmagcal.a
 #   include/magcal.h (and include/magcal.hpp)
 #   lib/pkgconfig/magcal.pc
@@ -159,7 +159,16 @@ message(STATUS "magcal: a static link needs ${MAGCAL_NATIVE_STATIC_LIBS_PC}")
 
 # --- build: cargo, then the versioned file names ---------------------------
 
-set(MAGCAL_SONAME "libmagcal.so.${PROJECT_VERSION_MAJOR}")
+# While the major version is 0 every minor version may change the ABI, so
+# the SONAME carries it (cargo-c's rule): libmagcal.so.0.2. From 1.0 on,
+# the major version alone: libmagcal.so.1. build.rs applies the same rule.
+if(PROJECT_VERSION_MAJOR EQUAL 0)
+  set(MAGCAL_SONAME "libmagcal.so.0.${PROJECT_VERSION_MINOR}")
+  set(_magcal_compatibility SameMinorVersion)
+else()
+  set(MAGCAL_SONAME "libmagcal.so.${PROJECT_VERSION_MAJOR}")
+  set(_magcal_compatibility SameMajorVersion)
+endif()
 set(MAGCAL_SHARED_FILE "libmagcal.so.${PROJECT_VERSION}")
 set(_magcal_cargo_out "${MAGCAL_CARGO_TARGET_DIR}/${_magcal_profile_dir}")
 # The libraries under the names they are installed with, for the build tree.
@@ -249,10 +258,11 @@ if(MAGCAL_INSTALL)
     "${CMAKE_CURRENT_BINARY_DIR}/magcalConfig.cmake"
     INSTALL_DESTINATION "${_magcal_cmake_dir}"
     PATH_VARS CMAKE_INSTALL_LIBDIR CMAKE_INSTALL_INCLUDEDIR)
-  # 0.1 accepts 0.1.x and later 0.y; 1.0 refuses 0.x (the SONAME's rule).
+  # The SONAME's rule: 0.2 accepts 0.2.x only (0.x minor versions may break
+  # the ABI); from 1.0, the same major version.
   write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/magcalConfigVersion.cmake"
     VERSION "${PROJECT_VERSION}"
-    COMPATIBILITY SameMajorVersion)
+    COMPATIBILITY ${_magcal_compatibility})
   install(FILES
     "${CMAKE_CURRENT_BINARY_DIR}/magcalConfig.cmake"
     "${CMAKE_CURRENT_BINARY_DIR}/magcalConfigVersion.cmake"

@@ -2,8 +2,8 @@
 //!
 //! Cargo sets no SONAME on a cdylib (rust-lang/cargo#5045), so a program
 //! linked against `libmagcal.so` would record the bare file name and a
-//! packaged `libmagcal.so.0 -> libmagcal.so.0.1.0` could not be found by it.
-//! With `-soname libmagcal.so.<major>` every build, plain cargo or the CMake
+//! packaged `libmagcal.so.0.2 -> libmagcal.so.0.2.0` could not be found by it.
+//! With `-soname libmagcal.so.0.<minor>` (from 1.0: `.so.<major>`) every build, plain cargo or the CMake
 //! build, produces a library that programs record as `libmagcal.so.<major>`.
 //!
 //! A program linked against the library in cargo's own output directory
@@ -25,7 +25,14 @@ fn main() {
         return;
     }
     let major = env::var("CARGO_PKG_VERSION_MAJOR").expect("cargo sets CARGO_PKG_VERSION_MAJOR");
-    let soname = format!("lib{LIB_NAME}.so.{major}");
+    let minor = env::var("CARGO_PKG_VERSION_MINOR").expect("cargo sets CARGO_PKG_VERSION_MINOR");
+    // While the major version is 0 every minor version may change the ABI,
+    // so the SONAME carries it (cargo-c's rule); from 1.0 the major alone.
+    let soname = if major == "0" {
+        format!("lib{LIB_NAME}.so.0.{minor}")
+    } else {
+        format!("lib{LIB_NAME}.so.{major}")
+    };
     println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,{soname}");
 
     for dir in output_dirs() {

@@ -13,6 +13,11 @@
  *  - NULL handles give MAGCAL_STATUS_NULL_POINTER; magcal_free(NULL) is a no-op.
  *  - Headings are degrees, clockwise from north; results are in [0, 360).
  *  - Panics never cross the boundary: they become MAGCAL_STATUS_PANIC.
+ *  - MagcalConfig and MagcalReport can grow: each starts with struct_size and
+ *    ends with reserved space. Start a config from magcal_config_default()
+ *    and a report from MAGCAL_REPORT_INIT; a field this library does not know
+ *    (set by a program built against a newer header) is refused with
+ *    MAGCAL_STATUS_INVALID_ARGUMENT, never ignored.
  */
 
 #ifndef MAGCAL_H
@@ -24,8 +29,15 @@
 #include <stdint.h>
 /* The library version this header belongs to (tests check it against Cargo.toml). */
 #define MAGCAL_VERSION_MAJOR 0
-#define MAGCAL_VERSION_MINOR 1
+#define MAGCAL_VERSION_MINOR 2
 #define MAGCAL_VERSION_PATCH 0
+
+/* Initialises a MagcalReport for magcal_train or magcal_get_report:
+ * `MagcalReport report = MAGCAL_REPORT_INIT;` sets struct_size to this
+ * header's sizeof(MagcalReport) and zeroes the rest. Every field is listed,
+ * so that it compiles warning-free under -Wextra in C89 to C++17 (the C
+ * tests compile it so and fail when it drifts from the struct). */
+#define MAGCAL_REPORT_INIT { sizeof(MagcalReport), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, { 0 } }
 
 
 /**
@@ -59,10 +71,15 @@
 typedef struct MagcalCalibrator MagcalCalibrator;
 
 /**
- * Calibrator settings. Always start from `magcal_config_default()` and
- * change the fields you need.
+ * Calibrator settings. Always start from `magcal_config_default()`, which
+ * sets `struct_size` and zeroes `reserved`, and change the fields you need.
  */
 typedef struct MagcalConfig {
+  /**
+   * `sizeof(MagcalConfig)` as the caller's header defines it (set by
+   * `magcal_config_default()`).
+   */
+  size_t struct_size;
   /**
    * Hidden logsig neurons, 1..=64 (default 12, as in the paper).
    */
@@ -106,6 +123,10 @@ typedef struct MagcalConfig {
    * Order of the harmonic model, 1..=32 (default 4).
    */
   uint32_t harmonic_order;
+  /**
+   * Space for fields of later versions: must be zero.
+   */
+  uint64_t reserved[16];
 } MagcalConfig;
 
 /**
@@ -114,9 +135,15 @@ typedef struct MagcalConfig {
 typedef int32_t MagcalStatus;
 
 /**
- * Summary of a successful training.
+ * Summary of a successful training. Set `struct_size` before a call fills
+ * it: `MagcalReport report = MAGCAL_REPORT_INIT;`.
  */
 typedef struct MagcalReport {
+  /**
+   * In: `sizeof(MagcalReport)` as the caller's header defines it. Out:
+   * the bytes this library filled (less, for an older library).
+   */
+  size_t struct_size;
   /**
    * Samples in the window that training saw.
    */
@@ -163,6 +190,10 @@ typedef struct MagcalReport {
    * successful training: data that training never saw.
    */
   uint32_t samples_dropped;
+  /**
+   * Space for fields of later versions; this version writes zeros.
+   */
+  uint64_t reserved[32];
 } MagcalReport;
 
 /**
@@ -221,7 +252,7 @@ extern "C" {
 
 /**
  * The default configuration: 12 hidden neurons, the default seed, a window
- * of 10000 samples, robust loss.
+ * of 10000 samples, robust loss; `struct_size` set and `reserved` zero.
  */
 struct MagcalConfig magcal_config_default(void);
 
@@ -231,11 +262,14 @@ struct MagcalConfig magcal_config_default(void);
  * `config` may be NULL for the defaults. On success `*out` receives a
  * handle to release with `magcal_free`; on failure `*out` is untouched.
  *
- * Errors: `NULL_POINTER` (out), `INVALID_ARGUMENT` (a config field out of range).
+ * Errors: `NULL_POINTER` (out), `INVALID_ARGUMENT` (a config field out of
+ * range, a `struct_size` that is not a `MagcalConfig`'s, or a field this
+ * library version does not know).
  *
  * # Safety
- * `config` must be NULL or point to a `MagcalConfig`; `out` must be NULL or
- * point to writable storage for a pointer.
+ * `config` must be NULL or point to a `MagcalConfig` of `struct_size`
+ * readable bytes; `out` must be NULL or point to writable storage for a
+ * pointer.
  */
 MagcalStatus magcal_new(const struct MagcalConfig *config,
                         struct MagcalCalibrator **out);
@@ -324,23 +358,28 @@ MagcalStatus magcal_clear_samples(struct MagcalCalibrator *cal);
  * the old one and `*report` (if not NULL) is filled; on failure the old
  * model, if any, stays in use and `*report` is untouched. The error message
  * says what is missing (samples needed, the largest gap, empty bins).
+ * Set `report->struct_size` first (`MagcalReport r = MAGCAL_REPORT_INIT;`).
  *
- * Errors: `NULL_POINTER`, `INSUFFICIENT_DATA`, `TRAINING_FAILED`.
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (a `struct_size` that is not
+ * a `MagcalReport`'s), `INSUFFICIENT_DATA`, `TRAINING_FAILED`.
  *
  * # Safety
  * `cal` must be NULL or a live handle used by no other thread during the
- * call; `report` must be NULL or point to a writable `MagcalReport`.
+ * call; `report` must be NULL or point to a writable `MagcalReport` of
+ * `struct_size` bytes.
  */
 MagcalStatus magcal_train(struct MagcalCalibrator *cal,
                           struct MagcalReport *report);
 
 /**
  * The report of the model in use (after `magcal_train` or `magcal_load`).
+ * Set `report->struct_size` first (`MAGCAL_REPORT_INIT`).
  *
- * Errors: `NULL_POINTER`, `NOT_TRAINED`.
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (`struct_size`), `NOT_TRAINED`.
  *
  * # Safety
- * `cal` must be NULL or a live handle; `report` NULL or writable.
+ * `cal` must be NULL or a live handle; `report` NULL or a writable
+ * `MagcalReport` of `struct_size` bytes.
  */
 MagcalStatus magcal_get_report(const struct MagcalCalibrator *cal,
                                struct MagcalReport *report);

@@ -213,14 +213,14 @@ public:
     /// Trains on the window; the new model replaces the old one. On failure
     /// the old model stays in use. Throws Error (INSUFFICIENT_DATA, TRAINING_FAILED).
     MagcalReport train() {
-        MagcalReport report{};
+        MagcalReport report = MAGCAL_REPORT_INIT;
         detail::check(magcal_train(handle_, &report));
         return report;
     }
 
     /// The report of the model in use. Throws Error (NOT_TRAINED).
     MagcalReport report() const {
-        MagcalReport report{};
+        MagcalReport report = MAGCAL_REPORT_INIT;
         detail::check(magcal_get_report(handle_, &report));
         return report;
     }

@@ -25,7 +25,8 @@
 //! simulation protocol, for tests, examples and benchmarks, is [`sim`]: it
 //! is not part of calibrating and may change between minor versions.
 #![deny(missing_docs)]
-#![allow(unsafe_op_in_unsafe_fn)]
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
 // Numerical loops index several arrays by the same sample or weight index,
 // as the equations do; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]

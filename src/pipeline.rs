@@ -37,9 +37,10 @@ use crate::trained::TrainedModel;
 
 /// Order of the robust harmonic pre-fit. It is stiff on purpose: a 6th
 /// order follows disturbed stretches where they outnumber the clean samples
-/// locally (over 100 draws of the paper's protocol at 40 % disturbed data,
-/// 4 against 6 roughly halves the network's worst error, for a loss of
-/// 0.002 degrees at 6.25 %).
+/// locally, and on the paper's protocol at 40 % disturbed data the
+/// network's worst draws then end several times worse, while at 6.25 % the
+/// stiffer start costs nothing measurable (`examples/paper_tables` prints
+/// both levels).
 const PREFIT_ORDER: usize = 4;
 
 /// What a successful training leaves.

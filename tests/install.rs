@@ -41,6 +41,7 @@ use common::show;
 
 const VERSION: &str = env!("CARGO_PKG_VERSION");
 const MAJOR: &str = env!("CARGO_PKG_VERSION_MAJOR");
+const MINOR: &str = env!("CARGO_PKG_VERSION_MINOR");
 
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -72,8 +73,14 @@ fn remove_old_runs() {
     }
 }
 
+/// The SONAME rule (build.rs, CMakeLists.txt): `.so.0.<minor>` while the
+/// major version is 0, `.so.<major>` from 1.0.
 fn soname() -> String {
-    format!("libmagcal.so.{MAJOR}")
+    if MAJOR == "0" {
+        format!("libmagcal.so.0.{MINOR}")
+    } else {
+        format!("libmagcal.so.{MAJOR}")
+    }
 }
 
 fn shared_file() -> String {
@@ -589,36 +596,44 @@ fn cmake_find_package_consumer() {
     cmake_consumer(&installed.prefix, &work().join("cmake-consumer"));
 }
 
-/// magcalConfigVersion.cmake: `find_package(magcal 0.1)` is satisfied by
-/// 0.1.x (the consumer test), `find_package(magcal 1.0)` is not.
+/// magcalConfigVersion.cmake follows the SONAME: `find_package(magcal
+/// 0.<minor>)` is satisfied (the consumer test); an older 0.x minor version,
+/// whose ABI differs, is not, and neither is 1.0.
 #[test]
 fn cmake_version_requirement() {
     let installed = installed();
-    let build = fresh_dir(&work().join("cmake-consumer-1.0"));
-    let out = output_of(
-        command(cmake())
-            .arg("-S")
-            .arg(root().join("tests/cmake_consumer"))
-            .arg("-B")
-            .arg(&build)
-            .arg(format!(
-                "-DCMAKE_PREFIX_PATH={}",
-                installed.prefix.display()
-            ))
-            .arg("-DMAGCAL_REQUIRED_VERSION=1.0"),
+    let older = format!(
+        "{MAJOR}.{}",
+        MINOR.parse::<u32>().unwrap_or(1).saturating_sub(1)
     );
-    let text = show(&out);
-    assert!(
-        !out.status.success(),
-        "find_package(magcal 1.0) accepted {VERSION}\n{text}"
-    );
-    // CMake wraps its message: compare with the whitespace collapsed.
-    let words = text.split_whitespace().collect::<Vec<_>>().join(" ");
-    assert!(
-        words.contains("compatible with requested version \"1.0\"")
-            && words.contains(&format!("magcalConfig.cmake, version: {VERSION}")),
-        "configure failed, but not on the version\n{text}"
-    );
+    for requested in [older.as_str(), "1.0"] {
+        let build = fresh_dir(&work().join(format!("cmake-consumer-{requested}")));
+        let out = output_of(
+            command(cmake())
+                .arg("-S")
+                .arg(root().join("tests/cmake_consumer"))
+                .arg("-B")
+                .arg(&build)
+                .arg(format!(
+                    "-DCMAKE_PREFIX_PATH={}",
+                    installed.prefix.display()
+                ))
+                .arg(format!("-DMAGCAL_REQUIRED_VERSION={requested}")),
+        );
+        let text = show(&out);
+        assert!(
+            !out.status.success(),
+            "find_package(magcal {requested}) accepted {VERSION}\n{text}"
+        );
+        // CMake wraps its message: compare with the whitespace collapsed.
+        let words = text.split_whitespace().collect::<Vec<_>>().join(" ");
+        assert!(
+            words.contains(&format!(
+                "compatible with requested version \"{requested}\""
+            )) && words.contains(&format!("magcalConfig.cmake, version: {VERSION}")),
+            "configure failed, but not on the version\n{text}"
+        );
+    }
 }
 
 #[test]

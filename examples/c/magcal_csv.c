@@ -416,7 +416,7 @@ static int cmd_train(int argc, char **argv) {
     int max_given = 0;
     MagcalConfig config = magcal_config_default();
     MagcalCalibrator *cal = NULL;
-    MagcalReport report;
+    MagcalReport report = MAGCAL_REPORT_INIT;
     MagcalStatus status;
     Table t = {0};
     size_t r;

@@ -59,7 +59,7 @@ int main(int argc, char **argv) {
     MagcalConfig config = magcal_config_default();
     MagcalCalibrator *cal = NULL;
     MagcalCalibrator *loaded = NULL;
-    MagcalReport report;
+    MagcalReport report = MAGCAL_REPORT_INIT;
     double headings[4] = {0.0, 90.0, 180.0, 270.0};
     int i, rc = 1;
 

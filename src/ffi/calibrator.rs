@@ -3,9 +3,9 @@
 use std::ffi::{c_char, CStr};
 use std::path::Path;
 
-use super::guard::{as_mut, as_ref, guard, Failure};
+use super::guard::{as_mut, as_ref, as_slice, as_slice_mut, guard, Failure};
 use super::status::MagcalStatus;
-use super::types::{MagcalConfig, MagcalReport};
+use super::types::{read_config, MagcalConfig, MagcalReport, ReportOut};
 use crate::calibrator::Calibrator;
 use crate::config::Config;
 use crate::coverage::BIN_COUNT;
@@ -31,14 +31,16 @@ unsafe fn utf8_path<'a>(path: *const c_char) -> Result<&'a Path, Failure> {
     if path.is_null() {
         return Err(Failure::Null("path"));
     }
-    CStr::from_ptr(path)
+    // SAFETY: not NULL, and the caller guarantees a NUL-terminated string
+    // that outlives the call.
+    unsafe { CStr::from_ptr(path) }
         .to_str()
         .map(Path::new)
         .map_err(|_| Error::InvalidArgument("path is not valid UTF-8".into()).into())
 }
 
 /// The default configuration: 12 hidden neurons, the default seed, a window
-/// of 10000 samples, robust loss.
+/// of 10000 samples, robust loss; `struct_size` set and `reserved` zero.
 #[no_mangle]
 pub extern "C" fn magcal_config_default() -> MagcalConfig {
     MagcalConfig::from(&Config::default())
@@ -49,21 +51,27 @@ pub extern "C" fn magcal_config_default() -> MagcalConfig {
 /// `config` may be NULL for the defaults. On success `*out` receives a
 /// handle to release with `magcal_free`; on failure `*out` is untouched.
 ///
-/// Errors: `NULL_POINTER` (out), `INVALID_ARGUMENT` (a config field out of range).
+/// Errors: `NULL_POINTER` (out), `INVALID_ARGUMENT` (a config field out of
+/// range, a `struct_size` that is not a `MagcalConfig`'s, or a field this
+/// library version does not know).
 ///
 /// # Safety
-/// `config` must be NULL or point to a `MagcalConfig`; `out` must be NULL or
-/// point to writable storage for a pointer.
+/// `config` must be NULL or point to a `MagcalConfig` of `struct_size`
+/// readable bytes; `out` must be NULL or point to writable storage for a
+/// pointer.
 #[no_mangle]
 pub unsafe extern "C" fn magcal_new(
     config: *const MagcalConfig,
     out: *mut *mut MagcalCalibrator,
 ) -> MagcalStatus {
     guard(|| {
-        let out = as_mut(out, "out")?;
-        let config = match config.as_ref() {
-            None => Config::default(),
-            Some(c) => Config::try_from(c)?,
+        // SAFETY: the caller guarantees `out` is NULL or writable.
+        let out = unsafe { as_mut(out, "out") }?;
+        let config = if config.is_null() {
+            Config::default()
+        } else {
+            // SAFETY: not NULL; the caller guarantees `struct_size` bytes.
+            unsafe { read_config(config) }?
         };
         *out = boxed(Calibrator::new(config)?);
         Ok(())
@@ -78,8 +86,9 @@ pub unsafe extern "C" fn magcal_new(
 #[no_mangle]
 pub unsafe extern "C" fn magcal_free(cal: *mut MagcalCalibrator) {
     if !cal.is_null() {
-        // Dropping plain Rust data cannot panic.
-        drop(Box::from_raw(cal));
+        // SAFETY: the caller guarantees a handle from `boxed` (Box::into_raw)
+        // not freed before. Dropping plain Rust data cannot panic.
+        drop(unsafe { Box::from_raw(cal) });
     }
 }
 
@@ -99,7 +108,8 @@ pub unsafe extern "C" fn magcal_add_sample(
     reference_heading_deg: f64,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_mut(cal, "cal")?;
+        // SAFETY: the caller guarantees a live handle used by no other thread.
+        let cal = unsafe { as_mut(cal, "cal") }?;
         cal.inner
             .add_sample(compass_heading_deg, reference_heading_deg)?;
         Ok(())
@@ -124,18 +134,12 @@ pub unsafe extern "C" fn magcal_add_samples(
     n: usize,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_mut(cal, "cal")?;
-        if n == 0 {
-            return Ok(());
-        }
-        if compass_deg.is_null() {
-            return Err(Failure::Null("compass_deg"));
-        }
-        if reference_deg.is_null() {
-            return Err(Failure::Null("reference_deg"));
-        }
-        let compass = std::slice::from_raw_parts(compass_deg, n);
-        let reference = std::slice::from_raw_parts(reference_deg, n);
+        // SAFETY: the caller guarantees a live handle used by no other thread.
+        let cal = unsafe { as_mut(cal, "cal") }?;
+        // SAFETY: the caller guarantees NULL or `n` readable doubles each.
+        let compass = unsafe { as_slice(compass_deg, n, "compass_deg") }?;
+        // SAFETY: as above.
+        let reference = unsafe { as_slice(reference_deg, n, "reference_deg") }?;
         cal.inner.add_samples(compass, reference)?;
         Ok(())
     })
@@ -162,7 +166,8 @@ pub unsafe extern "C" fn magcal_add_mag_sample(
     reference_heading_deg: f64,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_mut(cal, "cal")?;
+        // SAFETY: the caller guarantees a live handle used by no other thread.
+        let cal = unsafe { as_mut(cal, "cal") }?;
         cal.inner
             .add_mag_sample([mx, my, mz], roll_deg, pitch_deg, reference_heading_deg)?;
         Ok(())
@@ -175,7 +180,8 @@ pub unsafe extern "C" fn magcal_add_mag_sample(
 /// `cal` must be NULL or a live handle.
 #[no_mangle]
 pub unsafe extern "C" fn magcal_sample_count(cal: *const MagcalCalibrator) -> usize {
-    cal.as_ref().map_or(0, |c| c.inner.sample_count())
+    // SAFETY: the caller guarantees NULL or a live handle.
+    unsafe { cal.as_ref() }.map_or(0, |c| c.inner.sample_count())
 }
 
 /// Drops every sample. A trained model stays in use.
@@ -187,7 +193,8 @@ pub unsafe extern "C" fn magcal_sample_count(cal: *const MagcalCalibrator) -> us
 #[no_mangle]
 pub unsafe extern "C" fn magcal_clear_samples(cal: *mut MagcalCalibrator) -> MagcalStatus {
     guard(|| {
-        as_mut(cal, "cal")?.inner.clear_samples();
+        // SAFETY: the caller guarantees a live handle used by no other thread.
+        unsafe { as_mut(cal, "cal") }?.inner.clear_samples();
         Ok(())
     })
 }
@@ -196,42 +203,63 @@ pub unsafe extern "C" fn magcal_clear_samples(cal: *mut MagcalCalibrator) -> Mag
 /// the old one and `*report` (if not NULL) is filled; on failure the old
 /// model, if any, stays in use and `*report` is untouched. The error message
 /// says what is missing (samples needed, the largest gap, empty bins).
+/// Set `report->struct_size` first (`MagcalReport r = MAGCAL_REPORT_INIT;`).
 ///
-/// Errors: `NULL_POINTER`, `INSUFFICIENT_DATA`, `TRAINING_FAILED`.
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (a `struct_size` that is not
+/// a `MagcalReport`'s), `INSUFFICIENT_DATA`, `TRAINING_FAILED`.
 ///
 /// # Safety
 /// `cal` must be NULL or a live handle used by no other thread during the
-/// call; `report` must be NULL or point to a writable `MagcalReport`.
+/// call; `report` must be NULL or point to a writable `MagcalReport` of
+/// `struct_size` bytes.
 #[no_mangle]
 pub unsafe extern "C" fn magcal_train(
     cal: *mut MagcalCalibrator,
     report: *mut MagcalReport,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_mut(cal, "cal")?;
+        // SAFETY: the caller guarantees a live handle used by no other thread.
+        let cal = unsafe { as_mut(cal, "cal") }?;
+        // The report's struct_size is checked before training, so a bad one
+        // never leaves a new model behind an error.
+        let out = if report.is_null() {
+            None
+        } else {
+            // SAFETY: not NULL; the caller guarantees a writable report of
+            // its struct_size.
+            Some(unsafe { ReportOut::new(report) }?)
+        };
         let r = cal.inner.train()?;
-        if let Some(out) = report.as_mut() {
-            *out = MagcalReport::from(&r);
+        if let Some(out) = out {
+            out.write(&r);
         }
         Ok(())
     })
 }
 
 /// The report of the model in use (after `magcal_train` or `magcal_load`).
+/// Set `report->struct_size` first (`MAGCAL_REPORT_INIT`).
 ///
-/// Errors: `NULL_POINTER`, `NOT_TRAINED`.
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (`struct_size`), `NOT_TRAINED`.
 ///
 /// # Safety
-/// `cal` must be NULL or a live handle; `report` NULL or writable.
+/// `cal` must be NULL or a live handle; `report` NULL or a writable
+/// `MagcalReport` of `struct_size` bytes.
 #[no_mangle]
 pub unsafe extern "C" fn magcal_get_report(
     cal: *const MagcalCalibrator,
     report: *mut MagcalReport,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_ref(cal, "cal")?;
-        let out = as_mut(report, "report")?;
-        *out = MagcalReport::from(cal.inner.report().ok_or(Error::NotTrained)?);
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        if report.is_null() {
+            return Err(Failure::Null("report"));
+        }
+        // SAFETY: not NULL; the caller guarantees a writable report of its
+        // struct_size.
+        let out = unsafe { ReportOut::new(report) }?;
+        out.write(cal.inner.report().ok_or(Error::NotTrained)?);
         Ok(())
     })
 }
@@ -250,8 +278,10 @@ pub unsafe extern "C" fn magcal_correct(
     true_heading_deg: *mut f64,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_ref(cal, "cal")?;
-        let out = as_mut(true_heading_deg, "true_heading_deg")?;
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        // SAFETY: the caller guarantees NULL or a writable double.
+        let out = unsafe { as_mut(true_heading_deg, "true_heading_deg") }?;
         *out = cal.inner.correct(compass_heading_deg)?;
         Ok(())
     })
@@ -274,31 +304,36 @@ pub unsafe extern "C" fn magcal_correct_batch(
     n: usize,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_ref(cal, "cal")?;
-        if n == 0 {
-            cal.inner.correct_batch(&[], &mut [])?;
-            return Ok(());
-        }
-        if compass_deg.is_null() {
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        if n > 0 && compass_deg.is_null() {
             return Err(Failure::Null("compass_deg"));
         }
-        if true_deg.is_null() {
+        if n > 0 && true_deg.is_null() {
             return Err(Failure::Null("true_deg"));
         }
         let input_start = compass_deg as usize;
         let output_start = true_deg as usize;
-        let bytes = n * std::mem::size_of::<f64>();
-        let overlap = input_start < output_start + bytes && output_start < input_start + bytes;
-        if overlap {
-            // Rust slices may not alias: copy the input first.
-            let input = std::slice::from_raw_parts(compass_deg, n).to_vec();
-            let output = std::slice::from_raw_parts_mut(true_deg, n);
-            cal.inner.correct_batch(&input, output)?;
+        let bytes = n.saturating_mul(std::mem::size_of::<f64>());
+        let overlap = n > 0
+            && input_start < output_start.saturating_add(bytes)
+            && output_start < input_start.saturating_add(bytes);
+        // Rust slices may not alias: overlapping arrays (in place) copy the
+        // input first, before the output slice exists.
+        let copied;
+        let input = if overlap {
+            // SAFETY: the caller guarantees `n` readable doubles; the slice
+            // is dropped (copied) before the output slice is made.
+            copied = unsafe { as_slice(compass_deg, n, "compass_deg") }?.to_vec();
+            &copied[..]
         } else {
-            let input = std::slice::from_raw_parts(compass_deg, n);
-            let output = std::slice::from_raw_parts_mut(true_deg, n);
-            cal.inner.correct_batch(input, output)?;
-        }
+            // SAFETY: `n` readable doubles, disjoint from the output.
+            unsafe { as_slice(compass_deg, n, "compass_deg") }?
+        };
+        // SAFETY: the caller guarantees `n` writable doubles; no live slice
+        // aliases them (the input was copied where it overlaps).
+        let output = unsafe { as_slice_mut(true_deg, n, "true_deg") }?;
+        cal.inner.correct_batch(input, output)?;
         Ok(())
     })
 }
@@ -318,8 +353,10 @@ pub unsafe extern "C" fn magcal_save(
     path: *const c_char,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_ref(cal, "cal")?;
-        let path = utf8_path(path)?;
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        // SAFETY: the caller guarantees NULL or a NUL-terminated string.
+        let path = unsafe { utf8_path(path) }?;
         cal.inner.save(path)?;
         Ok(())
     })
@@ -338,8 +375,10 @@ pub unsafe extern "C" fn magcal_load(
     out: *mut *mut MagcalCalibrator,
 ) -> MagcalStatus {
     guard(|| {
-        let out = as_mut(out, "out")?;
-        let path = utf8_path(path)?;
+        // SAFETY: the caller guarantees NULL or writable storage.
+        let out = unsafe { as_mut(out, "out") }?;
+        // SAFETY: the caller guarantees NULL or a NUL-terminated string.
+        let path = unsafe { utf8_path(path) }?;
         *out = boxed(Calibrator::load(path)?);
         Ok(())
     })
@@ -366,8 +405,10 @@ pub unsafe extern "C" fn magcal_save_to_buffer(
     written: *mut usize,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_ref(cal, "cal")?;
-        let written = as_mut(written, "written")?;
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        // SAFETY: the caller guarantees NULL or a writable size_t.
+        let written = unsafe { as_mut(written, "written") }?;
         let bytes = cal.inner.to_bytes()?;
         *written = bytes.len();
         if buf.is_null() {
@@ -379,7 +420,9 @@ pub unsafe extern "C" fn magcal_save_to_buffer(
                 bytes.len()
             )));
         }
-        std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf.cast::<u8>(), bytes.len());
+        // SAFETY: `buf` is not NULL and has `capacity >= bytes.len()`
+        // writable bytes (the caller's promise); `bytes` is our own vector.
+        unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), buf.cast::<u8>(), bytes.len()) };
         Ok(())
     })
 }
@@ -397,11 +440,13 @@ pub unsafe extern "C" fn magcal_load_from_buffer(
     out: *mut *mut MagcalCalibrator,
 ) -> MagcalStatus {
     guard(|| {
-        let out = as_mut(out, "out")?;
+        // SAFETY: the caller guarantees NULL or writable storage.
+        let out = unsafe { as_mut(out, "out") }?;
         if buf.is_null() {
             return Err(Failure::Null("buf"));
         }
-        let bytes = std::slice::from_raw_parts(buf.cast::<u8>(), len);
+        // SAFETY: not NULL, and the caller guarantees `len` readable bytes.
+        let bytes = unsafe { std::slice::from_raw_parts(buf.cast::<u8>(), len) };
         *out = boxed(Calibrator::from_bytes(bytes)?);
         Ok(())
     })
@@ -423,7 +468,8 @@ pub unsafe extern "C" fn magcal_coverage(
     len: usize,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_ref(cal, "cal")?;
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
         if counts.is_null() {
             return Err(Failure::Null("counts"));
         }
@@ -433,7 +479,9 @@ pub unsafe extern "C" fn magcal_coverage(
             )));
         }
         let bins = cal.inner.coverage();
-        std::slice::from_raw_parts_mut(counts, BIN_COUNT).copy_from_slice(&bins);
+        // SAFETY: not NULL, and `len >= BIN_COUNT` writable `uint32_t` (the
+        // caller's promise for `len`).
+        unsafe { std::slice::from_raw_parts_mut(counts, BIN_COUNT) }.copy_from_slice(&bins);
         Ok(())
     })
 }
@@ -460,8 +508,10 @@ pub unsafe extern "C" fn magcal_rejected(
     written: *mut usize,
 ) -> MagcalStatus {
     guard(|| {
-        let cal = as_ref(cal, "cal")?;
-        let written = as_mut(written, "written")?;
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        // SAFETY: the caller guarantees NULL or a writable size_t.
+        let written = unsafe { as_mut(written, "written") }?;
         let n = cal.inner.sample_count();
         *written = n;
         if flags.is_null() {
@@ -472,7 +522,8 @@ pub unsafe extern "C" fn magcal_rejected(
                 "the window holds {n} samples, the buffer has room for {len}"
             )));
         }
-        let out = std::slice::from_raw_parts_mut(flags, n);
+        // SAFETY: not NULL, and `len >= n` writable bytes.
+        let out = unsafe { std::slice::from_raw_parts_mut(flags, n) };
         for (flag, sample) in out.iter_mut().zip(cal.inner.samples()) {
             *flag = u8::from(sample.rejected);
         }
@@ -499,7 +550,8 @@ pub unsafe extern "C" fn magcal_compass_heading(
     heading_deg: *mut f64,
 ) -> MagcalStatus {
     guard(|| {
-        let out = as_mut(heading_deg, "heading_deg")?;
+        // SAFETY: the caller guarantees NULL or a writable double.
+        let out = unsafe { as_mut(heading_deg, "heading_deg") }?;
         *out = crate::heading::compass_heading([mx, my, mz], roll_deg, pitch_deg)?;
         Ok(())
     })

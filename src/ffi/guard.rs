@@ -52,7 +52,9 @@ pub(crate) fn guard(body: impl FnOnce() -> Result<(), Failure>) -> MagcalStatus 
 /// # Safety
 /// `ptr` must be NULL or point to a live, properly aligned `T`.
 pub(crate) unsafe fn as_ref<'a, T>(ptr: *const T, name: &'static str) -> Result<&'a T, Failure> {
-    ptr.as_ref().ok_or(Failure::Null(name))
+    // SAFETY: NULL is handled by `as_ref`; otherwise the caller guarantees a
+    // live, aligned `T`.
+    unsafe { ptr.as_ref() }.ok_or(Failure::Null(name))
 }
 
 /// An exclusive reference from a C pointer, or `Failure::Null`.
@@ -61,5 +63,48 @@ pub(crate) unsafe fn as_ref<'a, T>(ptr: *const T, name: &'static str) -> Result<
 /// `ptr` must be NULL or point to a live, properly aligned `T` that nothing
 /// else uses during the call.
 pub(crate) unsafe fn as_mut<'a, T>(ptr: *mut T, name: &'static str) -> Result<&'a mut T, Failure> {
-    ptr.as_mut().ok_or(Failure::Null(name))
+    // SAFETY: NULL is handled by `as_mut`; otherwise the caller guarantees a
+    // live, aligned `T` that nothing else uses during the call.
+    unsafe { ptr.as_mut() }.ok_or(Failure::Null(name))
+}
+
+/// A slice from a C array, or `Failure::Null` (an empty array may be NULL).
+///
+/// # Safety
+/// `ptr` must be NULL or point to `len` readable, initialised `T`.
+pub(crate) unsafe fn as_slice<'a, T>(
+    ptr: *const T,
+    len: usize,
+    name: &'static str,
+) -> Result<&'a [T], Failure> {
+    if len == 0 {
+        return Ok(&[]);
+    }
+    if ptr.is_null() {
+        return Err(Failure::Null(name));
+    }
+    // SAFETY: not NULL, and the caller guarantees `len` readable `T`.
+    Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
+}
+
+/// A mutable slice from a C array, or `Failure::Null` (an empty array may
+/// be NULL).
+///
+/// # Safety
+/// `ptr` must be NULL or point to `len` writable `T` that nothing else
+/// uses during the call.
+pub(crate) unsafe fn as_slice_mut<'a, T>(
+    ptr: *mut T,
+    len: usize,
+    name: &'static str,
+) -> Result<&'a mut [T], Failure> {
+    if len == 0 {
+        return Ok(&mut []);
+    }
+    if ptr.is_null() {
+        return Err(Failure::Null(name));
+    }
+    // SAFETY: not NULL, and the caller guarantees `len` writable `T` that
+    // nothing else uses.
+    Ok(unsafe { std::slice::from_raw_parts_mut(ptr, len) })
 }

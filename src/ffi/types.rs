@@ -1,14 +1,37 @@
-//! The C views of [`Config`] and [`TrainReport`], and their conversions.
+//! The C views of [`Config`] and [`TrainReport`], their conversions, and
+//! the rule that lets both structs grow.
+//!
+//! Both start with `size_t struct_size` and end with reserved space:
+//! - New fields take reserved space first, so `sizeof` stays the same and
+//!   `magcal_config_default()`, which returns the struct by value, stays
+//!   safe across library versions. A new field's zero means "the default",
+//!   so an older program, whose reserved space is zero, gets the defaults.
+//! - A program that sets a field this library does not know (non-zero
+//!   reserved space, or bytes past this library's struct) gets
+//!   `MAGCAL_STATUS_INVALID_ARGUMENT` saying so, never a silently ignored
+//!   setting.
+//! - Once reserved space runs out the struct grows; `struct_size` then
+//!   tells the library how much of it the caller has. A smaller (older)
+//!   struct is read as far as it goes, the rest taken as defaults.
+//! - The library writes a report only as far as the caller's
+//!   `struct_size`, zeroes any part of it this library does not know, and
+//!   sets `struct_size` to the bytes it filled.
 
+use std::mem::{offset_of, size_of};
+
+use super::guard::Failure;
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
 use crate::report::TrainReport;
 
-/// Calibrator settings. Always start from `magcal_config_default()` and
-/// change the fields you need.
+/// Calibrator settings. Always start from `magcal_config_default()`, which
+/// sets `struct_size` and zeroes `reserved`, and change the fields you need.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MagcalConfig {
+    /// `sizeof(MagcalConfig)` as the caller's header defines it (set by
+    /// `magcal_config_default()`).
+    pub struct_size: usize,
     /// Hidden logsig neurons, 1..=64 (default 12, as in the paper).
     pub hidden_neurons: u32,
     /// Seed of the training restarts: same samples and seed, same model.
@@ -32,6 +55,8 @@ pub struct MagcalConfig {
     pub model: u32,
     /// Order of the harmonic model, 1..=32 (default 4).
     pub harmonic_order: u32,
+    /// Space for fields of later versions: must be zero.
+    pub reserved: [u64; 16],
 }
 
 /// The default model: a robust, regularised logsig network on (cos h, sin h).
@@ -45,17 +70,25 @@ pub const MAGCAL_MODEL_HARMONIC: u32 = 1;
 /// 0/360 included. For comparison, not for use.
 pub const MAGCAL_MODEL_PAPER_NETWORK: u32 = 2;
 
-fn model_code(m: ModelKind) -> u32 {
-    match m {
-        ModelKind::Network => MAGCAL_MODEL_NETWORK,
-        ModelKind::Harmonic => MAGCAL_MODEL_HARMONIC,
-        ModelKind::PaperNetwork => MAGCAL_MODEL_PAPER_NETWORK,
-    }
-}
+/// The C code of each model kind.
+const MODEL_CODES: [(ModelKind, u32); 3] = [
+    (ModelKind::Network, MAGCAL_MODEL_NETWORK),
+    (ModelKind::Harmonic, MAGCAL_MODEL_HARMONIC),
+    (ModelKind::PaperNetwork, MAGCAL_MODEL_PAPER_NETWORK),
+];
+
+/// The smallest `struct_size` any version accepts: the fields of 0.2.0,
+/// without the reserved space.
+const CONFIG_MIN_SIZE: usize = offset_of!(MagcalConfig, reserved);
+/// The smallest report any version fills: the fields of 0.2.0.
+const REPORT_MIN_SIZE: usize = offset_of!(MagcalReport, reserved);
+/// A `struct_size` beyond this is taken for an uninitialised field.
+const MAX_STRUCT_SIZE: usize = 4096;
 
 impl From<&Config> for MagcalConfig {
     fn from(c: &Config) -> Self {
         MagcalConfig {
+            struct_size: size_of::<MagcalConfig>(),
             hidden_neurons: c.hidden_neurons,
             seed: c.seed,
             max_samples: c.max_samples,
@@ -64,8 +97,12 @@ impl From<&Config> for MagcalConfig {
             weight_decay: c.weight_decay,
             max_gap_deg: c.max_gap_deg,
             robust: c.robust as u32,
-            model: model_code(c.model),
+            model: MODEL_CODES
+                .iter()
+                .find(|(k, _)| *k == c.model)
+                .map_or(MAGCAL_MODEL_NETWORK, |(_, code)| *code),
             harmonic_order: c.harmonic_order,
+            reserved: [0; 16],
         }
     }
 }
@@ -74,6 +111,9 @@ impl TryFrom<&MagcalConfig> for Config {
     type Error = Error;
 
     fn try_from(c: &MagcalConfig) -> Result<Self, Error> {
+        if c.reserved.iter().any(|&r| r != 0) {
+            return Err(unknown_fields("MagcalConfig"));
+        }
         let robust = match c.robust {
             0 => false,
             1 => true,
@@ -83,16 +123,13 @@ impl TryFrom<&MagcalConfig> for Config {
                 )))
             }
         };
-        let model = match c.model {
-            MAGCAL_MODEL_NETWORK => ModelKind::Network,
-            MAGCAL_MODEL_HARMONIC => ModelKind::Harmonic,
-            MAGCAL_MODEL_PAPER_NETWORK => ModelKind::PaperNetwork,
-            v => {
-                return Err(Error::InvalidArgument(format!(
-                    "model must be 0, 1 or 2, got {v}"
-                )))
-            }
-        };
+        let model = MODEL_CODES
+            .iter()
+            .find(|(_, code)| *code == c.model)
+            .map(|(k, _)| *k)
+            .ok_or_else(|| {
+                Error::InvalidArgument(format!("model must be 0, 1 or 2, got {}", c.model))
+            })?;
         let config = Config {
             hidden_neurons: c.hidden_neurons,
             seed: c.seed,
@@ -110,10 +147,74 @@ impl TryFrom<&MagcalConfig> for Config {
     }
 }
 
-/// Summary of a successful training.
+fn unknown_fields(what: &str) -> Error {
+    Error::InvalidArgument(format!(
+        "this {what} sets fields that magcal {} does not know (non-zero reserved space or \
+         bytes past its struct): the program was built against a newer magcal.h; link the \
+         newer library",
+        crate::VERSION
+    ))
+}
+
+/// Checks a caller's `struct_size` of a struct whose smallest size is `min`.
+fn check_struct_size(what: &str, size: usize, min: usize) -> Result<(), Failure> {
+    if (min..=MAX_STRUCT_SIZE).contains(&size) {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument(format!(
+            "{what}.struct_size is {size}, expected sizeof({what}) ({} in magcal {}): start \
+             from magcal_config_default() or MAGCAL_REPORT_INIT",
+            if what == "MagcalConfig" {
+                size_of::<MagcalConfig>()
+            } else {
+                size_of::<MagcalReport>()
+            },
+            crate::VERSION
+        ))
+        .into())
+    }
+}
+
+/// Reads a caller's configuration, honouring its `struct_size`.
+///
+/// # Safety
+/// `ptr` must point to a readable `size_t` and, if that holds a size
+/// accepted here, to that many readable bytes.
+pub(crate) unsafe fn read_config(ptr: *const MagcalConfig) -> Result<Config, Failure> {
+    // SAFETY: the caller guarantees the leading size_t is readable;
+    // read_unaligned takes no alignment for granted.
+    let size = unsafe { ptr.cast::<usize>().read_unaligned() };
+    check_struct_size("MagcalConfig", size, CONFIG_MIN_SIZE)?;
+    let ours = size_of::<MagcalConfig>();
+    let mut config = MagcalConfig::from(&Config::default());
+    // SAFETY: `size` bytes are readable (the caller's promise for an
+    // accepted size), and `config` is a distinct local of `ours` bytes; only
+    // the smaller of the two is copied.
+    unsafe {
+        std::ptr::copy_nonoverlapping(
+            ptr.cast::<u8>(),
+            (&mut config as *mut MagcalConfig).cast::<u8>(),
+            size.min(ours),
+        )
+    };
+    if size > ours {
+        // SAFETY: bytes `ours..size` are within the caller's `size` bytes.
+        let tail = unsafe { std::slice::from_raw_parts(ptr.cast::<u8>().add(ours), size - ours) };
+        if tail.iter().any(|&b| b != 0) {
+            return Err(unknown_fields("MagcalConfig").into());
+        }
+    }
+    Ok(Config::try_from(&config)?)
+}
+
+/// Summary of a successful training. Set `struct_size` before a call fills
+/// it: `MagcalReport report = MAGCAL_REPORT_INIT;`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MagcalReport {
+    /// In: `sizeof(MagcalReport)` as the caller's header defines it. Out:
+    /// the bytes this library filled (less, for an older library).
+    pub struct_size: usize,
     /// Samples in the window that training saw.
     pub samples_used: u32,
     /// Samples given zero weight as disturbances.
@@ -140,11 +241,14 @@ pub struct MagcalReport {
     /// Samples the full window dropped (oldest first) since the previous
     /// successful training: data that training never saw.
     pub samples_dropped: u32,
+    /// Space for fields of later versions; this version writes zeros.
+    pub reserved: [u64; 32],
 }
 
 impl From<&TrainReport> for MagcalReport {
     fn from(r: &TrainReport) -> Self {
         MagcalReport {
+            struct_size: size_of::<MagcalReport>(),
             samples_used: r.samples_used,
             samples_rejected: r.samples_rejected,
             iterations: r.iterations,
@@ -155,6 +259,69 @@ impl From<&TrainReport> for MagcalReport {
             cv_rms_deg: r.cv_rms_deg,
             uncalibrated_rms_deg: r.uncalibrated_rms_deg,
             samples_dropped: r.samples_dropped,
+            reserved: [0; 32],
+        }
+    }
+}
+
+/// A caller's report, checked before any work is done, to be written on
+/// success.
+pub(crate) struct ReportOut {
+    ptr: *mut MagcalReport,
+    size: usize,
+}
+
+impl ReportOut {
+    /// Checks the `struct_size` of the report at `ptr` (not NULL).
+    ///
+    /// # Safety
+    /// `ptr` must point to a writable `MagcalReport` of the caller's
+    /// `struct_size` bytes, used by no one else during the call.
+    pub(crate) unsafe fn new(ptr: *mut MagcalReport) -> Result<Self, Failure> {
+        // SAFETY: the caller guarantees the leading size_t is readable.
+        let size = unsafe { ptr.cast::<usize>().read_unaligned() };
+        check_struct_size("MagcalReport", size, REPORT_MIN_SIZE)?;
+        Ok(ReportOut { ptr, size })
+    }
+
+    /// Writes `report` as far as the caller's struct goes, zeroes the rest
+    /// of it, and sets its `struct_size` to the bytes filled.
+    pub(crate) fn write(self, report: &TrainReport) {
+        let ours = size_of::<MagcalReport>();
+        let filled = self.size.min(ours);
+        let mut value = MagcalReport::from(report);
+        value.struct_size = filled;
+        let dst = self.ptr.cast::<u8>();
+        // SAFETY: the caller's struct has `self.size` writable bytes (the
+        // promise of `new`); `value` is a distinct local of `ours` bytes and
+        // only `filled <= min(self.size, ours)` of them are copied.
+        unsafe {
+            std::ptr::copy_nonoverlapping((&value as *const MagcalReport).cast::<u8>(), dst, filled)
+        };
+        if self.size > ours {
+            // SAFETY: bytes `ours..self.size` are within the caller's struct.
+            unsafe { std::ptr::write_bytes(dst.add(ours), 0, self.size - ours) };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_model_kind_has_a_code_and_back() {
+        for kind in [
+            ModelKind::Network,
+            ModelKind::Harmonic,
+            ModelKind::PaperNetwork,
+        ] {
+            let c = Config {
+                model: kind,
+                ..Config::default()
+            };
+            let back = Config::try_from(&MagcalConfig::from(&c)).unwrap();
+            assert_eq!(back, c);
         }
     }
 }

@@ -7,6 +7,7 @@
  * Prints "N passed, M failed" last; exits non-zero if anything failed.
  */
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -193,7 +194,7 @@ static int write_file(const char *path, const char *data, size_t len) {
 /* ---- the shared trained calibrator -------------------------------------- */
 
 static MagcalCalibrator *g_trained; /* trained on one turn, default config */
-static MagcalReport g_report;       /* its training report */
+static MagcalReport g_report = MAGCAL_REPORT_INIT; /* its training report */
 static MagcalCalibrator *g_fresh;   /* never trained, no samples */
 static const char *g_dir;           /* temporary directory for files */
 
@@ -307,7 +308,7 @@ static void test_config_and_new(void) {
 }
 
 static void test_null_handles_and_free(void) {
-    MagcalReport r;
+    MagcalReport r = MAGCAL_REPORT_INIT;
     double d = -12345.0;
     double arr[2] = {1.0, 2.0};
     size_t written = 77;
@@ -470,7 +471,7 @@ static void test_invalid_numbers(void) {
 }
 
 static void test_not_trained(void) {
-    MagcalReport r, sentinel;
+    MagcalReport r = MAGCAL_REPORT_INIT, sentinel = MAGCAL_REPORT_INIT;
     double d = -12345.0;
     double in[2] = {10.0, 20.0};
     double out[2] = {-1.0, -2.0};
@@ -479,6 +480,7 @@ static void test_not_trained(void) {
     char path[4096];
 
     memset(&sentinel, 0xA5, sizeof sentinel);
+    sentinel.struct_size = sizeof sentinel;
     r = sentinel;
     path_in(path, sizeof path, g_dir, "untrained.json");
 
@@ -573,7 +575,7 @@ static void test_training_result(void) {
 
     /* get_report gives the report train filled. */
     {
-        MagcalReport again;
+        MagcalReport again = MAGCAL_REPORT_INIT;
         CHECK_STATUS(magcal_get_report(g_trained, &again), MAGCAL_STATUS_OK);
         CHECK(reports_equal(&again, &g_report));
     }
@@ -582,7 +584,7 @@ static void test_training_result(void) {
 static void test_same_seed_same_model(void) {
     /* Same samples and seed, same model; the report pointer is optional. */
     MagcalCalibrator *cal = new_or_die(NULL);
-    MagcalReport r;
+    MagcalReport r = MAGCAL_REPORT_INIT;
     add_turn(cal, 0.2, 0.0, 0.0);
     CHECK_STATUS(magcal_train(cal, NULL), MAGCAL_STATUS_OK);
     CHECK(corrects_identically(cal, g_trained));
@@ -633,8 +635,9 @@ static void test_correct_batch(void) {
 }
 
 static void test_insufficient_data(void) {
-    MagcalReport r, sentinel;
+    MagcalReport r = MAGCAL_REPORT_INIT, sentinel = MAGCAL_REPORT_INIT;
     memset(&sentinel, 0x5A, sizeof sentinel);
+    sentinel.struct_size = sizeof sentinel;
 
     { /* Too few samples: 10. */
         MagcalCalibrator *cal = new_or_die(NULL);
@@ -694,7 +697,7 @@ static void test_failed_train_keeps_model(void) {
     /* Train a calibrator of its own, then make training fail on it. */
     MagcalCalibrator *cal = new_or_die(NULL);
     MagcalCalibrator *copy = NULL;
-    MagcalReport r, before;
+    MagcalReport r = MAGCAL_REPORT_INIT, before = MAGCAL_REPORT_INIT;
     char *bytes;
     size_t need = 0, written = 0;
 
@@ -715,6 +718,7 @@ static void test_failed_train_keeps_model(void) {
     CHECK(magcal_sample_count(cal) == 0);
     add_turn(cal, 0.2, 100.0, 190.0); /* a 90-degree gap */
     memset(&r, 0x11, sizeof r);
+    r.struct_size = sizeof r;
     CHECK_STATUS(magcal_train(cal, &r), MAGCAL_STATUS_INSUFFICIENT_DATA);
     CHECK(magcal_sample_count(cal) == 540); /* samples stay too */
 
@@ -812,7 +816,7 @@ static void test_window_and_coverage(void) {
  * stretch of headings pushed off by a disturbance. */
 static void test_rejected(void) {
     MagcalCalibrator *cal = new_or_die(NULL);
-    MagcalReport report;
+    MagcalReport report = MAGCAL_REPORT_INIT;
     uint8_t flags[800];
     size_t written = 12345, i, ones = 0, outside = 0;
     int k;
@@ -889,7 +893,7 @@ static void test_clear_keeps_model(void) {
     /* Train in a small window, clear the samples: the model stays. */
     MagcalConfig c = magcal_config_default();
     MagcalCalibrator *cal;
-    MagcalReport r;
+    MagcalReport r = MAGCAL_REPORT_INIT;
     double before[8], after[8];
     int i, ok = 1;
 
@@ -926,7 +930,7 @@ static void test_file_round_trip(void) {
     char path[4096], missing[4096], nodir[4096], garbage[4096];
     MagcalCalibrator *loaded = NULL;
     MagcalCalibrator *out;
-    MagcalReport r;
+    MagcalReport r = MAGCAL_REPORT_INIT;
     double d;
     size_t len = 0;
     char *text;
@@ -1022,7 +1026,7 @@ static char *replace_once(const char *text, const char *from, const char *to) {
 static void test_buffer_round_trip(void) {
     MagcalCalibrator *loaded = NULL;
     MagcalCalibrator *out;
-    MagcalReport r;
+    MagcalReport r = MAGCAL_REPORT_INIT;
     size_t need = 0, written, i;
     char *buf, *again, *text, *changed;
     char small[10];
@@ -1150,6 +1154,135 @@ static void distorted_reading(const double n[3], double heading, double m[3], do
     m[0] += 4.0;
     m[1] -= 3.0;
     m[2] += 1.0;
+}
+
+/* MagcalConfig and MagcalReport can grow: hand-made structs of an older
+ * program (ending before `reserved`) and of a newer one (more fields). */
+static void test_structs_can_grow(void) {
+    MagcalConfig def = magcal_config_default();
+    MagcalConfig c;
+    MagcalCalibrator *cal = NULL;
+    MagcalCalibrator *out;
+    struct {
+        MagcalConfig base;
+        uint64_t future[4];
+    } newer_config;
+    struct {
+        MagcalReport base;
+        unsigned char future[64];
+    } newer_report;
+    MagcalReport older, sentinel;
+    size_t k;
+    int all_zero;
+    int i;
+
+    CHECK(def.struct_size == sizeof(MagcalConfig));
+    all_zero = 1;
+    for (k = 0; k < sizeof def.reserved / sizeof def.reserved[0]; k++) {
+        all_zero = all_zero && def.reserved[k] == 0;
+    }
+    CHECK(all_zero);
+
+    /* An older program's config ends before `reserved`; what lies beyond
+     * its struct_size is not read. Its values are used: a harmonic series
+     * of order 3 asks for 7 samples. */
+    {
+        union {
+            MagcalConfig config;
+            unsigned char bytes[sizeof(MagcalConfig)];
+        } older_config;
+        memset(older_config.bytes, 0xEE, sizeof older_config.bytes);
+        c = def;
+        c.model = MAGCAL_MODEL_HARMONIC;
+        c.harmonic_order = 3;
+        c.struct_size = offsetof(MagcalConfig, reserved);
+        memcpy(older_config.bytes, &c, offsetof(MagcalConfig, reserved));
+        CHECK_STATUS(magcal_new(&older_config.config, &cal), MAGCAL_STATUS_OK);
+        for (i = 0; i < 5; i++) {
+            magcal_add_sample(cal, 72.0 * i, 72.0 * i);
+        }
+        CHECK_STATUS(magcal_train(cal, NULL), MAGCAL_STATUS_INSUFFICIENT_DATA);
+        CHECK_MESSAGE("need at least 7 for a harmonic series of order 3");
+        magcal_free(cal);
+        cal = NULL;
+    }
+
+    /* Sizes no MagcalConfig has: refused, `out` untouched. */
+    c = def;
+    c.struct_size = 0;
+    out = g_fresh;
+    CHECK_STATUS(magcal_new(&c, &out), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("struct_size");
+    CHECK(out == g_fresh);
+    c.struct_size = offsetof(MagcalConfig, harmonic_order);
+    CHECK_STATUS(magcal_new(&c, &out), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("magcal_config_default");
+    CHECK(out == g_fresh);
+
+    /* A newer program's bigger config: its unknown fields at zero mean the
+     * defaults; set, they are refused, never ignored. */
+    memset(&newer_config, 0, sizeof newer_config);
+    newer_config.base = def;
+    newer_config.base.struct_size = sizeof newer_config;
+    CHECK_STATUS(magcal_new(&newer_config.base, &cal), MAGCAL_STATUS_OK);
+    magcal_free(cal);
+    cal = NULL;
+    newer_config.future[2] = 1;
+    CHECK_STATUS(magcal_new(&newer_config.base, &out), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("newer");
+    CHECK(out == g_fresh);
+    /* ...and so is a field of a newer version in the reserved space. */
+    c = def;
+    c.reserved[3] = 42;
+    CHECK_STATUS(magcal_new(&c, &out), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("does not know");
+    CHECK(out == g_fresh);
+
+    /* An older program's report: filled as far as its struct_size, not a
+     * byte further. */
+    memset(&older, 0xA5, sizeof older);
+    older.struct_size = offsetof(MagcalReport, reserved);
+    CHECK_STATUS(magcal_get_report(g_trained, &older), MAGCAL_STATUS_OK);
+    CHECK(older.struct_size == offsetof(MagcalReport, reserved));
+    CHECK(older.samples_used == g_report.samples_used);
+    CHECK(older.cv_rms_deg == g_report.cv_rms_deg);
+    CHECK(older.samples_dropped == g_report.samples_dropped);
+    CHECK(((const unsigned char *)&older)[offsetof(MagcalReport, reserved)] == 0xA5);
+    CHECK(((const unsigned char *)&older)[sizeof older - 1] == 0xA5);
+
+    /* A newer program's report: this library fills what it knows, zeroes
+     * the rest, and says how much it filled. */
+    memset(&newer_report, 0xA5, sizeof newer_report);
+    newer_report.base.struct_size = sizeof newer_report;
+    CHECK_STATUS(magcal_get_report(g_trained, &newer_report.base), MAGCAL_STATUS_OK);
+    CHECK(newer_report.base.struct_size == sizeof(MagcalReport));
+    CHECK(reports_equal(&newer_report.base, &g_report));
+    all_zero = 1;
+    for (k = 0; k < sizeof newer_report.future; k++) {
+        all_zero = all_zero && newer_report.future[k] == 0;
+    }
+    for (k = 0; k < sizeof newer_report.base.reserved / sizeof newer_report.base.reserved[0];
+         k++) {
+        all_zero = all_zero && newer_report.base.reserved[k] == 0;
+    }
+    CHECK(all_zero);
+
+    /* A report whose struct_size was never set: refused before training,
+     * so no model is left behind an error, and the report untouched. */
+    memset(&sentinel, 0, sizeof sentinel);
+    cal = new_or_die(NULL);
+    add_turn(cal, 0.2, 0.0, 0.0);
+    older = sentinel;
+    CHECK_STATUS(magcal_train(cal, &older), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("MAGCAL_REPORT_INIT");
+    CHECK(memcmp(&older, &sentinel, sizeof older) == 0);
+    {
+        double d = -1.0;
+        CHECK_STATUS(magcal_correct(cal, 10.0, &d), MAGCAL_STATUS_NOT_TRAINED);
+    }
+    CHECK_STATUS(magcal_get_report(g_trained, &older), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK(memcmp(&older, &sentinel, sizeof older) == 0);
+    magcal_free(cal);
 }
 
 static void test_compass_heading(void) {
@@ -1296,6 +1429,7 @@ int main(int argc, char **argv) {
     test_file_round_trip();
     test_buffer_round_trip();
     test_compass_heading();
+    test_structs_can_grow();
 
     magcal_free(g_trained);
     magcal_free(g_fresh);

@@ -8,7 +8,7 @@
 cmake_minimum_required(VERSION 3.16)
 project(magcal_cmake_consumer LANGUAGES C)
 
-set(MAGCAL_REQUIRED_VERSION 0.1 CACHE STRING "The version asked of find_package(magcal)")
+set(MAGCAL_REQUIRED_VERSION 0.2 CACHE STRING "The version asked of find_package(magcal)")
 find_package(magcal ${MAGCAL_REQUIRED_VERSION} CONFIG REQUIRED)
 message(STATUS "found magcal ${magcal_VERSION} in ${magcal_DIR}")
 

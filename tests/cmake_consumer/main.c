@@ -71,7 +71,7 @@ int main(void) {
             return 1;
         }
     }
-    MagcalReport report;
+    MagcalReport report = MAGCAL_REPORT_INIT;
     if (failed("magcal_train", magcal_train(cal, &report))) {
         magcal_free(cal);
         return 1;

@@ -392,7 +392,7 @@ class Calibrator:
     def train(self):
         """Trains on the samples in the window and returns the
         :class:`Report`. On failure the previous model, if any, stays."""
-        report = _ffi.MagcalReport()
+        report = _ffi.MagcalReport.init()
         with _Access(self, True) as h:
             _lib.magcal_train(h, byref(report))
         return Report._from_c(report)
@@ -400,7 +400,7 @@ class Calibrator:
     @property
     def report(self):
         """The :class:`Report` of the model in use (``NOT_TRAINED`` before)."""
-        report = _ffi.MagcalReport()
+        report = _ffi.MagcalReport.init()
         with _Access(self, False) as h:
             _lib.magcal_get_report(h, byref(report))
         return Report._from_c(report)

@@ -74,6 +74,7 @@ class MagcalCalibrator(Structure):
 
 class MagcalConfig(Structure):
     _fields_ = [
+        ("struct_size", c_size_t),
         ("hidden_neurons", c_uint32),
         ("seed", c_uint64),
         ("max_samples", c_uint32),
@@ -84,11 +85,13 @@ class MagcalConfig(Structure):
         ("robust", c_uint32),
         ("model", c_uint32),
         ("harmonic_order", c_uint32),
+        ("reserved", c_uint64 * 16),
     ]
 
 
 class MagcalReport(Structure):
     _fields_ = [
+        ("struct_size", c_size_t),
         ("samples_used", c_uint32),
         ("samples_rejected", c_uint32),
         ("iterations", c_uint32),
@@ -99,7 +102,15 @@ class MagcalReport(Structure):
         ("cv_rms_deg", c_double),
         ("uncalibrated_rms_deg", c_double),
         ("samples_dropped", c_uint32),
+        ("reserved", c_uint64 * 32),
     ]
+
+    @classmethod
+    def init(cls) -> "MagcalReport":
+        """A report with ``struct_size`` set, as ``MAGCAL_REPORT_INIT`` gives."""
+        report = cls()
+        report.struct_size = ctypes.sizeof(cls)
+        return report
 
 
 CalPtr = POINTER(MagcalCalibrator)

@@ -9,6 +9,7 @@ used by the tests themselves; the bindings' no-numpy paths are tested by
 hiding numpy from them.
 """
 
+import ctypes
 import dataclasses
 import gc
 import importlib.metadata
@@ -175,8 +176,11 @@ def test_every_header_function_is_declared():
 def test_struct_layouts_match_the_header(struct):
     text = HEADER.read_text()
     body = re.search(r"typedef struct %s \{(.*?)\} %s;" % (struct.__name__, struct.__name__), text, re.S)
-    fields = re.findall(r"^\s*(\w+) (\w+);", re.sub(r"/\*.*?\*/", "", body.group(1), flags=re.S), re.M)
-    assert [(n, _C_TYPES[t]) for t, n in fields] == [
+    fields = re.findall(
+        r"^\s*(\w+) (\w+)(?:\[(\d+)\])?;", re.sub(r"/\*.*?\*/", "", body.group(1), flags=re.S), re.M
+    )
+    # Arrays (the reserved space) as ctypes names them: c_ulong_Array_16.
+    assert [(n, _C_TYPES[t] + (f"_Array_{k}" if k else "")) for t, n, k in fields] == [
         (n, t.__name__) for n, t in struct._fields_
     ]
 
@@ -187,6 +191,7 @@ def test_config_default_values_are_the_documented_ones():
     assert (c.hidden_neurons, c.max_samples, c.restarts, c.max_iterations) == (12, 10000, 3, 100)
     assert (c.weight_decay, c.max_gap_deg) == (1.0, 45.0)
     assert (c.robust, c.model, c.harmonic_order) == (1, magcal.MODEL_NETWORK, 4)
+    assert c.struct_size == ctypes.sizeof(_ffi.MagcalConfig) and not any(c.reserved)
 
 
 def test_constants():
@@ -235,7 +240,9 @@ def test_corrections_within_half_a_degree_including_the_seam(trained):
 def test_report_fields(trained):
     cal, report = trained
     names = [f.name for f in dataclasses.fields(magcal.Report)]
-    assert names == [n for n, _ in _ffi.MagcalReport._fields_]
+    c_names = [n for n, _ in _ffi.MagcalReport._fields_]
+    assert c_names[0] == "struct_size" and c_names[-1] == "reserved"
+    assert names == c_names[1:-1]
     assert report.samples_used == 720
     assert report.samples_rejected == 0
     assert report.iterations > 0
