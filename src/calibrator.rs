@@ -154,10 +154,15 @@ impl Calibrator {
         coverage::histogram(self.window.iter().map(|s| s.reference_deg))
     }
 
-    /// Trains on the samples in the window (the stages are listed in
-    /// [`crate::pipeline`]'s documentation). On success the new model
-    /// replaces the old and the samples training rejected are marked; on
-    /// failure the old model (if any) stays in use.
+    /// Trains on the samples in the window: checks coverage, finds the
+    /// disturbed samples (a consensus of the physical hard/soft-iron model,
+    /// then Tukey weights on a stiff pre-fit and on the model's own
+    /// residuals, and a scan for disturbed stretches), fits the model,
+    /// estimates its out-of-sample error by cross-validation over heading
+    /// sectors, and refuses, with a reason, a calibration that cannot be
+    /// trusted. On success the new model replaces the old and the samples
+    /// training rejected are marked ([`Sample::rejected`]); on failure the
+    /// old model (if any) stays in use.
     pub fn train(&mut self) -> Result<TrainReport, Error> {
         let trained = pipeline::train(&self.window, &self.config)?;
         for (sample, rejected) in self.window.iter_mut().zip(trained.rejected) {
@@ -169,6 +174,7 @@ impl Calibrator {
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees.
+    #[inline]
     pub fn correct(&self, compass_heading_deg: f64) -> Result<f64, Error> {
         let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
         check_finite("compass_heading_deg", compass_heading_deg)?;
@@ -198,7 +204,8 @@ impl Calibrator {
         Ok(())
     }
 
-    /// The trained model as JSON bytes (see [`crate::model_file`]).
+    /// The trained model as JSON bytes: a versioned file holding the model,
+    /// the configuration and the report, validated whole when loaded.
     pub fn to_bytes(&self) -> Result<Vec<u8>, Error> {
         let (model, report) = self.model.as_ref().ok_or(Error::NotTrained)?;
         Ok(ModelFile {
@@ -235,12 +242,16 @@ impl Calibrator {
     }
 }
 
+#[inline]
 fn check_finite(name: &str, v: f64) -> Result<(), Error> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(Error::InvalidArgument(format!(
-            "{name} is not finite ({v})"
-        )))
+        Err(not_finite(name, v))
     }
+}
+
+#[cold]
+fn not_finite(name: &str, v: f64) -> Error {
+    Error::InvalidArgument(format!("{name} is not finite ({v})"))
 }
