@@ -7,7 +7,7 @@ use crate::config::Config;
 use crate::coverage;
 use crate::error::Error;
 use crate::heading::{heading_of, level};
-use crate::model_file::{write_atomically, ModelFile, FORMAT_TAG, FORMAT_VERSION};
+use crate::model_file::{read_bounded, write_atomically, ModelFile, FORMAT_TAG, FORMAT_VERSION};
 use crate::pipeline;
 use crate::report::TrainReport;
 use crate::samples::{Sample, SampleWindow};
@@ -220,24 +220,43 @@ impl Calibrator {
     }
 
     /// A trained calibrator (with no samples) from JSON bytes.
+    ///
+    /// The model is checked whole: the file's structure, every number, the
+    /// configuration, the report's ranges, and the correction the model
+    /// computes round the circle (finite, within a turn, with a sane slope),
+    /// so that a loaded model never corrects to a non-finite heading. Over
+    /// 1 MiB is refused unparsed. Every refusal is [`Error::Format`].
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, Error> {
         let file = ModelFile::from_json(bytes)?;
+        let model = TrainedModel::new(file.model);
+        model
+            .check()
+            .map_err(|e| Error::Format(format!("model: {e}")))?;
         let mut cal = Calibrator::new(file.config)?;
-        cal.model = Some((TrainedModel::new(file.model), file.report));
+        cal.model = Some((model, file.report));
         Ok(cal)
     }
 
-    /// Saves the trained model to `path`, atomically: an existing file is
-    /// replaced only by a complete new one.
+    /// Saves the trained model to `path`, atomically and durably: a
+    /// temporary file beside the target, created exclusively under an
+    /// unpredictable name (`.NAME.PID.RANDOM.magcal-tmp`), is written,
+    /// synced and renamed over the target, and the directory synced; an
+    /// existing file is replaced only by a complete new one and keeps its
+    /// permission bits. If `path` is a symlink, the file it points to is
+    /// replaced (the link stays a link). Temporaries of that pattern that a
+    /// killed save left in the directory (older than ten minutes, or of a
+    /// process no longer running) are removed.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), Error> {
         let bytes = self.to_bytes()?;
         write_atomically(path.as_ref(), &bytes)
     }
 
-    /// Loads a model saved by [`Calibrator::save`].
+    /// Loads a model saved by [`Calibrator::save`]. Only a regular file is
+    /// read (a FIFO or device is refused with [`Error::Io`], without
+    /// blocking), and one over 1 MiB is refused with [`Error::Format`]
+    /// after reading at most that much.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, Error> {
-        let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|e| crate::model_file::with_path(e, path))?;
+        let bytes = read_bounded(path.as_ref())?;
         Self::from_bytes(&bytes)
     }
 }

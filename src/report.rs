@@ -39,23 +39,111 @@ pub struct TrainReport {
 }
 
 impl TrainReport {
-    /// Checks that every number is finite; used when a model is loaded.
+    /// Checks every field against what a training can produce; used when a
+    /// model is loaded. Errors are wrapped onto the circle, so an RMS is at
+    /// most 180 degrees; the noise is a scaled median of such errors; a gap
+    /// is at most a turn.
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("train_rms_deg", self.train_rms_deg),
-            ("max_gap_deg", self.max_gap_deg),
-            ("noise_deg", self.noise_deg),
-            ("offset_deg", self.offset_deg),
-            ("cv_rms_deg", self.cv_rms_deg),
-            ("uncalibrated_rms_deg", self.uncalibrated_rms_deg),
-        ] {
+        let in_range = |name: &str, v: f64, lo: f64, hi: f64| {
             if !v.is_finite() {
-                return Err(format!("report field {name} is not finite"));
+                Err(format!("report field {name} is not finite"))
+            } else if !(lo..=hi).contains(&v) {
+                Err(format!("report field {name} = {v} is not in [{lo}, {hi}]"))
+            } else {
+                Ok(())
             }
+        };
+        in_range("train_rms_deg", self.train_rms_deg, 0.0, 180.0)?;
+        in_range("max_gap_deg", self.max_gap_deg, 0.0, 360.0)?;
+        in_range("noise_deg", self.noise_deg, 0.0, MAX_NOISE_DEG)?;
+        in_range("cv_rms_deg", self.cv_rms_deg, 0.0, 180.0)?;
+        in_range("uncalibrated_rms_deg", self.uncalibrated_rms_deg, 0.0, 180.0)?;
+        in_range("offset_deg", self.offset_deg, -180.0, 180.0)?;
+        if self.offset_deg == 180.0 {
+            return Err("report field offset_deg = 180 is not in [-180, 180)".into());
+        }
+        if self.samples_used == 0 {
+            return Err("report used no samples".into());
+        }
+        if self.samples_used > MAX_WINDOW {
+            return Err(format!(
+                "report used {} samples, more than any window holds ({MAX_WINDOW})",
+                self.samples_used
+            ));
         }
         if self.samples_rejected > self.samples_used {
             return Err("report rejects more samples than it used".into());
         }
         Ok(())
+    }
+}
+
+/// The largest window a configuration allows (`Config::max_samples`).
+const MAX_WINDOW: u32 = 10_000_000;
+
+/// The largest noise estimate, degrees: the scaled median absolute error
+/// (1.4826 times the median) of errors of at most 180 degrees.
+const MAX_NOISE_DEG: f64 = 1.4826 * 180.0 + 1e-9;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn good() -> TrainReport {
+        TrainReport {
+            samples_used: 960,
+            samples_rejected: 59,
+            iterations: 58,
+            train_rms_deg: 1.71,
+            max_gap_deg: 0.375,
+            noise_deg: 1.7,
+            offset_deg: -12.47,
+            cv_rms_deg: 1.75,
+            uncalibrated_rms_deg: 20.3,
+            samples_dropped: 0,
+        }
+    }
+
+    #[test]
+    fn a_trained_report_passes() {
+        assert_eq!(good().validate(), Ok(()));
+        let edges = TrainReport {
+            offset_deg: -180.0,
+            max_gap_deg: 360.0,
+            train_rms_deg: 0.0,
+            samples_rejected: 960,
+            ..good()
+        };
+        assert_eq!(edges.validate(), Ok(()));
+    }
+
+    #[test]
+    fn every_field_out_of_range_is_refused() {
+        let cases: Vec<(&str, Box<dyn Fn(&mut TrainReport)>)> = vec![
+            ("offset_deg", Box::new(|r| r.offset_deg = 1e308)),
+            ("offset_deg", Box::new(|r| r.offset_deg = 180.0)),
+            ("offset_deg", Box::new(|r| r.offset_deg = -180.5)),
+            ("offset_deg", Box::new(|r| r.offset_deg = f64::NAN)),
+            ("train_rms_deg", Box::new(|r| r.train_rms_deg = -0.1)),
+            ("train_rms_deg", Box::new(|r| r.train_rms_deg = 180.1)),
+            ("max_gap_deg", Box::new(|r| r.max_gap_deg = -1.0)),
+            ("max_gap_deg", Box::new(|r| r.max_gap_deg = 361.0)),
+            ("noise_deg", Box::new(|r| r.noise_deg = -1e-3)),
+            ("noise_deg", Box::new(|r| r.noise_deg = 1e9)),
+            ("noise_deg", Box::new(|r| r.noise_deg = f64::INFINITY)),
+            ("cv_rms_deg", Box::new(|r| r.cv_rms_deg = -2.0)),
+            ("cv_rms_deg", Box::new(|r| r.cv_rms_deg = 200.0)),
+            ("uncalibrated_rms_deg", Box::new(|r| r.uncalibrated_rms_deg = -1.0)),
+            ("uncalibrated_rms_deg", Box::new(|r| r.uncalibrated_rms_deg = 1e3)),
+            ("no samples", Box::new(|r| r.samples_used = 0)),
+            ("more than any window", Box::new(|r| r.samples_used = u32::MAX)),
+            ("rejects more", Box::new(|r| r.samples_rejected = 961)),
+        ];
+        for (what, change) in cases {
+            let mut r = good();
+            change(&mut r);
+            let err = r.validate().expect_err(what);
+            assert!(err.contains(what), "{what}: {err}");
+        }
     }
 }

@@ -17,6 +17,18 @@ use crate::models::Correction;
 /// Nodes of the correction table round the circle.
 const TABLE_NODES: usize = 2048;
 
+/// Largest correction, degrees, a loaded model may apply anywhere on the
+/// circle. A correction is an angle: a trained one stays within a half turn
+/// of its offset, itself in `[-180, 180)`.
+pub(crate) const MAX_CORRECTION_DEG: f64 = 360.0;
+
+/// Largest slope of a loaded correction, degrees per degree of compass
+/// heading. A calibration turns the compass heading into a true heading
+/// that moves with it (a trained network's slope is a few degrees per
+/// degree at most); a thousand is far beyond any compass, and keeps the
+/// interpolation between nodes within a few tens of degrees of them.
+pub(crate) const MAX_SLOPE: f64 = 1000.0;
+
 /// The calibration that `correct` applies.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainedModel {
@@ -42,6 +54,43 @@ impl TrainedModel {
             values,
             slopes,
         }
+    }
+
+    /// Checks the table as a whole, as `correct` will use it: every value
+    /// and slope finite, every correction within [`MAX_CORRECTION_DEG`] and
+    /// every slope within [`MAX_SLOPE`]; used when a model is loaded (its
+    /// weights may be finite and its outputs not).
+    ///
+    /// A table that passes corrects every finite heading to a finite one:
+    /// the Hermite basis has `h00, h01` in `[0, 1]` and `|h10|, |h11| <=
+    /// 4/27` on `[0, 1]`, so `|correction| <= 2 * 360 + 2 * 4/27 * 1000 *
+    /// 360/2048` (under 800 degrees), added to `x` in `[0, 360)`: finite,
+    /// and `wrap_360` of a finite angle is finite. `correct` needs no guard
+    /// of its own.
+    pub(crate) fn check(&self) -> Result<(), String> {
+        let step_deg = 360.0 / TABLE_NODES as f64;
+        for (j, (&y, &m)) in self.values.iter().zip(&self.slopes).enumerate() {
+            let at = j as f64 * step_deg;
+            if !y.is_finite() || !m.is_finite() {
+                return Err(format!(
+                    "the model's correction is not finite at compass heading {at} deg"
+                ));
+            }
+            if y.abs() > MAX_CORRECTION_DEG {
+                return Err(format!(
+                    "the model corrects compass heading {at} deg by {y} deg, \
+                     beyond +-{MAX_CORRECTION_DEG} deg"
+                ));
+            }
+            if (m / step_deg).abs() > MAX_SLOPE {
+                return Err(format!(
+                    "the model's correction has slope {} deg/deg at compass heading {at} deg, \
+                     beyond +-{MAX_SLOPE}",
+                    m / step_deg
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The trained correction.
@@ -124,6 +173,59 @@ mod tests {
             worst = worst.max(wrap_180(got - want).abs());
         }
         assert!(worst < 1e-6, "table differs from network by {worst} deg");
+    }
+
+    fn network(c: f64, v0: f64, offset_deg: f64) -> TrainedModel {
+        TrainedModel::new(
+            serde_json::from_value(serde_json::json!({
+                "kind": "network",
+                "offset_deg": offset_deg,
+                "network": {
+                    "w_cos": [3.0, -2.5],
+                    "w_sin": [-1.0, 2.0],
+                    "b_hidden": [0.2, -0.5],
+                    "v": [v0, -0.9],
+                    "c": c
+                }
+            }))
+            .unwrap(),
+        )
+    }
+
+    #[test]
+    fn check_refuses_tables_that_blow_up() {
+        assert_eq!(network(-0.1, 0.6, 12.5).check(), Ok(()));
+        for (c, v0, offset) in [
+            (1e307, 0.6, 0.0),
+            (f64::MAX, 0.6, 0.0),
+            (-0.1, 1e308, 0.0),
+            (-0.1, 0.6, 1e300),
+            (-0.1, 0.6, 400.0),
+            // Large but finite weights: a correction of tens of turns.
+            (100.0, 0.6, 0.0),
+        ] {
+            let m = network(c, v0, offset);
+            assert!(m.check().is_err(), "c {c}, v {v0}, offset {offset}");
+        }
+    }
+
+    /// The bound the check's comment proves: the largest values and slopes
+    /// it lets through still correct to finite headings in range.
+    #[test]
+    fn a_table_at_the_check_limits_corrects_to_finite_headings() {
+        let mut m = network(-0.1, 0.6, 12.5);
+        let step = 360.0 / TABLE_NODES as f64;
+        for (j, (y, s)) in m.values.iter_mut().zip(m.slopes.iter_mut()).enumerate() {
+            let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+            *y = sign * MAX_CORRECTION_DEG;
+            *s = -sign * MAX_SLOPE * step;
+        }
+        assert_eq!(m.check(), Ok(()));
+        for k in 0..200_000 {
+            let h = k as f64 * 0.0018 - 1.0;
+            let got = m.correct(h);
+            assert!(got.is_finite() && (0.0..360.0).contains(&got), "{h} -> {got}");
+        }
     }
 
     #[test]

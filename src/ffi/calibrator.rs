@@ -339,8 +339,11 @@ pub unsafe extern "C" fn magcal_correct_batch(
 }
 
 /// Saves the trained model to `path` (UTF-8). The file is written beside
-/// the target and renamed over it, so an existing file is never left
-/// half-written.
+/// the target under an unpredictable temporary name, created exclusively,
+/// synced and renamed over it (the directory synced too), so an existing
+/// file is never left half-written; it keeps its permission bits. A
+/// symlink at `path` is followed: the file it points to is replaced.
+/// Temporaries a killed save left in the directory are removed.
 ///
 /// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (non-UTF-8 or empty path),
 /// `NOT_TRAINED`, `IO`.
@@ -363,7 +366,9 @@ pub unsafe extern "C" fn magcal_save(
 }
 
 /// Loads a model saved by `magcal_save`. On success `*out` receives a new
-/// trained handle (with no samples); on failure `*out` is untouched.
+/// trained handle (with no samples); on failure `*out` is untouched. Only
+/// a regular file is read (a FIFO or device fails with `IO`, without
+/// blocking); a file over 1 MiB fails with `FORMAT`, read no further.
 ///
 /// Errors: `NULL_POINTER`, `INVALID_ARGUMENT`, `IO`, `FORMAT`.
 ///
@@ -427,9 +432,13 @@ pub unsafe extern "C" fn magcal_save_to_buffer(
     })
 }
 
-/// Loads a model from `len` bytes written by `magcal_save_to_buffer`.
+/// Loads a model from `len` bytes written by `magcal_save_to_buffer`. The
+/// model is checked whole (its structure, numbers, report and the
+/// correction it computes round the circle); over 1 MiB is refused
+/// unparsed. An empty buffer may be NULL with `len` 0 (it fails with
+/// `FORMAT`, "empty model").
 ///
-/// Errors: `NULL_POINTER`, `FORMAT`.
+/// Errors: `NULL_POINTER` (out; buf with `len > 0`), `FORMAT`.
 ///
 /// # Safety
 /// `buf` must be NULL or point to `len` readable bytes; `out` NULL or writable.
@@ -442,11 +451,8 @@ pub unsafe extern "C" fn magcal_load_from_buffer(
     guard(|| {
         // SAFETY: the caller guarantees NULL or writable storage.
         let out = unsafe { as_mut(out, "out") }?;
-        if buf.is_null() {
-            return Err(Failure::Null("buf"));
-        }
-        // SAFETY: not NULL, and the caller guarantees `len` readable bytes.
-        let bytes = unsafe { std::slice::from_raw_parts(buf.cast::<u8>(), len) };
+        // SAFETY: the caller guarantees NULL or `len` readable bytes.
+        let bytes = unsafe { as_slice(buf.cast::<u8>(), len, "buf") }?;
         *out = boxed(Calibrator::from_bytes(bytes)?);
         Ok(())
     })

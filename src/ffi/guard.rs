@@ -25,9 +25,16 @@ impl From<Error> for Failure {
 
 /// Runs `body`, turning its outcome into a status and this thread's last
 /// error message. Nothing escapes: a panic becomes `MAGCAL_STATUS_PANIC`.
+///
+/// Safe to call while the calling thread is being torn down: the message
+/// bookkeeping ([`last_error`]) never touches a destroyed thread-local, and
+/// a success allocates nothing.
 pub(crate) fn guard(body: impl FnOnce() -> Result<(), Failure>) -> MagcalStatus {
     let (status, message) = match catch_unwind(AssertUnwindSafe(body)) {
-        Ok(Ok(())) => (MAGCAL_STATUS_OK, String::new()),
+        Ok(Ok(())) => {
+            last_error::clear();
+            return MAGCAL_STATUS_OK;
+        }
         Ok(Err(Failure::Null(name))) => (MAGCAL_STATUS_NULL_POINTER, format!("{name} is NULL")),
         Ok(Err(Failure::TooSmall(m))) => (MAGCAL_STATUS_BUFFER_TOO_SMALL, m),
         Ok(Err(Failure::Core(e))) => (status_of(&e), e.to_string()),

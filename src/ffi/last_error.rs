@@ -1,27 +1,119 @@
 //! The thread-local message of the last failed call (like `sqlite3_errmsg`).
+//!
+//! A C program may call magcal while its thread is being torn down (an
+//! `atexit` handler, a pthread-key destructor, a C++ static destructor), when
+//! the thread-local is already destroyed. Every access therefore goes
+//! through `LocalKey::try_with`: a message that cannot be kept is dropped,
+//! never a reason to abort; the status code still says what happened.
 
 use std::cell::RefCell;
-use std::ffi::{c_char, CString};
+use std::ffi::{c_char, CStr, CString};
 
 thread_local! {
-    static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
+    /// `None` is the empty message: a successful call stores nothing.
+    static LAST_ERROR: RefCell<Option<CString>> = const { RefCell::new(None) };
 }
 
-/// Records `message` as this thread's last error ("" clears it).
+/// What `magcal_last_error_message` returns when there is no message, or
+/// when this thread's storage is gone.
+const EMPTY: &CStr = c"";
+
+/// Records `message` as this thread's last error ("" clears it). Does
+/// nothing once this thread's thread-local storage is destroyed.
 pub(crate) fn set(message: &str) {
+    if message.is_empty() {
+        clear();
+        return;
+    }
     // Interior NULs would cut the C string short; they never come from
     // magcal itself, but a path in a message might carry one.
-    let c = CString::new(message.replace('\0', "\\0")).unwrap_or_default();
-    LAST_ERROR.with(|e| *e.borrow_mut() = c);
+    let c = CString::new(message.replace('\0', "\\0")).ok();
+    let _ = LAST_ERROR.try_with(|e| {
+        if let Ok(mut slot) = e.try_borrow_mut() {
+            *slot = c;
+        }
+    });
+}
+
+/// Clears this thread's last error; allocates nothing, and writes nothing
+/// when the message is already empty (the path of every successful call).
+pub(crate) fn clear() {
+    let _ = LAST_ERROR.try_with(|e| {
+        if let Ok(mut slot) = e.try_borrow_mut() {
+            if slot.is_some() {
+                *slot = None;
+            }
+        }
+    });
 }
 
 /// This thread's last error message, or `""` if the last fallible call
-/// succeeded.
+/// succeeded (also `""` when called while the thread is being torn down,
+/// after its thread-local storage is gone: the status code then is the only
+/// report).
 ///
 /// The string belongs to the library and stays valid until the next magcal
 /// call on the same thread; copy it to keep it. Never NULL, never free it.
 #[no_mangle]
 pub extern "C" fn magcal_last_error_message() -> *const c_char {
-    // The CString lives in the thread-local until the next `set`.
-    LAST_ERROR.with(|e| e.borrow().as_ptr())
+    // The CString lives in the thread-local until the next `set`; EMPTY is
+    // static.
+    LAST_ERROR
+        .try_with(|e| match e.try_borrow() {
+            Ok(slot) => slot.as_deref().map_or(EMPTY.as_ptr(), CStr::as_ptr),
+            Err(_) => EMPTY.as_ptr(),
+        })
+        .unwrap_or(EMPTY.as_ptr())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn message() -> String {
+        // SAFETY: the pointer is never NULL and points to a NUL-terminated
+        // string that lives until the next `set` on this thread.
+        unsafe { CStr::from_ptr(magcal_last_error_message()) }
+            .to_string_lossy()
+            .into_owned()
+    }
+
+    #[test]
+    fn set_clear_and_interior_nul() {
+        assert_eq!(message(), "");
+        set("bad\0path");
+        assert_eq!(message(), "bad\\0path");
+        set("");
+        assert_eq!(message(), "");
+        set("again");
+        clear();
+        assert_eq!(message(), "");
+    }
+
+    /// A destructor of another thread-local that runs after LAST_ERROR's
+    /// is gone: setting and reading the message must not panic.
+    #[test]
+    fn calls_during_thread_teardown_do_not_panic() {
+        struct Late;
+        impl Drop for Late {
+            fn drop(&mut self) {
+                set("during teardown");
+                let _ = magcal_last_error_message();
+                clear();
+                let _ = magcal_last_error_message();
+            }
+        }
+        thread_local! {
+            static LATE: Late = const { Late };
+        }
+        let outcome = std::thread::spawn(|| {
+            // LATE is registered first, so it is destroyed after LAST_ERROR
+            // (destructors run in reverse order of registration).
+            LATE.with(|_| {});
+            set("alive");
+            assert_eq!(message(), "alive");
+        })
+        .join();
+        assert!(outcome.is_ok());
+    }
 }

@@ -359,7 +359,9 @@ static void test_null_handles_and_free(void) {
         CHECK_STATUS(magcal_load(path, NULL), MAGCAL_STATUS_NULL_POINTER);
         CHECK_STATUS(magcal_load_from_buffer(NULL, 10, &out), MAGCAL_STATUS_NULL_POINTER);
         CHECK(out == g_fresh);
-        CHECK_STATUS(magcal_load_from_buffer(NULL, 0, &out), MAGCAL_STATUS_NULL_POINTER);
+        /* An empty array may be NULL with length 0: an empty model. */
+        CHECK_STATUS(magcal_load_from_buffer(NULL, 0, &out), MAGCAL_STATUS_FORMAT);
+        CHECK(strstr(magcal_last_error_message(), "empty model") != NULL);
         CHECK(out == g_fresh);
         CHECK_STATUS(magcal_load_from_buffer("{}", 2, NULL), MAGCAL_STATUS_NULL_POINTER);
     }
