@@ -415,8 +415,11 @@ MagcalStatus magcal_correct_batch(const struct MagcalCalibrator *cal,
 
 /**
  * Saves the trained model to `path` (UTF-8). The file is written beside
- * the target and renamed over it, so an existing file is never left
- * half-written.
+ * the target under an unpredictable temporary name, created exclusively,
+ * synced and renamed over it (the directory synced too), so an existing
+ * file is never left half-written; it keeps its permission bits. A
+ * symlink at `path` is followed: the file it points to is replaced.
+ * Temporaries a killed save left in the directory are removed.
  *
  * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (non-UTF-8 or empty path),
  * `NOT_TRAINED`, `IO`.
@@ -429,7 +432,9 @@ MagcalStatus magcal_save(const struct MagcalCalibrator *cal,
 
 /**
  * Loads a model saved by `magcal_save`. On success `*out` receives a new
- * trained handle (with no samples); on failure `*out` is untouched.
+ * trained handle (with no samples); on failure `*out` is untouched. Only
+ * a regular file is read (a FIFO or device fails with `IO`, without
+ * blocking); a file over 1 MiB fails with `FORMAT`, read no further.
  *
  * Errors: `NULL_POINTER`, `INVALID_ARGUMENT`, `IO`, `FORMAT`.
  *
@@ -460,9 +465,13 @@ MagcalStatus magcal_save_to_buffer(const struct MagcalCalibrator *cal,
                                    size_t *written);
 
 /**
- * Loads a model from `len` bytes written by `magcal_save_to_buffer`.
+ * Loads a model from `len` bytes written by `magcal_save_to_buffer`. The
+ * model is checked whole (its structure, numbers, report and the
+ * correction it computes round the circle); over 1 MiB is refused
+ * unparsed. An empty buffer may be NULL with `len` 0 (it fails with
+ * `FORMAT`, "empty model").
  *
- * Errors: `NULL_POINTER`, `FORMAT`.
+ * Errors: `NULL_POINTER` (out; buf with `len > 0`), `FORMAT`.
  *
  * # Safety
  * `buf` must be NULL or point to `len` readable bytes; `out` NULL or writable.
@@ -532,7 +541,9 @@ const char *magcal_version(void);
 
 /**
  * This thread's last error message, or `""` if the last fallible call
- * succeeded.
+ * succeeded (also `""` when called while the thread is being torn down,
+ * after its thread-local storage is gone: the status code then is the only
+ * report).
  *
  * The string belongs to the library and stays valid until the next magcal
  * call on the same thread; copy it to keep it. Never NULL, never free it.

@@ -1,4 +1,6 @@
-//! The C programs: `examples/c/workflow.c` and `tests/c/test_api.c` are
+//! The C programs: `examples/c/workflow.c`, `tests/c/test_api.c` and
+//! `tests/c/test_shutdown.c` (calls from an `atexit` handler and a
+//! pthread-key destructor, after thread-local storage is torn down) are
 //! compiled against `include/magcal.h` with the C compiler `cc` finds,
 //! linked against the library cargo just built (once as `libmagcal.so`,
 //! found through an rpath, once statically with `libmagcal.a`), and run.
@@ -68,6 +70,30 @@ fn test_api(link: Link) {
     let exe = build("tests/c/test_api.c", link, &build_dir);
     let output = run_program(&exe, &run_dir, &run_dir);
     assert_all_passed(&output);
+}
+
+fn test_shutdown(link: Link) {
+    let base = fresh_dir("c_programs", &format!("test_shutdown-{link:?}").to_lowercase());
+    let (build_dir, run_dir) = (base.join("build"), base.join("run"));
+    fs::create_dir_all(&build_dir).unwrap();
+    fs::create_dir_all(&run_dir).unwrap();
+    let exe = build("tests/c/test_shutdown.c", link, &build_dir);
+    let output = run_program(&exe, &run_dir, &run_dir);
+    assert_all_passed(&output);
+    for name in ["main", "atexit", "pthread_key_destructor"] {
+        let model = run_dir.join(format!("{name}.json"));
+        assert!(model.is_file(), "{} not saved\n{}", model.display(), show(&output));
+    }
+}
+
+#[test]
+fn c_calls_during_shutdown_shared() {
+    test_shutdown(Link::Shared);
+}
+
+#[test]
+fn c_calls_during_shutdown_static() {
+    test_shutdown(Link::Static);
 }
 
 #[test]
