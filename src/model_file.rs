@@ -55,7 +55,6 @@ pub(crate) struct ModelFile {
     pub(crate) report: TrainReport,
 }
 
-
 /// Largest model file or buffer accepted, bytes. The largest model a
 /// configuration allows (64 hidden neurons, or the highest harmonic order)
 /// writes some tens of kilobytes; anything beyond this is not a model.

@@ -57,7 +57,12 @@ impl TrainReport {
         in_range("max_gap_deg", self.max_gap_deg, 0.0, 360.0)?;
         in_range("noise_deg", self.noise_deg, 0.0, MAX_NOISE_DEG)?;
         in_range("cv_rms_deg", self.cv_rms_deg, 0.0, 180.0)?;
-        in_range("uncalibrated_rms_deg", self.uncalibrated_rms_deg, 0.0, 180.0)?;
+        in_range(
+            "uncalibrated_rms_deg",
+            self.uncalibrated_rms_deg,
+            0.0,
+            180.0,
+        )?;
         in_range("offset_deg", self.offset_deg, -180.0, 180.0)?;
         if self.offset_deg == 180.0 {
             return Err("report field offset_deg = 180 is not in [-180, 180)".into());
@@ -117,9 +122,12 @@ mod tests {
         assert_eq!(edges.validate(), Ok(()));
     }
 
+    /// A named change to a report.
+    type Change = (&'static str, Box<dyn Fn(&mut TrainReport)>);
+
     #[test]
     fn every_field_out_of_range_is_refused() {
-        let cases: Vec<(&str, Box<dyn Fn(&mut TrainReport)>)> = vec![
+        let cases: Vec<Change> = vec![
             ("offset_deg", Box::new(|r| r.offset_deg = 1e308)),
             ("offset_deg", Box::new(|r| r.offset_deg = 180.0)),
             ("offset_deg", Box::new(|r| r.offset_deg = -180.5)),
@@ -133,10 +141,19 @@ mod tests {
             ("noise_deg", Box::new(|r| r.noise_deg = f64::INFINITY)),
             ("cv_rms_deg", Box::new(|r| r.cv_rms_deg = -2.0)),
             ("cv_rms_deg", Box::new(|r| r.cv_rms_deg = 200.0)),
-            ("uncalibrated_rms_deg", Box::new(|r| r.uncalibrated_rms_deg = -1.0)),
-            ("uncalibrated_rms_deg", Box::new(|r| r.uncalibrated_rms_deg = 1e3)),
+            (
+                "uncalibrated_rms_deg",
+                Box::new(|r| r.uncalibrated_rms_deg = -1.0),
+            ),
+            (
+                "uncalibrated_rms_deg",
+                Box::new(|r| r.uncalibrated_rms_deg = 1e3),
+            ),
             ("no samples", Box::new(|r| r.samples_used = 0)),
-            ("more than any window", Box::new(|r| r.samples_used = u32::MAX)),
+            (
+                "more than any window",
+                Box::new(|r| r.samples_used = u32::MAX),
+            ),
             ("rejects more", Box::new(|r| r.samples_rejected = 961)),
         ];
         for (what, change) in cases {

@@ -224,7 +224,10 @@ mod tests {
         for k in 0..200_000 {
             let h = k as f64 * 0.0018 - 1.0;
             let got = m.correct(h);
-            assert!(got.is_finite() && (0.0..360.0).contains(&got), "{h} -> {got}");
+            assert!(
+                got.is_finite() && (0.0..360.0).contains(&got),
+                "{h} -> {got}"
+            );
         }
     }
 

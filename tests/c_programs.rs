@@ -73,7 +73,10 @@ fn test_api(link: Link) {
 }
 
 fn test_shutdown(link: Link) {
-    let base = fresh_dir("c_programs", &format!("test_shutdown-{link:?}").to_lowercase());
+    let base = fresh_dir(
+        "c_programs",
+        &format!("test_shutdown-{link:?}").to_lowercase(),
+    );
     let (build_dir, run_dir) = (base.join("build"), base.join("run"));
     fs::create_dir_all(&build_dir).unwrap();
     fs::create_dir_all(&run_dir).unwrap();
@@ -82,7 +85,12 @@ fn test_shutdown(link: Link) {
     assert_all_passed(&output);
     for name in ["main", "atexit", "pthread_key_destructor"] {
         let model = run_dir.join(format!("{name}.json"));
-        assert!(model.is_file(), "{} not saved\n{}", model.display(), show(&output));
+        assert!(
+            model.is_file(),
+            "{} not saved\n{}",
+            model.display(),
+            show(&output)
+        );
     }
 }
 

@@ -48,7 +48,8 @@ fn last_error() -> String {
 fn c_load_buffer(bytes: &[u8]) -> MagcalStatus {
     let mut out: *mut MagcalCalibrator = std::ptr::null_mut();
     // SAFETY: `bytes` is readable for its length, `out` writable.
-    let st = unsafe { magcal_load_from_buffer(bytes.as_ptr().cast::<c_char>(), bytes.len(), &mut out) };
+    let st =
+        unsafe { magcal_load_from_buffer(bytes.as_ptr().cast::<c_char>(), bytes.len(), &mut out) };
     assert_eq!(st == MAGCAL_STATUS_OK, !out.is_null());
     // SAFETY: NULL or the handle just loaded.
     unsafe { magcal_free(out) };
@@ -80,7 +81,9 @@ fn models_that_blow_up_are_refused_by_rust_and_c() {
     type Change = fn(&mut Value);
     let changes: [(&str, Change); 6] = [
         ("c = 1e307", |j| j["model"]["network"]["c"] = 1e307.into()),
-        ("c = -1e307", |j| j["model"]["network"]["c"] = (-1e307).into()),
+        ("c = -1e307", |j| {
+            j["model"]["network"]["c"] = (-1e307).into()
+        }),
         ("c = 1e3", |j| j["model"]["network"]["c"] = 1e3.into()),
         ("v[0] = 1e300", |j| {
             j["model"]["network"]["v"][0] = 1e300.into()
@@ -157,7 +160,10 @@ fn every_accepted_mutation_corrects_to_finite_headings() {
         }
     }
     // Both outcomes happen, or the test tests nothing.
-    assert!(accepted > 10 && refused > 10, "{accepted} accepted, {refused} refused");
+    assert!(
+        accepted > 10 && refused > 10,
+        "{accepted} accepted, {refused} refused"
+    );
 }
 
 // --- item 2: the report's fields --------------------------------------------
@@ -235,7 +241,11 @@ fn empty_inputs_are_empty_models() {
 #[test]
 fn devices_fifos_and_directories_are_refused_without_reading() {
     let dir = scratch("special");
-    for path in [Path::new("/dev/zero"), Path::new("/dev/null"), dir.as_path()] {
+    for path in [
+        Path::new("/dev/zero"),
+        Path::new("/dev/null"),
+        dir.as_path(),
+    ] {
         match Calibrator::load(path) {
             Err(Error::Io(e)) => assert!(e.to_string().contains("not a regular file"), "{e}"),
             other => panic!("{}: {other:?}", path.display()),
@@ -300,7 +310,10 @@ fn saving_through_a_symlink_replaces_its_destination_and_keeps_modes() {
     fs::set_permissions(&file, fs::Permissions::from_mode(0o640)).unwrap();
     cal.save(&file).unwrap();
     assert_eq!(fs::read(&file).unwrap(), bytes);
-    assert_eq!(fs::metadata(&file).unwrap().permissions().mode() & 0o7777, 0o640);
+    assert_eq!(
+        fs::metadata(&file).unwrap().permissions().mode() & 0o7777,
+        0o640
+    );
 
     // A link (relative, through a second link) to a file elsewhere: the
     // destination is replaced, the links stay links, the mode stays.
@@ -313,9 +326,15 @@ fn saving_through_a_symlink_replaces_its_destination_and_keeps_modes() {
     std::os::unix::fs::symlink("hop.json", dir.join("link.json")).unwrap();
     cal.save(dir.join("link.json")).unwrap();
     assert_eq!(fs::read(&dest).unwrap(), bytes);
-    assert_eq!(fs::metadata(&dest).unwrap().permissions().mode() & 0o7777, 0o600);
+    assert_eq!(
+        fs::metadata(&dest).unwrap().permissions().mode() & 0o7777,
+        0o600
+    );
     for link in ["hop.json", "link.json"] {
-        assert!(fs::symlink_metadata(dir.join(link)).unwrap().file_type().is_symlink());
+        assert!(fs::symlink_metadata(dir.join(link))
+            .unwrap()
+            .file_type()
+            .is_symlink());
     }
     // A dangling link: its destination is created.
     std::os::unix::fs::symlink("real/new.json", dir.join("dangling.json")).unwrap();
@@ -325,7 +344,13 @@ fn saving_through_a_symlink_replaces_its_destination_and_keeps_modes() {
     // No temporary is left behind, here or there.
     assert_eq!(
         names(&dir),
-        ["compass.json", "dangling.json", "hop.json", "link.json", "real"]
+        [
+            "compass.json",
+            "dangling.json",
+            "hop.json",
+            "link.json",
+            "real"
+        ]
     );
     assert_eq!(names(&elsewhere), ["new.json", "target.json"]);
 }
@@ -346,7 +371,9 @@ fn a_link_planted_at_the_old_temporary_name_is_not_followed() {
         cal.save(dir.join("compass.json")).unwrap();
     }
     assert_eq!(fs::read(&victim).unwrap(), b"precious");
-    assert!(Calibrator::load(dir.join("compass.json")).unwrap().is_trained());
+    assert!(Calibrator::load(dir.join("compass.json"))
+        .unwrap()
+        .is_trained());
 }
 
 #[test]
@@ -387,7 +414,10 @@ fn stale_temporaries_are_removed_by_the_next_save() {
         fs::write(dir.join(name), b"partial").unwrap();
     }
     // Twenty minutes old, of this (running) process: stale by age.
-    let f = fs::File::options().write(true).open(dir.join(&old_tmp)).unwrap();
+    let f = fs::File::options()
+        .write(true)
+        .open(dir.join(&old_tmp))
+        .unwrap();
     f.set_modified(SystemTime::now() - Duration::from_secs(20 * 60))
         .unwrap();
     drop(f);
@@ -487,7 +517,10 @@ fn c_calls_from_a_thread_local_destructor_return_statuses() {
             assert_eq!(st, MAGCAL_STATUS_OK);
             let mut heading = -1.0;
             // SAFETY: the handle just loaded, a writable double.
-            assert_eq!(unsafe { magcal_correct(out, 123.0, &mut heading) }, MAGCAL_STATUS_OK);
+            assert_eq!(
+                unsafe { magcal_correct(out, 123.0, &mut heading) },
+                MAGCAL_STATUS_OK
+            );
             assert!((0.0..360.0).contains(&heading));
             // SAFETY: bad input, status only.
             assert_eq!(
