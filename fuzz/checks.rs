@@ -144,7 +144,12 @@ pub fn c_calls(data: &[u8]) {
                         4 => cfg.harmonic_order = input.u32() % 40,
                         5 => cfg.weight_decay = input.f64(),
                         6 => cfg.max_gap_deg = input.f64(),
-                        _ => cfg.struct_size = input.u32() as usize % 512,
+                        // Within the struct: a larger struct_size says the
+                        // caller's struct is larger, and the library reads it.
+                        _ => {
+                            cfg.struct_size =
+                                input.u32() as usize % (std::mem::size_of::<MagcalConfig>() + 1)
+                        }
                     }
                     cfg.restarts = 1 + input.u32() % 3;
                     let mut out = null_mut();

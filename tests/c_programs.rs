@@ -94,6 +94,47 @@ fn test_shutdown(link: Link) {
     }
 }
 
+/// The shutdown program under valgrind's memcheck: no invalid read or
+/// write, no use of uninitialised memory, no definite leak (but the one
+/// `tests/c/valgrind.supp` explains), on every path it takes: training,
+/// saving, loading, failures, and the calls during thread teardown.
+/// Skipped, saying so, where valgrind is not installed.
+#[test]
+fn c_calls_during_shutdown_under_valgrind() {
+    use std::process::Command;
+    if Command::new("valgrind").arg("--version").output().is_err() {
+        eprintln!("SKIPPED: valgrind is not installed (apt-get install valgrind)");
+        return;
+    }
+    let base = fresh_dir("c_programs", "test_shutdown-valgrind");
+    let (build_dir, run_dir) = (base.join("build"), base.join("run"));
+    fs::create_dir_all(&build_dir).unwrap();
+    fs::create_dir_all(&run_dir).unwrap();
+    let exe = build("tests/c/test_shutdown.c", Link::Shared, &build_dir);
+    let supp = manifest_dir().join("tests/c/valgrind.supp");
+    let output = Command::new("valgrind")
+        .args([
+            "-q",
+            "--error-exitcode=99",
+            "--leak-check=full",
+            "--errors-for-leak-kinds=definite",
+            "--track-origins=yes",
+        ])
+        .arg(format!("--suppressions={}", supp.display()))
+        .arg(&exe)
+        .arg(&run_dir)
+        .current_dir(&run_dir)
+        .env_remove("LD_LIBRARY_PATH")
+        .output()
+        .expect("run valgrind");
+    assert!(
+        output.status.success(),
+        "valgrind reports\n{}",
+        show(&output)
+    );
+    assert_all_passed(&output);
+}
+
 #[test]
 fn c_calls_during_shutdown_shared() {
     test_shutdown(Link::Shared);

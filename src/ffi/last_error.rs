@@ -6,12 +6,18 @@
 //! through `LocalKey::try_with`: a message that cannot be kept is dropped,
 //! never a reason to abort; the status code still says what happened.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::ffi::{c_char, CStr, CString};
 
 thread_local! {
     /// `None` is the empty message: a successful call stores nothing.
     static LAST_ERROR: RefCell<Option<CString>> = const { RefCell::new(None) };
+    /// Whether LAST_ERROR holds a message. A plain `Cell<bool>` has no
+    /// destructor, so it is never torn down and touching it registers
+    /// nothing: successful calls read only this flag, and a thread that
+    /// never fails never initialises LAST_ERROR (whose destructor a thread
+    /// in its pthread-key destructors could no longer run).
+    static HAS_MESSAGE: Cell<bool> = const { Cell::new(false) };
 }
 
 /// What `magcal_last_error_message` returns when there is no message, or
@@ -28,23 +34,30 @@ pub(crate) fn set(message: &str) {
     // Interior NULs would cut the C string short; they never come from
     // magcal itself, but a path in a message might carry one.
     let c = CString::new(message.replace('\0', "\\0")).ok();
-    let _ = LAST_ERROR.try_with(|e| {
-        if let Ok(mut slot) = e.try_borrow_mut() {
-            *slot = c;
-        }
-    });
+    let stored = LAST_ERROR
+        .try_with(|e| match e.try_borrow_mut() {
+            Ok(mut slot) => {
+                *slot = c;
+                slot.is_some()
+            }
+            Err(_) => false,
+        })
+        .unwrap_or(false);
+    let _ = HAS_MESSAGE.try_with(|h| h.set(stored));
 }
 
 /// Clears this thread's last error; allocates nothing, and writes nothing
 /// when the message is already empty (the path of every successful call).
 pub(crate) fn clear() {
+    if !HAS_MESSAGE.try_with(Cell::get).unwrap_or(false) {
+        return;
+    }
     let _ = LAST_ERROR.try_with(|e| {
         if let Ok(mut slot) = e.try_borrow_mut() {
-            if slot.is_some() {
-                *slot = None;
-            }
+            *slot = None;
         }
     });
+    let _ = HAS_MESSAGE.try_with(|h| h.set(false));
 }
 
 /// This thread's last error message, or `""` if the last fallible call
@@ -58,6 +71,9 @@ pub(crate) fn clear() {
 pub extern "C" fn magcal_last_error_message() -> *const c_char {
     // The CString lives in the thread-local until the next `set`; EMPTY is
     // static.
+    if !HAS_MESSAGE.try_with(Cell::get).unwrap_or(false) {
+        return EMPTY.as_ptr();
+    }
     LAST_ERROR
         .try_with(|e| match e.try_borrow() {
             Ok(slot) => slot.as_deref().map_or(EMPTY.as_ptr(), CStr::as_ptr),

@@ -45,6 +45,9 @@ static void workflow(const char *name) {
     snprintf(path, sizeof path, "%s/%s.json", g_dir, name);
 
     MagcalConfig cfg = magcal_config_default();
+    /* The harmonic model trains in a blink, also under valgrind; which
+     * model is trained does not matter here. */
+    cfg.model = MAGCAL_MODEL_HARMONIC;
     MagcalCalibrator *cal = NULL;
     CHECK(magcal_new(&cfg, &cal) == MAGCAL_STATUS_OK && cal != NULL, name);
     if (cal == NULL) {
