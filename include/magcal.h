@@ -65,6 +65,20 @@
 #define MAGCAL_MODEL_PAPER_NETWORK 2
 
 /**
+ * Hard and soft iron fitted to the levelled magnetometer field against
+ * the reference heading, then the default network on what that fit leaves
+ * over. Needs samples from `magcal_add_mag_sample`; corrects readings with
+ * `magcal_correct_mag`. Works where the hard iron is stronger than the
+ * Earth's field.
+ */
+#define MAGCAL_MODEL_FIELD 3
+
+/**
+ * The field model's hard and soft iron alone, without the network.
+ */
+#define MAGCAL_MODEL_HARD_SOFT_IRON 4
+
+/**
  * An opaque calibrator: samples, configuration and the trained model.
  * Create it with `magcal_new` or `magcal_load`, release it with `magcal_free`.
  */
@@ -115,8 +129,9 @@ typedef struct MagcalConfig {
    */
   uint32_t robust;
   /**
-   * The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`
-   * or `MAGCAL_MODEL_PAPER_NETWORK`. Other values are invalid.
+   * The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`,
+   * `MAGCAL_MODEL_PAPER_NETWORK`, `MAGCAL_MODEL_FIELD` or
+   * `MAGCAL_MODEL_HARD_SOFT_IRON`. Other values are invalid.
    */
   uint32_t model;
   /**
@@ -412,6 +427,53 @@ MagcalStatus magcal_correct_batch(const struct MagcalCalibrator *cal,
                                   const double *compass_deg,
                                   double *true_deg,
                                   size_t n);
+
+/**
+ * Corrects one raw magnetometer reading (body frame: x forward, y right,
+ * z down; the unit of the training samples) with its roll and pitch in
+ * degrees into a true heading in [0, 360). Works for every model: a
+ * heading model corrects the reading's compass heading (as
+ * `magcal_compass_heading` computes it), a field model
+ * (`MAGCAL_MODEL_FIELD`) calibrates the field itself. Safe to call from
+ * many threads at once on the same handle.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch
+ * outside [-90, 90], a zero horizontal field for a heading model),
+ * `NOT_TRAINED`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `true_heading_deg` NULL or writable.
+ */
+MagcalStatus magcal_correct_mag(const struct MagcalCalibrator *cal,
+                                double mx,
+                                double my,
+                                double mz,
+                                double roll_deg,
+                                double pitch_deg,
+                                double *true_heading_deg);
+
+/**
+ * `magcal_correct_mag` for `n` readings given as arrays: reading `i` is
+ * `(mx[i], my[i], mz[i])` with `roll_deg[i]` and `pitch_deg[i]`; its true
+ * heading goes to `true_deg[i]`. Nothing is written unless every reading
+ * can be corrected; the message names the first that cannot. With
+ * `n == 0` every pointer may be NULL.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT`, `NOT_TRAINED`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; each input NULL or `n` readable
+ * doubles; `true_deg` NULL or `n` writable doubles (it may be one of the
+ * input arrays).
+ */
+MagcalStatus magcal_correct_mag_batch(const struct MagcalCalibrator *cal,
+                                      const double *mx,
+                                      const double *my,
+                                      const double *mz,
+                                      const double *roll_deg,
+                                      const double *pitch_deg,
+                                      double *true_deg,
+                                      size_t n);
 
 /**
  * Saves the trained model to `path` (UTF-8). The file is written beside

@@ -70,6 +70,7 @@ impl Calibrator {
             compass_deg: wrap_360(compass_heading_deg),
             reference_deg: wrap_360(reference_heading_deg),
             field: None,
+            tilt_deg: [0.0; 2],
             rejected: false,
         });
         Ok(())
@@ -113,6 +114,7 @@ impl Calibrator {
             compass_deg: compass,
             reference_deg: wrap_360(reference_heading_deg),
             field: Some(field),
+            tilt_deg: [roll_deg, pitch_deg],
             rejected: false,
         });
         Ok(())
@@ -173,18 +175,47 @@ impl Calibrator {
         Ok(trained.report)
     }
 
-    /// True heading in `[0, 360)` for a compass heading in degrees.
+    /// True heading in `[0, 360)` for a compass heading in degrees. A
+    /// field model ([`ModelKind::Field`](crate::ModelKind::Field)) needs
+    /// the magnetometer reading: use [`Calibrator::correct_mag`].
     #[inline]
     pub fn correct(&self, compass_heading_deg: f64) -> Result<f64, Error> {
-        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let model = self.heading_model()?;
         check_finite("compass_heading_deg", compass_heading_deg)?;
         Ok(model.correct(compass_heading_deg))
+    }
+
+    /// True heading in `[0, 360)` for a raw body-frame magnetometer reading
+    /// (x forward, y right, z down; the unit of the training samples) with
+    /// its roll and pitch in degrees, for a model of any kind: a heading
+    /// model corrects the reading's compass heading (eq. 1 and 2), a field
+    /// model calibrates the field itself.
+    #[inline]
+    pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
+        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        model.correct_mag(mag, roll_deg, pitch_deg)
+    }
+
+    /// The model in use, if it corrects compass headings.
+    #[inline]
+    fn heading_model(&self) -> Result<&TrainedModel, Error> {
+        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        if model.reads_field() {
+            return Err(Error::InvalidArgument(
+                "this calibration is a field model: it corrects magnetometer readings, not \
+                 compass headings (a compass heading does not determine the true heading \
+                 where the hard iron outweighs the Earth's field); call correct_mag \
+                 (magcal_correct_mag) with the reading and its tilt"
+                    .into(),
+            ));
+        }
+        Ok(model)
     }
 
     /// Corrects `compass_deg` into `true_deg` (same length). Nothing is
     /// written unless every input is finite.
     pub fn correct_batch(&self, compass_deg: &[f64], true_deg: &mut [f64]) -> Result<(), Error> {
-        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let model = self.heading_model()?;
         if compass_deg.len() != true_deg.len() {
             return Err(Error::InvalidArgument(format!(
                 "input has {} headings but output has room for {}",
@@ -201,6 +232,37 @@ impl Calibrator {
         for (out, &c) in true_deg.iter_mut().zip(compass_deg) {
             *out = model.correct(c);
         }
+        Ok(())
+    }
+
+    /// [`Calibrator::correct_mag`] for many readings: `mag[i]`, `roll_deg[i]`
+    /// and `pitch_deg[i]` into `true_deg[i]` (all the same length). Nothing
+    /// is written unless every reading can be corrected.
+    pub fn correct_mag_batch(
+        &self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        true_deg: &mut [f64],
+    ) -> Result<(), Error> {
+        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let n = mag.len();
+        if roll_deg.len() != n || pitch_deg.len() != n || true_deg.len() != n {
+            return Err(Error::InvalidArgument(format!(
+                "{n} readings but {} rolls, {} pitches and room for {} headings",
+                roll_deg.len(),
+                pitch_deg.len(),
+                true_deg.len()
+            )));
+        }
+        let mut corrected = Vec::with_capacity(n);
+        for i in 0..n {
+            let heading = model
+                .correct_mag(mag[i], roll_deg[i], pitch_deg[i])
+                .map_err(|e| Error::InvalidArgument(format!("reading {i}: {e}")))?;
+            corrected.push(heading);
+        }
+        true_deg.copy_from_slice(&corrected);
         Ok(())
     }
 

@@ -19,6 +19,16 @@ pub enum ModelKind {
     /// With `robust: false` and `weight_decay: 0` it is the paper's method,
     /// seam at 0/360 included; for comparison, not for use.
     PaperNetwork,
+    /// Hard and soft iron fitted to the levelled magnetometer field against
+    /// the reference heading, then the default network on what that fit
+    /// leaves over. Needs samples added with
+    /// [`add_mag_sample`](crate::Calibrator::add_mag_sample), and corrects
+    /// readings with [`correct_mag`](crate::Calibrator::correct_mag). Works
+    /// where the hard iron is stronger than the Earth's field.
+    Field,
+    /// The field model's hard and soft iron alone, without the network: the
+    /// classical magnetometer calibration, for comparison or few samples.
+    HardSoftIron,
 }
 
 /// How a [`Calibrator`](crate::Calibrator) samples, trains and refuses.

@@ -7,7 +7,7 @@
 use crate::config::Config;
 use crate::coverage;
 use crate::error::Error;
-use crate::models::Model;
+use crate::models::{Input, Model};
 use crate::robust::regime;
 use crate::samples::SampleWindow;
 
@@ -46,6 +46,18 @@ pub(crate) fn coverage(
             coverage::describe_empty_bins(&bins)
         )));
     }
+    if model.input() == Input::Field {
+        let without = window.iter().filter(|s| s.field.is_none()).count();
+        if without > 0 {
+            return Err(Error::InsufficientData(format!(
+                "{without} of {n} samples carry no magnetometer field: {} reads the field, so \
+                 add every sample with add_mag_sample (magcal_add_mag_sample), or choose a \
+                 heading model",
+                model.describe()
+            )));
+        }
+        return Ok(gap);
+    }
     match coverage::winding(window.iter().map(|s| (s.compass_deg, s.reference_deg))) {
         1 => Ok(gap),
         0 => {
@@ -54,8 +66,10 @@ pub(crate) fn coverage(
                 "the compass heading does not turn once while the reference heading does \
                  (it spans about {span:.0} of 360 deg): the hard iron is stronger than the \
                  Earth's horizontal field, so one compass heading belongs to two true \
-                 headings and no heading-only calibration can work; move the sensor away \
-                 from the iron or calibrate the magnetometer itself"
+                 headings and no heading-only calibration can work: add the samples with \
+                 add_mag_sample (magcal_add_mag_sample: the magnetometer field and tilt) and \
+                 train the field model (ModelKind::Field, MAGCAL_MODEL_FIELD), which \
+                 calibrates the field itself"
             )))
         }
         w => Err(Error::InsufficientData(format!(

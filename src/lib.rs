@@ -38,6 +38,7 @@ mod coverage;
 mod cross_validation;
 mod error;
 pub mod ffi;
+mod field;
 mod gates;
 mod heading;
 mod iron;

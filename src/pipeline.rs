@@ -6,12 +6,14 @@
 //! 2. **Samples in the models' units** ([`TrainData`]): corrections
 //!    centred on their mean, sectors, the coverage balance.
 //! 3. **Consensus start** (robust only): a consensus of the physical
-//!    hard/soft-iron model ([`iron`]) marks the disturbed samples, even
-//!    where they outnumber the clean ones locally.
-//! 4. **Pre-fit** (models that need one): a stiff 4th-order harmonic
-//!    series, reweighted until settled, gives the weights and the noise
-//!    scale before the model sees the data, so no restart starts from a
-//!    fit dragged by the disturbances.
+//!    hard/soft-iron model marks the disturbed samples, even where they
+//!    outnumber the clean ones locally: in heading terms ([`iron`]) for
+//!    heading models, in field terms ([`field`]) for field models.
+//! 4. **Pre-fit** (models that need one): a stiff linear model, reweighted
+//!    until settled, gives the weights and the noise scale before the model
+//!    sees the data, so no restart starts from a fit dragged by the
+//!    disturbances: a 4th-order harmonic series of the heading, or the
+//!    linear field model.
 //! 5. **The model's fit** ([`Model::fit`]), then (robust only) Tukey
 //!    reweighting on its own residuals with run scans until the weights
 //!    settle ([`reweight::settle`]).
@@ -26,9 +28,10 @@ use crate::angle::{circular_mean_deg, wrap_180};
 use crate::config::Config;
 use crate::cross_validation::cv_rms_deg;
 use crate::error::Error;
+use crate::field;
 use crate::gates;
 use crate::iron;
-use crate::models::{self, HarmonicFit, Model, TrainData};
+use crate::models::{self, FieldFit, HarmonicFit, Input, Model, TrainData};
 use crate::report::TrainReport;
 use crate::robust::reweight::{self, Reweighted, SIGMA_FLOOR};
 use crate::robust::{local_residuals, local_spread, mad_sigma, tukey_weight, TUKEY_C};
@@ -59,16 +62,22 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
     // 1. Coverage.
     let max_gap_deg = gates::coverage(window, config, model.as_ref())?;
     // 2. The samples in the models' units.
-    let data = TrainData::new(window.iter(), mean_offset_deg(window));
+    let data = TrainData::new(window, mean_offset_deg(window));
     // 3. Consensus start.
-    let start = if config.robust {
-        consensus_start(&data)
-    } else {
-        vec![1.0; data.len()]
+    let start = match (config.robust, model.input()) {
+        (false, _) => vec![1.0; data.len()],
+        (true, Input::Heading) => consensus_start(&data),
+        (true, Input::Field) => field_consensus_start(&data),
     };
     // 4. Pre-fit.
     let mut fit = if model.needs_prefit() {
-        prefit(&data, start, config.robust)?
+        let mut prefit_model: Box<dyn Model> = match model.input() {
+            Input::Heading => Box::new(HarmonicFit::new(
+                PREFIT_ORDER.min(data.len().saturating_sub(1) / 4).max(1),
+            )),
+            Input::Field => Box::new(FieldFit::linear()),
+        };
+        prefit(prefit_model.as_mut(), &data, start, config.robust)?
     } else {
         Fit {
             weights: start,
@@ -133,24 +142,32 @@ fn consensus_start(data: &TrainData) -> Vec<f64> {
     )
 }
 
-/// Stage 4: the stiff harmonic pre-fit from the `start` weights, robust or
-/// plain. Its order drops for very few samples.
-fn prefit(data: &TrainData, start: Vec<f64>, robust: bool) -> Result<Fit, Error> {
-    let order = PREFIT_ORDER.min(data.len().saturating_sub(1) / 4).max(1);
-    let mut series = HarmonicFit::new(order);
+/// Stage 3 for field models: the linear field model's consensus weights,
+/// or every sample weighing 1 when there are too few for a consensus.
+fn field_consensus_start(data: &TrainData) -> Vec<f64> {
+    let psi: Vec<f64> = (0..data.len()).map(|i| data.reference_rad(i)).collect();
+    field::consensus_weights(&data.levelled, &psi, SIGMA_FLOOR)
+        .unwrap_or_else(|| vec![1.0; data.len()])
+}
+
+/// Stage 4: a stiff linear pre-fit from the `start` weights, robust or
+/// plain: for heading models a 4th-order harmonic series (its order
+/// dropping for very few samples), for field models hard and soft iron.
+fn prefit(
+    model: &mut dyn Model,
+    data: &TrainData,
+    start: Vec<f64>,
+    robust: bool,
+) -> Result<Fit, Error> {
     let mut fit = Fit {
         weights: start,
         sigma: SIGMA_FLOOR,
         iterations: 0,
     };
-    fit.iterations += series
+    fit.iterations += model
         .fit(data, &data.balanced(&fit.weights), fit.sigma)
-        .map_err(|_| {
-            Error::TrainingFailed(
-                "the harmonic pre-fit is singular (too few distinct headings)".into(),
-            )
-        })?;
-    fit.settle(&mut series, data, robust);
+        .map_err(|e| Error::TrainingFailed(format!("the pre-fit failed: {e}")))?;
+    fit.settle(model, data, robust);
     Ok(fit)
 }
 
@@ -256,6 +273,7 @@ mod tests {
                 compass_deg: wrap_360(x + noise(i)),
                 reference_deg: wrap_360(reference),
                 field: None,
+                tilt_deg: [0.0; 2],
                 rejected: false,
             });
         }

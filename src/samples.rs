@@ -16,8 +16,12 @@ pub struct Sample {
     /// Reference (true) heading, degrees in `[0, 360)`.
     pub reference_deg: f64,
     /// The levelled field the compass heading came from, when the sample was
-    /// added as a raw magnetometer reading; kept for field-based models.
+    /// added as a raw magnetometer reading; the field models read it.
     pub field: Option<LevelledField>,
+    /// Roll and pitch of a magnetometer reading, degrees (0 for a heading
+    /// sample): the field models observe the vertical hard iron through
+    /// them.
+    pub tilt_deg: [f64; 2],
     /// Whether the last training that saw this sample rejected it as
     /// disturbed (false until then).
     pub rejected: bool,
@@ -94,6 +98,7 @@ mod tests {
                 compass_deg: i as f64,
                 reference_deg: 0.0,
                 field: None,
+                tilt_deg: [0.0; 2],
                 rejected: false,
             });
         }

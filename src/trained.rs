@@ -2,8 +2,8 @@
 //! evaluates a model of any kind in a few nanoseconds.
 //!
 //! Every heading model maps the compass heading to the correction `true -
-//! compass`. (A model that reads the magnetometer field rather than the
-//! heading will get its own evaluator beside this one.)
+//! compass`. A field model first turns the levelled field into a heading
+//! with its hard and soft iron, and the table corrects that heading.
 //! Evaluating twelve logsig neurons costs twelve exponentials, so once
 //! trained (or loaded) the model is tabulated with its exact slope at 2048
 //! headings and `correct` runs a cubic Hermite interpolation: it differs
@@ -12,6 +12,8 @@
 //! bit-identically to the saved one.
 
 use crate::angle::wrap_360;
+use crate::field::{tilt_terms, LevelledFieldModel};
+use crate::heading::{heading_of, level};
 use crate::models::Correction;
 
 /// Nodes of the correction table round the circle.
@@ -21,6 +23,8 @@ const TABLE_NODES: usize = 2048;
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainedModel {
     correction: Correction,
+    /// The field model of a model that reads the field.
+    field: Option<LevelledFieldModel>,
     /// Correction in degrees at each node `j * 360 / N`, `j = 0..=N`.
     values: Vec<f64>,
     /// Slope of the correction in degrees per node step, same layout.
@@ -38,6 +42,7 @@ impl TrainedModel {
             })
             .unzip();
         TrainedModel {
+            field: correction.field().copied(),
             correction,
             values,
             slopes,
@@ -54,7 +59,39 @@ impl TrainedModel {
         self.correction.eval_deg(wrap_360(compass_deg)).0
     }
 
+    /// True if the model reads the magnetometer field
+    /// ([`TrainedModel::correct_mag`]) rather than the compass heading.
+    pub fn reads_field(&self) -> bool {
+        self.field.is_some()
+    }
+
+    /// True heading in `[0, 360)` for a raw body-frame magnetometer
+    /// reading with its roll and pitch in degrees, for a model of any kind:
+    /// a heading model corrects the reading's compass heading (eq. 1 and
+    /// 2), a field model the heading its hard and soft iron give. Fails for
+    /// non-finite numbers, a pitch outside `[-90, 90]`, and (heading models
+    /// only) a zero horizontal field.
+    #[inline]
+    pub fn correct_mag(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Result<f64, crate::Error> {
+        let levelled = level(mag, roll_deg, pitch_deg)?;
+        match &self.field {
+            Some(f) => {
+                let t = tilt_terms(roll_deg, pitch_deg);
+                Ok(self.correct(f.heading_rad([levelled.x, levelled.y], t).to_degrees()))
+            }
+            None => Ok(self.correct(heading_of(levelled)?)),
+        }
+    }
+
     /// True heading in `[0, 360)` for a compass heading in degrees (finite).
+    /// For a field model ([`TrainedModel::reads_field`]) the input is the
+    /// heading its hard and soft iron give, not the compass heading: use
+    /// [`TrainedModel::correct_mag`].
     #[inline]
     pub fn correct(&self, compass_deg: f64) -> f64 {
         let x = fast_wrap_360(compass_deg);

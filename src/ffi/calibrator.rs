@@ -338,6 +338,94 @@ pub unsafe extern "C" fn magcal_correct_batch(
     })
 }
 
+/// Corrects one raw magnetometer reading (body frame: x forward, y right,
+/// z down; the unit of the training samples) with its roll and pitch in
+/// degrees into a true heading in [0, 360). Works for every model: a
+/// heading model corrects the reading's compass heading (as
+/// `magcal_compass_heading` computes it), a field model
+/// (`MAGCAL_MODEL_FIELD`) calibrates the field itself. Safe to call from
+/// many threads at once on the same handle.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch
+/// outside [-90, 90], a zero horizontal field for a heading model),
+/// `NOT_TRAINED`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `true_heading_deg` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_correct_mag(
+    cal: *const MagcalCalibrator,
+    mx: f64,
+    my: f64,
+    mz: f64,
+    roll_deg: f64,
+    pitch_deg: f64,
+    true_heading_deg: *mut f64,
+) -> MagcalStatus {
+    guard(|| {
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        // SAFETY: the caller guarantees NULL or a writable double.
+        let out = unsafe { as_mut(true_heading_deg, "true_heading_deg") }?;
+        *out = cal.inner.correct_mag([mx, my, mz], roll_deg, pitch_deg)?;
+        Ok(())
+    })
+}
+
+/// `magcal_correct_mag` for `n` readings given as arrays: reading `i` is
+/// `(mx[i], my[i], mz[i])` with `roll_deg[i]` and `pitch_deg[i]`; its true
+/// heading goes to `true_deg[i]`. Nothing is written unless every reading
+/// can be corrected; the message names the first that cannot. With
+/// `n == 0` every pointer may be NULL.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT`, `NOT_TRAINED`.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; each input NULL or `n` readable
+/// doubles; `true_deg` NULL or `n` writable doubles (it may be one of the
+/// input arrays).
+#[no_mangle]
+pub unsafe extern "C" fn magcal_correct_mag_batch(
+    cal: *const MagcalCalibrator,
+    mx: *const f64,
+    my: *const f64,
+    mz: *const f64,
+    roll_deg: *const f64,
+    pitch_deg: *const f64,
+    true_deg: *mut f64,
+    n: usize,
+) -> MagcalStatus {
+    guard(|| {
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        // SAFETY: the caller guarantees NULL or `n` readable doubles.
+        let mx = unsafe { as_slice(mx, n, "mx") }?;
+        // SAFETY: as above.
+        let my = unsafe { as_slice(my, n, "my") }?;
+        // SAFETY: as above.
+        let mz = unsafe { as_slice(mz, n, "mz") }?;
+        // SAFETY: as above.
+        let roll = unsafe { as_slice(roll_deg, n, "roll_deg") }?;
+        // SAFETY: as above.
+        let pitch = unsafe { as_slice(pitch_deg, n, "pitch_deg") }?;
+        let mag: Vec<[f64; 3]> = (0..n).map(|i| [mx[i], my[i], mz[i]]).collect();
+        let mut corrected = vec![0.0; n];
+        cal.inner
+            .correct_mag_batch(&mag, roll, pitch, &mut corrected)?;
+        if n > 0 && true_deg.is_null() {
+            return Err(Failure::Null("true_deg"));
+        }
+        if n > 0 {
+            // SAFETY: not NULL and `n` writable doubles (the caller's
+            // promise); a raw copy from our own vector, so an output array
+            // that is one of the inputs (in place) aliases no live reference
+            // that is used again.
+            unsafe { std::ptr::copy_nonoverlapping(corrected.as_ptr(), true_deg, n) };
+        }
+        Ok(())
+    })
+}
+
 /// Saves the trained model to `path` (UTF-8). The file is written beside
 /// the target and renamed over it, so an existing file is never left
 /// half-written.

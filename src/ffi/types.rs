@@ -50,8 +50,9 @@ pub struct MagcalConfig {
     /// 1: robust loss that rejects disturbed samples (default); 0: plain
     /// least squares as in the paper. Other values are invalid.
     pub robust: u32,
-    /// The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`
-    /// or `MAGCAL_MODEL_PAPER_NETWORK`. Other values are invalid.
+    /// The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`,
+    /// `MAGCAL_MODEL_PAPER_NETWORK`, `MAGCAL_MODEL_FIELD` or
+    /// `MAGCAL_MODEL_HARD_SOFT_IRON`. Other values are invalid.
     pub model: u32,
     /// Order of the harmonic model, 1..=32 (default 4).
     pub harmonic_order: u32,
@@ -70,11 +71,22 @@ pub const MAGCAL_MODEL_HARMONIC: u32 = 1;
 /// 0/360 included. For comparison, not for use.
 pub const MAGCAL_MODEL_PAPER_NETWORK: u32 = 2;
 
+/// Hard and soft iron fitted to the levelled magnetometer field against
+/// the reference heading, then the default network on what that fit leaves
+/// over. Needs samples from `magcal_add_mag_sample`; corrects readings with
+/// `magcal_correct_mag`. Works where the hard iron is stronger than the
+/// Earth's field.
+pub const MAGCAL_MODEL_FIELD: u32 = 3;
+/// The field model's hard and soft iron alone, without the network.
+pub const MAGCAL_MODEL_HARD_SOFT_IRON: u32 = 4;
+
 /// The C code of each model kind.
-const MODEL_CODES: [(ModelKind, u32); 3] = [
+const MODEL_CODES: [(ModelKind, u32); 5] = [
     (ModelKind::Network, MAGCAL_MODEL_NETWORK),
     (ModelKind::Harmonic, MAGCAL_MODEL_HARMONIC),
     (ModelKind::PaperNetwork, MAGCAL_MODEL_PAPER_NETWORK),
+    (ModelKind::Field, MAGCAL_MODEL_FIELD),
+    (ModelKind::HardSoftIron, MAGCAL_MODEL_HARD_SOFT_IRON),
 ];
 
 /// The smallest `struct_size` any version accepts: the fields of 0.2.0,
@@ -128,7 +140,11 @@ impl TryFrom<&MagcalConfig> for Config {
             .find(|(_, code)| *code == c.model)
             .map(|(k, _)| *k)
             .ok_or_else(|| {
-                Error::InvalidArgument(format!("model must be 0, 1 or 2, got {}", c.model))
+                Error::InvalidArgument(format!(
+                    "model must be one of the MAGCAL_MODEL_* codes 0..={}, got {}",
+                    MODEL_CODES.len() - 1,
+                    c.model
+                ))
             })?;
         let config = Config {
             hidden_neurons: c.hidden_neurons,

@@ -1,8 +1,8 @@
 //! The samples in the models' units, computed once per training.
 
-use crate::angle::wrap_180;
+use crate::angle::{wrap_180, wrap_360};
 use crate::coverage;
-use crate::samples::Sample;
+use crate::samples::SampleWindow;
 
 /// Training samples as every model and stage reads them.
 #[derive(Debug, Clone, Default)]
@@ -25,25 +25,49 @@ pub(crate) struct TrainData {
     pub(crate) sector: Vec<usize>,
     /// Each sample's coverage balance factor ([`coverage::balance`]).
     pub(crate) balance: Vec<f64>,
+    /// The levelled magnetometer field of each sample, when every sample
+    /// has one (added with `add_mag_sample`); empty otherwise.
+    pub(crate) levelled: Vec<[f64; 2]>,
+    /// The tilt terms of each sample with a field ([`crate::field::tilt_terms`]).
+    pub(crate) tilt: Vec<[f64; 2]>,
 }
 
 impl TrainData {
     /// The samples, oldest first, corrections centred on `offset_deg`.
-    pub(crate) fn new<'a>(samples: impl Iterator<Item = &'a Sample>, offset_deg: f64) -> Self {
+    pub(crate) fn new(window: &SampleWindow, offset_deg: f64) -> Self {
+        let mut data = Self::from_headings(
+            window.iter().map(|s| (s.compass_deg, s.reference_deg)),
+            offset_deg,
+        );
+        let levelled: Option<Vec<[f64; 2]>> =
+            window.iter().map(|s| s.field.map(|f| [f.x, f.y])).collect();
+        data.levelled = levelled.unwrap_or_default();
+        if !data.levelled.is_empty() {
+            data.tilt = window
+                .iter()
+                .map(|s| crate::field::tilt_terms(s.tilt_deg[0], s.tilt_deg[1]))
+                .collect();
+        }
+        data
+    }
+
+    /// (compass, reference) heading pairs in degrees, oldest first,
+    /// corrections centred on `offset_deg`; no fields.
+    pub(crate) fn from_headings(pairs: impl Iterator<Item = (f64, f64)>, offset_deg: f64) -> Self {
         let mut data = TrainData {
             offset_deg,
             ..TrainData::default()
         };
-        for s in samples {
-            let x = s.compass_deg.to_radians();
+        for (compass_deg, reference_deg) in pairs {
+            let x = wrap_360(compass_deg).to_radians();
             let (sin, cos) = x.sin_cos();
             data.compass_rad.push(x);
             data.cos.push(cos);
             data.sin.push(sin);
             data.correction
-                .push(wrap_180(s.reference_deg - s.compass_deg - offset_deg).to_radians());
-            data.reference_turns.push(s.reference_deg / 360.0);
-            data.sector.push(coverage::bin_of(s.reference_deg));
+                .push(wrap_180(reference_deg - compass_deg - offset_deg).to_radians());
+            data.reference_turns.push(reference_deg / 360.0);
+            data.sector.push(coverage::bin_of(reference_deg));
         }
         data.balance = coverage::balance(&data.sector);
         data
@@ -52,6 +76,11 @@ impl TrainData {
     /// Number of samples.
     pub(crate) fn len(&self) -> usize {
         self.compass_rad.len()
+    }
+
+    /// Reference heading of sample `i`, radians.
+    pub(crate) fn reference_rad(&self, i: usize) -> f64 {
+        self.reference_turns[i] * std::f64::consts::TAU
     }
 
     /// Least-squares weights: `weights` times the coverage balance.

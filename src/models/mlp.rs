@@ -298,6 +298,32 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
     fn rows(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Rows<D> {
         Rows::new::<E>(data, self.settings.hidden, weights, sigma)
     }
+
+    /// The fitted network, checked.
+    pub(crate) fn network(&self) -> Result<Mlp<D>, Error> {
+        Mlp::new(self.settings.hidden, self.theta.clone()).map_err(|e| {
+            Error::TrainingFailed(format!("the optimiser produced an unusable network: {e}"))
+        })
+    }
+
+    /// A copy refitted for a cross-validation fold: a few iterations from
+    /// the current weights, on at most `CV_SAMPLES` samples.
+    pub(crate) fn fold(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Self {
+        let rows = self.rows(data, weights, sigma).strided(CV_SAMPLES);
+        let mut fold = self.clone();
+        levenberg_marquardt(&rows, &mut fold.theta, &self.decay(), CV_ITERATIONS);
+        fold
+    }
+}
+
+impl<E, const D: usize> Clone for NetworkFit<E, D> {
+    fn clone(&self) -> Self {
+        NetworkFit {
+            settings: self.settings,
+            theta: self.theta.clone(),
+            encoding: std::marker::PhantomData,
+        }
+    }
 }
 
 impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
@@ -363,14 +389,7 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
     }
 
     fn fold_fit(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Option<Box<dyn Model>> {
-        let rows = self.rows(data, weights, sigma).strided(CV_SAMPLES);
-        let mut fold = NetworkFit::<E, D> {
-            settings: self.settings,
-            theta: self.theta.clone(),
-            encoding: std::marker::PhantomData,
-        };
-        levenberg_marquardt(&rows, &mut fold.theta, &self.decay(), CV_ITERATIONS);
-        Some(Box::new(fold))
+        Some(Box::new(self.fold(data, weights, sigma)))
     }
 
     fn residual(&self, data: &TrainData, i: usize) -> f64 {
@@ -385,10 +404,7 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
     }
 
     fn correction(&self, offset_deg: f64) -> Result<crate::models::Correction, Error> {
-        let net = Mlp::new(self.settings.hidden, self.theta.clone()).map_err(|e| {
-            Error::TrainingFailed(format!("the optimiser produced an unusable network: {e}"))
-        })?;
-        Ok(E::correction(&net, offset_deg))
+        Ok(E::correction(&self.network()?, offset_deg))
     }
 }
 

@@ -7,6 +7,7 @@
 //! place a file's `"kind"` tag does.
 
 mod data;
+mod field;
 mod harmonic;
 mod mlp;
 mod network;
@@ -17,8 +18,19 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
 
+use crate::field::LevelledFieldModel;
 pub(crate) use data::TrainData;
+pub(crate) use field::FieldFit;
 pub(crate) use harmonic::{fit_series, HarmonicFit};
+
+/// What a model reads from each sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Input {
+    /// The compass heading.
+    Heading,
+    /// The levelled magnetometer field.
+    Field,
+}
 
 /// A model kind in training, as the pipeline drives it.
 ///
@@ -27,6 +39,11 @@ pub(crate) use harmonic::{fit_series, HarmonicFit};
 /// noise scale in radians of heading, which a model converts to its own
 /// units. Residuals are radians of heading, wrapped onto the circle.
 pub(crate) trait Model {
+    /// What the model reads from each sample.
+    fn input(&self) -> Input {
+        Input::Heading
+    }
+
     /// Fewest samples a training accepts: one per free parameter.
     fn min_samples(&self) -> usize;
 
@@ -77,6 +94,8 @@ pub(crate) fn for_config(config: &Config) -> Box<dyn Model> {
         ModelKind::Network => Box::new(network::fit(networks)),
         ModelKind::Harmonic => Box::new(HarmonicFit::new(config.harmonic_order as usize)),
         ModelKind::PaperNetwork => Box::new(paper_network::fit(networks)),
+        ModelKind::Field => Box::new(FieldFit::with_network(networks)),
+        ModelKind::HardSoftIron => Box::new(FieldFit::linear()),
     }
 }
 
@@ -93,6 +112,12 @@ pub(crate) trait HeadingCorrection {
     /// Checks that the model is the one `config` describes (kind, size) and
     /// that its numbers are usable; used when a model is loaded.
     fn check(&self, config: &Config) -> Result<(), String>;
+
+    /// The field model whose heading this model corrects, for a model that
+    /// reads the magnetometer field rather than the compass heading.
+    fn field(&self) -> Option<&LevelledFieldModel> {
+        None
+    }
 }
 
 /// The trained models, by the `"kind"` tag of the model file.
@@ -102,6 +127,7 @@ enum Stored {
     Network(network::Trained),
     Harmonic(harmonic::Trained),
     PaperNetwork(paper_network::Trained),
+    Field(field::Trained),
 }
 
 /// What a training produced: a model that maps a compass heading to the
@@ -117,6 +143,7 @@ impl Correction {
             Stored::Network(m) => m,
             Stored::Harmonic(m) => m,
             Stored::PaperNetwork(m) => m,
+            Stored::Field(m) => m,
         }
     }
 
@@ -130,6 +157,12 @@ impl Correction {
     /// offset (0 for the paper's network, which has none).
     pub fn offset_deg(&self) -> f64 {
         self.model().offset_deg()
+    }
+
+    /// The field model whose heading [`Correction::eval_deg`] corrects, for
+    /// a model that reads the magnetometer field.
+    pub(crate) fn field(&self) -> Option<&LevelledFieldModel> {
+        self.model().field()
     }
 
     /// Checks a loaded model against its configuration.

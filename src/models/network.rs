@@ -61,10 +61,7 @@ impl Encoding<2> for Periodic {
     }
 
     fn correction(net: &Mlp<2>, offset_deg: f64) -> Correction {
-        Correction(Stored::Network(Trained {
-            offset_deg,
-            network: Network(net.clone()),
-        }))
+        Correction(Stored::Network(Trained::new(net, offset_deg)))
     }
 }
 
@@ -75,6 +72,29 @@ pub(crate) struct Trained {
     offset_deg: f64,
     /// The network, its output in radians.
     network: Network,
+}
+
+impl Trained {
+    /// The trained form of `net`.
+    pub(crate) fn new(net: &Mlp<2>, offset_deg: f64) -> Self {
+        Trained {
+            offset_deg,
+            network: Network(net.clone()),
+        }
+    }
+
+    /// Checks the offset and that the network has the configuration's size.
+    pub(crate) fn check_size(&self, config: &Config) -> Result<(), String> {
+        check_offset(self.offset_deg)?;
+        let h = self.network.0.hidden();
+        if h != config.hidden_neurons as usize {
+            return Err(format!(
+                "network has {h} hidden neurons but its config says {}",
+                config.hidden_neurons
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl HeadingCorrection for Trained {
@@ -91,15 +111,7 @@ impl HeadingCorrection for Trained {
 
     fn check(&self, config: &Config) -> Result<(), String> {
         check_kind(config, ModelKind::Network)?;
-        check_offset(self.offset_deg)?;
-        let h = self.network.0.hidden();
-        if h != config.hidden_neurons as usize {
-            return Err(format!(
-                "network has {h} hidden neurons but its config says {}",
-                config.hidden_neurons
-            ));
-        }
-        Ok(())
+        self.check_size(config)
     }
 }
 

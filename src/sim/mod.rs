@@ -11,6 +11,9 @@
 
 use crate::angle::wrap_360;
 pub use crate::rng::Rng;
+pub use vehicle::{vehicle_draw, VehicleConfig, VehicleSample, VehicleScenario};
+
+mod vehicle;
 
 /// A compass's errors (biases and scale factors relative to the horizontal
 /// field's magnitude), as the columns of the paper's tables.

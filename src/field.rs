@@ -1,0 +1,289 @@
+//! The levelled field of a sensor with hard and soft iron, as a function of
+//! the true heading: `m_h = P u(psi) + q`.
+//!
+//! A levelled magnetometer reading `m_h` (eq. 1) of a vehicle at true
+//! heading `psi` is the Earth's horizontal field turned into the body
+//! frame, scaled and skewed by soft iron and scale factors (`P`, any 2x2
+//! matrix, which also absorbs declination and the mounting yaw) and offset
+//! by hard iron (`q`), with `u(psi) = (cos psi, sin psi)`. With the
+//! reference heading known the model is linear in its six unknowns, far
+//! better conditioned than an ellipse fit of the readings alone, and it
+//! holds whatever the hard iron's size: where the hard iron is stronger
+//! than the Earth's field the compass heading sweeps only part of the
+//! circle, but the field still determines the heading,
+//! `psi = arg P^-1 (m_h - q)`.
+//!
+//! A consensus of three-sample fits ([`Consensus`]) finds the clean
+//! majority before any least squares, as [`crate::iron`] does for headings.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::angle::wrap_pi;
+use crate::robust::consensus::Consensus;
+use crate::robust::{mad_sigma_kept, tukey_weight, TUKEY_C};
+
+/// Candidates the consensus tries.
+const TRIALS: usize = 300;
+/// Most samples a candidate is scored on.
+const SCORED: usize = 2000;
+/// Fixed seed: the same data give the same consensus.
+const SEED: u64 = 0xf1e1_d5ee;
+/// Reweighted refits after the consensus.
+const REFITS: usize = 5;
+/// Noise scale (radians, about 2 degrees) the consensus threshold assumes
+/// before any fit has measured it: a vehicle compass's.
+const CONSENSUS_SIGMA: f64 = 0.035;
+
+/// Tilt regressors of a reading: `(sin pitch, sin roll)`.
+pub(crate) fn tilt_terms(roll_deg: f64, pitch_deg: f64) -> [f64; 2] {
+    [pitch_deg.to_radians().sin(), roll_deg.to_radians().sin()]
+}
+
+/// `P` (row-major), `q` and `K` of the model, in the magnetometer's units.
+///
+/// Near level is not level: through a tilt of a few degrees the vertical
+/// hard iron, and the vertical Earth field through soft iron, leak into the
+/// levelled components, linearly in the tilt to first order. So the model
+/// is `m_h = P u(psi) + q + K t` with `t = (sin pitch, sin roll)`; `K` is
+/// fitted where the tilt varies enough to observe it, and zero otherwise
+/// (a vehicle that stays level: the vertical offset is not observable, and
+/// does not matter either).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub(crate) struct LevelledFieldModel {
+    /// `[p11, p12, p21, p22]`.
+    pub(crate) p: [f64; 4],
+    /// Hard iron, levelled: `[q1, q2]`.
+    pub(crate) q: [f64; 2],
+    /// Tilt terms `[k11, k12, k21, k22]` (row-major, columns pitch and roll).
+    #[serde(default)]
+    pub(crate) k: [f64; 4],
+}
+
+/// One sample of a field fit: levelled field, `(cos psi, sin psi)` of the
+/// true heading, tilt terms, least-squares weight.
+pub(crate) type FieldRow = ([f64; 2], (f64, f64), [f64; 2], f64);
+
+impl LevelledFieldModel {
+    /// Weighted least squares of the levelled fields at known true
+    /// headings, with the tilt terms whose `tilt[j]` is true; `None` when
+    /// the weighted samples do not fix the model (fewer distinct headings
+    /// than it has coefficients) or it is degenerate.
+    pub(crate) fn fit(
+        rows: impl Iterator<Item = FieldRow>,
+        tilt: [bool; 2],
+    ) -> Option<LevelledFieldModel> {
+        let columns: Vec<usize> = (0..2).filter(|&j| tilt[j]).collect();
+        let np = 3 + columns.len();
+        let mut ata = DMatrix::<f64>::zeros(np, np);
+        let mut atx = DVector::<f64>::zeros(np);
+        let mut aty = DVector::<f64>::zeros(np);
+        let mut a = DVector::<f64>::zeros(np);
+        for (m, (c, s), t, w) in rows {
+            if w == 0.0 {
+                continue;
+            }
+            a[0] = c;
+            a[1] = s;
+            a[2] = 1.0;
+            for (k, &j) in columns.iter().enumerate() {
+                a[3 + k] = t[j];
+            }
+            ata.syger(w, &a, &a, 1.0);
+            atx.axpy(w * m[0], &a, 1.0);
+            aty.axpy(w * m[1], &a, 1.0);
+        }
+        let scale = ata.trace().max(f64::MIN_POSITIVE) / np as f64;
+        for k in 0..np {
+            ata[(k, k)] += 1e-12 * scale;
+        }
+        let chol = ata.cholesky()?;
+        let (x, y) = (chol.solve(&atx), chol.solve(&aty));
+        let mut k = [0.0; 4];
+        for (c, &j) in columns.iter().enumerate() {
+            k[j] = x[3 + c];
+            k[2 + j] = y[3 + c];
+        }
+        let model = LevelledFieldModel {
+            p: [x[0], x[1], y[0], y[1]],
+            q: [x[2], y[2]],
+            k,
+        };
+        model.validate().ok().map(|_| model)
+    }
+
+    /// Checks that the numbers are finite and `P` invertible; used when a
+    /// model is loaded.
+    pub(crate) fn validate(&self) -> Result<(), String> {
+        if !self
+            .p
+            .iter()
+            .chain(&self.q)
+            .chain(&self.k)
+            .all(|x| x.is_finite())
+        {
+            return Err("field model has a non-finite coefficient".into());
+        }
+        let norm2: f64 = self.p.iter().map(|x| x * x).sum();
+        if !(self.det().abs() > 1e-9 * norm2 && norm2 > 0.0) {
+            return Err("field model's soft-iron matrix is singular".into());
+        }
+        Ok(())
+    }
+
+    fn det(&self) -> f64 {
+        self.p[0] * self.p[3] - self.p[1] * self.p[2]
+    }
+
+    /// Field strength the model implies: `sqrt |det P|`, the horizontal
+    /// field's magnitude in the magnetometer's units.
+    pub(crate) fn strength(&self) -> f64 {
+        self.det().abs().sqrt()
+    }
+
+    /// The true heading (radians, `(-pi, pi]`) of a levelled reading with
+    /// tilt terms `t` ([`tilt_terms`]).
+    #[inline]
+    pub(crate) fn heading_rad(&self, m: [f64; 2], t: [f64; 2]) -> f64 {
+        let k = &self.k;
+        let dx = m[0] - self.q[0] - k[0] * t[0] - k[1] * t[1];
+        let dy = m[1] - self.q[1] - k[2] * t[0] - k[3] * t[1];
+        let [a, b, c, d] = self.p;
+        // P^-1 (m - q - K t) up to the factor 1 / det, whose sign flips both.
+        let (u, v) = (d * dx - b * dy, -c * dx + a * dy);
+        let sign = self.det().signum();
+        (sign * v).atan2(sign * u)
+    }
+}
+
+/// The consensus model of levelled fields `m` at true headings `psi`
+/// (radians), refined by Tukey reweighting, and each sample's weight under
+/// it (0 = disturbed). It leaves the tilt terms out: they move headings by
+/// a few degrees at most, well inside the consensus threshold. `floor` is the smallest noise scale assumed
+/// (radians). `None` with fewer than ten samples or when no subset gives a
+/// usable model.
+pub(crate) fn consensus_weights(m: &[[f64; 2]], psi: &[f64], floor: f64) -> Option<Vec<f64>> {
+    let n = m.len();
+    if n < 10 {
+        return None;
+    }
+    let cs: Vec<(f64, f64)> = psi.iter().map(|p| (p.cos(), p.sin())).collect();
+    let residuals = |model: &LevelledFieldModel, idx: &mut dyn Iterator<Item = usize>| {
+        idx.map(|i| wrap_pi(psi[i] - model.heading_rad(m[i], [0.0; 2])))
+            .collect::<Vec<f64>>()
+    };
+    let stride = n.div_ceil(SCORED).max(1);
+    let tau2 = (3.0 * CONSENSUS_SIGMA).powi(2);
+    let consensus = Consensus {
+        subset_size: 3,
+        trials: TRIALS,
+        seed: SEED,
+        tau2,
+    };
+    let mut model = consensus.best(
+        n,
+        |subset| {
+            LevelledFieldModel::fit(
+                subset.iter().map(|&i| (m[i], cs[i], [0.0; 2], 1.0)),
+                [false; 2],
+            )
+        },
+        |model| residuals(model, &mut (0..n).step_by(stride)),
+    )?;
+    let r = residuals(&model, &mut (0..n));
+    let mut weights: Vec<f64> = r
+        .iter()
+        .map(|x| if x * x < tau2 { 1.0 } else { 0.0 })
+        .collect();
+    for round in 0..=REFITS {
+        if round > 0 {
+            model = LevelledFieldModel::fit(
+                (0..n).map(|i| (m[i], cs[i], [0.0; 2], weights[i])),
+                [false; 2],
+            )?;
+        }
+        let r = residuals(&model, &mut (0..n));
+        let s = mad_sigma_kept(&r, &weights, floor);
+        for i in 0..n {
+            weights[i] = tukey_weight(r[i], TUKEY_C * s);
+        }
+    }
+    Some(weights)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A car's sensor: hard iron three times the field, skewed soft iron,
+    /// 14 degrees of declination absorbed by P.
+    fn sensor() -> LevelledFieldModel {
+        let d = 14f64.to_radians();
+        let (sd, cd) = d.sin_cos();
+        // body field at true heading psi: (cos(psi - d), -sin(psi - d)).
+        let s = [[1.1, 0.15], [0.05, 0.8]];
+        let rot = [[cd, sd], [sd, -cd]];
+        let mut p = [0.0; 4];
+        for r in 0..2 {
+            for c in 0..2 {
+                p[2 * r + c] = s[r][0] * rot[0][c] + s[r][1] * rot[1][c];
+            }
+        }
+        LevelledFieldModel {
+            p,
+            q: [2.5, -1.6],
+            k: [0.0; 4],
+        }
+    }
+
+    fn reading(model: &LevelledFieldModel, psi: f64) -> [f64; 2] {
+        let (s, c) = psi.sin_cos();
+        [
+            model.p[0] * c + model.p[1] * s + model.q[0],
+            model.p[2] * c + model.p[3] * s + model.q[1],
+        ]
+    }
+
+    #[test]
+    fn recovers_a_sensor_whose_hard_iron_exceeds_the_field_and_inverts_it() {
+        let truth = sensor();
+        let psi: Vec<f64> = (0..180).map(|k| (k as f64 * 2.0).to_radians()).collect();
+        let m: Vec<[f64; 2]> = psi.iter().map(|&p| reading(&truth, p)).collect();
+        let fit = LevelledFieldModel::fit(
+            m.iter()
+                .zip(&psi)
+                .map(|(m, p)| (*m, (p.cos(), p.sin()), [0.0; 2], 1.0)),
+            [false; 2],
+        )
+        .unwrap();
+        for (a, b) in fit
+            .p
+            .iter()
+            .chain(&fit.q)
+            .zip(truth.p.iter().chain(&truth.q))
+        {
+            assert!((a - b).abs() < 1e-9, "{fit:?}");
+        }
+        for (&p, &mi) in psi.iter().zip(&m) {
+            assert!(wrap_pi(fit.heading_rad(mi, [0.0; 2]) - p).abs() < 1e-9);
+        }
+        // The compass heading covers only part of the circle.
+        let gap = crate::coverage::largest_gap_deg(m.iter().map(|m| {
+            crate::heading::heading_of(crate::heading::LevelledField { x: m[0], y: m[1] }).unwrap()
+        }));
+        assert!(gap > 180.0, "compass gap {gap}");
+    }
+
+    #[test]
+    fn consensus_rejects_a_disturbed_stretch() {
+        let truth = sensor();
+        let psi: Vec<f64> = (0..720).map(|k| (k as f64 * 0.5).to_radians()).collect();
+        let mut m: Vec<[f64; 2]> = psi.iter().map(|&p| reading(&truth, p)).collect();
+        for x in &mut m[300..380] {
+            x[0] += 0.4;
+        }
+        let w = consensus_weights(&m, &psi, 1e-3).unwrap();
+        assert!(w[300..380].iter().all(|&w| w == 0.0));
+        assert!(w[..290].iter().chain(&w[390..]).all(|&w| w > 0.9));
+    }
+}

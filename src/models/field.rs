@@ -1,0 +1,252 @@
+//! The field models: hard and soft iron fitted to the levelled magnetometer
+//! field against the reference heading ([`crate::field`]), alone or with
+//! the default network on what that fit leaves over.
+//!
+//! The network corrects the field model's heading the way it corrects a
+//! compass heading in the heading models: declination and mounting yaw are
+//! already in the field model, so the network learns only the residual
+//! (effects the linear model cannot express, such as a heading-dependent
+//! field of the vehicle's own electrics). With weight decay it stays near
+//! zero where the field model is right.
+
+use serde::{Deserialize, Serialize};
+
+use super::mlp::{NetworkFit, NetworkSettings};
+use super::network::{self, Periodic};
+use super::{check_kind, Correction, HeadingCorrection, Input, Model, Stored, TrainData};
+use crate::angle::{circular_mean_deg, wrap_180, wrap_pi};
+use crate::config::{Config, ModelKind};
+use crate::error::Error;
+use crate::field::LevelledFieldModel;
+
+/// Most samples a field least-squares solve sees (a six-coefficient model
+/// gains nothing from more).
+const SOLVE_SAMPLES: usize = 50_000;
+/// Most solves before each run scan while reweighting the linear model.
+const ROUNDS: usize = 40;
+/// Spread of a tilt angle (standard deviation of its sine, about half a
+/// degree) from which the field model fits its tilt terms: below it they
+/// are not observable, and a vehicle that level needs none.
+const TILT_OBSERVABLE: f64 = 0.0087;
+
+/// Which tilt terms (pitch, roll) the samples can observe.
+fn observable_tilt(data: &TrainData) -> [bool; 2] {
+    let n = data.tilt.len().max(1) as f64;
+    let mut out = [false; 2];
+    for (j, o) in out.iter_mut().enumerate() {
+        let mean = data.tilt.iter().map(|t| t[j]).sum::<f64>() / n;
+        let var = data.tilt.iter().map(|t| (t[j] - mean).powi(2)).sum::<f64>() / n;
+        *o = var.sqrt() >= TILT_OBSERVABLE;
+    }
+    out
+}
+
+/// A field model in training: the linear fit, and the network on its
+/// residual unless the model is the linear fit alone.
+pub(crate) struct FieldFit {
+    linear: Option<LevelledFieldModel>,
+    /// The tilt terms fitted, decided from the data at the first fit.
+    tilt: [bool; 2],
+    network: Option<NetworkFit<Periodic, 2>>,
+    /// The samples as the network sees them: the linear fit's heading as
+    /// the compass heading.
+    inner: TrainData,
+}
+
+impl FieldFit {
+    /// Hard and soft iron alone.
+    pub(crate) fn linear() -> Self {
+        FieldFit {
+            linear: None,
+            tilt: [false; 2],
+            network: None,
+            inner: TrainData::default(),
+        }
+    }
+
+    /// Hard and soft iron, then the network on the residual.
+    pub(crate) fn with_network(settings: NetworkSettings) -> Self {
+        FieldFit {
+            network: Some(network::fit(settings)),
+            ..Self::linear()
+        }
+    }
+
+    /// One weighted solve of the linear model, on every `stride`-th sample
+    /// of a large window.
+    fn solve(data: &TrainData, weights: &[f64], tilt: [bool; 2]) -> Option<LevelledFieldModel> {
+        let stride = data.len().div_ceil(SOLVE_SAMPLES).max(1);
+        LevelledFieldModel::fit(
+            (0..data.len()).step_by(stride).map(|i| {
+                let psi = data.reference_rad(i);
+                (
+                    data.levelled[i],
+                    (psi.cos(), psi.sin()),
+                    data.tilt[i],
+                    weights[i],
+                )
+            }),
+            tilt,
+        )
+    }
+
+    /// The linear model's heading of each sample, degrees, and the samples
+    /// as the network sees them.
+    fn inner_data(linear: &LevelledFieldModel, data: &TrainData) -> TrainData {
+        let pairs: Vec<(f64, f64)> = (0..data.len())
+            .map(|i| {
+                (
+                    linear
+                        .heading_rad(data.levelled[i], data.tilt[i])
+                        .to_degrees(),
+                    data.reference_rad(i).to_degrees(),
+                )
+            })
+            .collect();
+        let offset = circular_mean_deg(pairs.iter().map(|(h, r)| wrap_180(r - h)))
+            .map(wrap_180)
+            .unwrap_or(0.0);
+        TrainData::from_headings(pairs.into_iter(), offset)
+    }
+
+    fn refit_linear(&mut self, data: &TrainData, weights: &[f64]) -> Result<(), Error> {
+        let linear = Self::solve(data, weights, self.tilt).ok_or_else(|| {
+            Error::TrainingFailed(
+                "the field fit is singular (too few distinct reference headings)".into(),
+            )
+        })?;
+        if self.network.is_some() {
+            self.inner = Self::inner_data(&linear, data);
+        }
+        self.linear = Some(linear);
+        Ok(())
+    }
+}
+
+impl Model for FieldFit {
+    fn input(&self) -> Input {
+        Input::Field
+    }
+
+    fn min_samples(&self) -> usize {
+        match &self.network {
+            Some(n) => n.min_samples(),
+            None => 3,
+        }
+    }
+
+    fn describe(&self) -> String {
+        match &self.network {
+            Some(n) => format!("a field model with a network of {}", n.describe()),
+            None => "a hard- and soft-iron field model".into(),
+        }
+    }
+
+    fn needs_prefit(&self) -> bool {
+        self.network.is_some()
+    }
+
+    fn rounds_per_scan(&self) -> usize {
+        match &self.network {
+            Some(n) => n.rounds_per_scan(),
+            None => ROUNDS,
+        }
+    }
+
+    fn fit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> Result<usize, Error> {
+        self.tilt = observable_tilt(data);
+        self.refit_linear(data, weights)?;
+        Ok(1 + match self.network.as_mut() {
+            Some(n) => n.fit(&self.inner, weights, sigma)?,
+            None => 0,
+        })
+    }
+
+    /// A singular solve (the weights left too few distinct headings) keeps
+    /// the previous fit; the gates then refuse the training.
+    fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> usize {
+        if self.refit_linear(data, weights).is_err() {
+            return 1;
+        }
+        1 + match self.network.as_mut() {
+            Some(n) => n.refit(&self.inner, weights, sigma),
+            None => 0,
+        }
+    }
+
+    fn fold_fit(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Option<Box<dyn Model>> {
+        let linear = Self::solve(data, weights, self.tilt)?;
+        let (network, inner) = match &self.network {
+            Some(n) => {
+                let inner = Self::inner_data(&linear, data);
+                (Some(n.fold(&inner, weights, sigma)), inner)
+            }
+            None => (None, TrainData::default()),
+        };
+        Some(Box::new(FieldFit {
+            linear: Some(linear),
+            tilt: self.tilt,
+            network,
+            inner,
+        }))
+    }
+
+    fn residual(&self, data: &TrainData, i: usize) -> f64 {
+        match (&self.network, &self.linear) {
+            (Some(n), Some(_)) => n.residual(&self.inner, i),
+            (None, Some(l)) => {
+                wrap_pi(data.reference_rad(i) - l.heading_rad(data.levelled[i], data.tilt[i]))
+            }
+            _ => 0.0,
+        }
+    }
+
+    fn correction(&self, _offset_deg: f64) -> Result<Correction, Error> {
+        let field = self
+            .linear
+            .ok_or_else(|| Error::TrainingFailed("the field model was not fitted".into()))?;
+        let residual = match &self.network {
+            Some(n) => Some(network::Trained::new(&n.network()?, self.inner.offset_deg)),
+            None => None,
+        };
+        Ok(Correction(Stored::Field(Trained { field, residual })))
+    }
+}
+
+/// The trained field model: the linear fit's heading, then (unless the
+/// model is the linear fit alone) the network's correction of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Trained {
+    field: LevelledFieldModel,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    residual: Option<network::Trained>,
+}
+
+impl HeadingCorrection for Trained {
+    /// The correction of the linear fit's heading, `compass_deg` here.
+    fn eval_deg(&self, compass_deg: f64) -> (f64, f64) {
+        match &self.residual {
+            Some(r) => r.eval_deg(compass_deg),
+            None => (0.0, 0.0),
+        }
+    }
+
+    fn offset_deg(&self) -> f64 {
+        self.residual.as_ref().map_or(0.0, |r| r.offset_deg())
+    }
+
+    fn check(&self, config: &Config) -> Result<(), String> {
+        match &self.residual {
+            Some(r) => {
+                check_kind(config, ModelKind::Field)?;
+                r.check_size(config)?;
+            }
+            None => check_kind(config, ModelKind::HardSoftIron)?,
+        }
+        self.field.validate()
+    }
+
+    fn field(&self) -> Option<&LevelledFieldModel> {
+        Some(&self.field)
+    }
+}

@@ -1,0 +1,138 @@
+//! The field model on a simulated car whose hard iron is three times the
+//! Earth's horizontal field: the compass heading sweeps only part of the
+//! circle, heading-only calibration is refused, and the field model
+//! calibrates from the magnetometer vector, level or tilted, clean or with
+//! 12.5 % of the samples disturbed. Scored on fresh noise-free readings.
+
+use magcal::sim::{vehicle_draw, VehicleConfig, VehicleScenario};
+use magcal::{wrap_180, Calibrator, Config, Error, ModelKind};
+
+const DRAWS: u64 = 5;
+
+fn trained(s: &VehicleScenario, model: ModelKind) -> Result<Calibrator, Error> {
+    let mut cal = Calibrator::new(Config {
+        model,
+        ..Config::default()
+    })?;
+    for x in &s.training {
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)?;
+    }
+    cal.train()?;
+    Ok(cal)
+}
+
+/// RMS error (degrees) over the noise-free test set.
+fn rms0(cal: &Calibrator, s: &VehicleScenario) -> f64 {
+    let se: f64 = s
+        .test
+        .iter()
+        .map(|x| {
+            let h = cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+            wrap_180(h - x.true_deg).powi(2)
+        })
+        .sum();
+    (se / s.test.len() as f64).sqrt()
+}
+
+#[test]
+fn the_field_model_calibrates_a_car_that_heading_calibration_refuses() {
+    for (tilt_deg, disturbed) in [(0.0, 0.0), (0.0, 0.125), (3.0, 0.0), (3.0, 0.125)] {
+        let cfg = VehicleConfig::car(tilt_deg, disturbed);
+        let mut scores = vec![];
+        for seed in 0..DRAWS {
+            let s = vehicle_draw(&cfg, 500 + seed);
+            // The compass heading covers only part of the circle.
+            let refusal = trained(&s, ModelKind::Network).unwrap_err().to_string();
+            assert!(
+                refusal.contains("does not turn once") && refusal.contains("add_mag_sample"),
+                "{refusal}"
+            );
+            let cal = trained(&s, ModelKind::Field).unwrap();
+            let report = cal.report().unwrap();
+            if disturbed > 0.0 {
+                assert!(report.samples_rejected > 0, "tilt {tilt_deg}: nothing rejected");
+            }
+            scores.push(rms0(&cal, &s));
+        }
+        let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+        let worst = scores.iter().copied().fold(0.0, f64::max);
+        println!("tilt {tilt_deg} deg, {disturbed} disturbed: RMS0 mean {mean:.3}, worst {worst:.3}");
+        assert!(mean <= 0.30, "tilt {tilt_deg}, {disturbed}: mean RMS0 {mean:.3}");
+        assert!(worst <= 0.45, "tilt {tilt_deg}, {disturbed}: worst RMS0 {worst:.3}");
+    }
+}
+
+#[test]
+fn tilt_terms_matter_on_a_tilted_car_and_the_network_never_hurts() {
+    let s = vehicle_draw(&VehicleConfig::car(3.0, 0.0), 77);
+    let linear = trained(&s, ModelKind::HardSoftIron).unwrap();
+    let field = trained(&s, ModelKind::Field).unwrap();
+    let (l, f) = (rms0(&linear, &s), rms0(&field, &s));
+    assert!(l < 0.4, "hard and soft iron alone: {l}");
+    // The network adds nothing the linear model lacks here, and must not
+    // make it worse by more than noise.
+    assert!(f < l + 0.05, "field + network {f} vs linear {l}");
+}
+
+#[test]
+fn a_field_model_corrects_readings_not_headings_and_round_trips_through_its_file() {
+    let s = vehicle_draw(&VehicleConfig::car(2.0, 0.0), 3);
+    let cal = trained(&s, ModelKind::Field).unwrap();
+    let err = cal.correct(123.0).unwrap_err().to_string();
+    assert!(err.contains("correct_mag"), "{err}");
+    let mut out = [0.0; 1];
+    assert!(cal.correct_batch(&[123.0], &mut out).is_err());
+
+    let again = Calibrator::from_bytes(&cal.to_bytes().unwrap()).unwrap();
+    assert_eq!(again.config().model, ModelKind::Field);
+    for x in s.test.iter().step_by(9) {
+        assert_eq!(
+            again.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap(),
+            cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap()
+        );
+    }
+    // The batch form gives the same, all or nothing.
+    let mag: Vec<[f64; 3]> = s.test.iter().map(|x| x.mag).collect();
+    let roll: Vec<f64> = s.test.iter().map(|x| x.roll_deg).collect();
+    let pitch: Vec<f64> = s.test.iter().map(|x| x.pitch_deg).collect();
+    let mut batch = vec![0.0; mag.len()];
+    cal.correct_mag_batch(&mag, &roll, &pitch, &mut batch).unwrap();
+    for (i, x) in s.test.iter().enumerate() {
+        assert_eq!(batch[i], cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap());
+    }
+    let mut bad_pitch = pitch.clone();
+    bad_pitch[5] = f64::NAN;
+    let mut untouched = vec![-1.0; mag.len()];
+    let err = cal
+        .correct_mag_batch(&mag, &roll, &bad_pitch, &mut untouched)
+        .unwrap_err();
+    assert!(err.to_string().contains("reading 5"), "{err}");
+    assert!(untouched.iter().all(|&x| x == -1.0));
+}
+
+#[test]
+fn a_field_model_needs_every_sample_to_carry_its_field() {
+    let s = vehicle_draw(&VehicleConfig::car(0.0, 0.0), 4);
+    let mut cal = Calibrator::new(Config {
+        model: ModelKind::Field,
+        ..Config::default()
+    })
+    .unwrap();
+    for x in &s.training {
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+            .unwrap();
+    }
+    cal.add_sample(10.0, 20.0).unwrap();
+    let err = cal.train().unwrap_err().to_string();
+    assert!(err.contains("1 of 961 samples carry no magnetometer field"), "{err}");
+    // A heading model still corrects the compass heading of a reading.
+    let heading = trained(&vehicle_draw(&VehicleConfig {
+        hard_iron_ratio: 0.4,
+        ..VehicleConfig::car(0.0, 0.0)
+    }, 5), ModelKind::Network)
+    .unwrap();
+    let x = &s.test[100];
+    let via_mag = heading.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+    let compass = magcal::compass_heading(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+    assert_eq!(via_mag, heading.correct(compass).unwrap());
+}
