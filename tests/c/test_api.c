@@ -1285,6 +1285,107 @@ static void test_structs_can_grow(void) {
     magcal_free(cal);
 }
 
+/* A level car whose hard iron (3 times the horizontal field) outweighs the
+ * Earth's: heading models are refused, the field model calibrates it, and
+ * magcal_correct_mag corrects its readings. */
+static void car_reading(double truth_deg, double *m) {
+    double psi = (truth_deg + 14.0) * PI / 180.0; /* declination -14 */
+    m[0] = 1.1 * cos(psi) + 0.1 * sin(psi) + 2.4;
+    m[1] = -0.9 * sin(psi) + 0.05 * cos(psi) - 1.8;
+    m[2] = 2.2 + 0.7;
+}
+
+static void test_field_model(void) {
+    MagcalConfig c = magcal_config_default();
+    MagcalCalibrator *field = NULL;
+    MagcalCalibrator *heading = NULL;
+    MagcalReport r = MAGCAL_REPORT_INIT;
+    double mx[360], my[360], mz[360], roll[360], pitch[360], out[360];
+    double m[3], d = -1.0, worst = 0.0;
+    int i;
+
+    c.model = MAGCAL_MODEL_FIELD;
+    CHECK_STATUS(magcal_new(&c, &field), MAGCAL_STATUS_OK);
+    heading = new_or_die(NULL);
+    for (i = 0; i < 720; i++) {
+        double truth = 0.5 * i;
+        car_reading(truth, m);
+        CHECK_STATUS(magcal_add_mag_sample(field, m[0], m[1], m[2], 0.0, 0.0, truth),
+                     MAGCAL_STATUS_OK);
+        magcal_add_mag_sample(heading, m[0], m[1], m[2], 0.0, 0.0, truth);
+    }
+    CHECK_STATUS(magcal_train(heading, NULL), MAGCAL_STATUS_INSUFFICIENT_DATA);
+    CHECK_MESSAGE("magcal_add_mag_sample");
+    CHECK_MESSAGE("MAGCAL_MODEL_FIELD");
+    CHECK_STATUS(magcal_train(field, &r), MAGCAL_STATUS_OK);
+    CHECK(r.samples_used == 720 && r.samples_rejected == 0);
+
+    /* A field model corrects readings, not compass headings. */
+    CHECK_STATUS(magcal_correct(field, 100.0, &d), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("magcal_correct_mag");
+    CHECK(d == -1.0);
+    for (i = 0; i < 360; i++) {
+        double truth = i + 0.25, h = -1.0;
+        car_reading(truth, m);
+        mx[i] = m[0];
+        my[i] = m[1];
+        mz[i] = m[2];
+        roll[i] = 0.0;
+        pitch[i] = 0.0;
+        CHECK_STATUS(magcal_correct_mag(field, m[0], m[1], m[2], 0.0, 0.0, &h),
+                     MAGCAL_STATUS_OK);
+        if (fabs(wrap_180(h - truth)) > worst) {
+            worst = fabs(wrap_180(h - truth));
+        }
+        out[i] = -1.0;
+    }
+    CHECK(worst < 0.05);
+    CHECK_STATUS(magcal_correct_mag_batch(field, mx, my, mz, roll, pitch, out, 360),
+                 MAGCAL_STATUS_OK);
+    {
+        int same = 1;
+        for (i = 0; i < 360; i++) {
+            double h = -1.0;
+            magcal_correct_mag(field, mx[i], my[i], mz[i], 0.0, 0.0, &h);
+            same = same && h == out[i];
+        }
+        CHECK(same);
+    }
+    /* All or nothing; NULLs; the empty batch. */
+    pitch[7] = NAN;
+    for (i = 0; i < 360; i++) {
+        out[i] = -1.0;
+    }
+    CHECK_STATUS(magcal_correct_mag_batch(field, mx, my, mz, roll, pitch, out, 360),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("reading 7");
+    CHECK(out[0] == -1.0 && out[359] == -1.0);
+    CHECK_STATUS(magcal_correct_mag_batch(field, mx, NULL, mz, roll, pitch, out, 360),
+                 MAGCAL_STATUS_NULL_POINTER);
+    CHECK_MESSAGE("my");
+    CHECK_STATUS(magcal_correct_mag_batch(field, NULL, NULL, NULL, NULL, NULL, NULL, 0),
+                 MAGCAL_STATUS_OK);
+    CHECK_STATUS(magcal_correct_mag(field, NAN, 0.0, 0.0, 0.0, 0.0, &d),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_STATUS(magcal_correct_mag(field, 1.0, 0.0, 0.0, 0.0, 0.0, NULL),
+                 MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_correct_mag(NULL, 1.0, 0.0, 0.0, 0.0, 0.0, &d),
+                 MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_correct_mag(g_fresh, 1.0, 0.0, 0.0, 0.0, 0.0, &d),
+                 MAGCAL_STATUS_NOT_TRAINED);
+    /* A heading model corrects a reading's compass heading. */
+    {
+        double h = -1.0, c_deg = -1.0, t = -2.0;
+        CHECK_STATUS(magcal_compass_heading(0.3, -0.2, 0.5, 4.0, -3.0, &c_deg), MAGCAL_STATUS_OK);
+        CHECK_STATUS(magcal_correct_mag(g_trained, 0.3, -0.2, 0.5, 4.0, -3.0, &h),
+                     MAGCAL_STATUS_OK);
+        CHECK_STATUS(magcal_correct(g_trained, c_deg, &t), MAGCAL_STATUS_OK);
+        CHECK(h == t);
+    }
+    magcal_free(field);
+    magcal_free(heading);
+}
+
 static void test_compass_heading(void) {
     double h;
     const double field[3] = {20.0, 0.0, 45.0}; /* horizontal 20 north, 45 down */
@@ -1430,6 +1531,7 @@ int main(int argc, char **argv) {
     test_buffer_round_trip();
     test_compass_heading();
     test_structs_can_grow();
+    test_field_model();
 
     magcal_free(g_trained);
     magcal_free(g_fresh);
