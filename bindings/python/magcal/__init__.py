@@ -67,6 +67,8 @@ STATUS_PANIC = Status.PANIC
 MODEL_NETWORK = Model.NETWORK
 MODEL_HARMONIC = Model.HARMONIC
 MODEL_PAPER_NETWORK = Model.PAPER_NETWORK
+MODEL_FIELD = Model.FIELD
+MODEL_HARD_SOFT_IRON = Model.HARD_SOFT_IRON
 __all__ += ["STATUS_" + m.name for m in Status] + ["MODEL_" + m.name for m in Model]
 
 _MODEL_NAMES = {m.name.lower(): m for m in Model}
@@ -417,6 +419,40 @@ class Calibrator:
         return True
 
     # -- correcting --
+
+    def correct_mag(self, mx, my, mz, roll, pitch):
+        """Corrects raw magnetometer readings (body frame: x forward, y
+        right, z down; the unit of the training samples) with roll and pitch
+        in degrees into true headings in [0, 360), for any model: a heading
+        model corrects each reading's compass heading, a field model
+        (``model="field"``) calibrates the field itself.
+
+        Numbers give a float; arrays (all the same length) give a float64
+        array, or a list without numpy, through one call
+        (``magcal_correct_mag_batch``): nothing is returned unless every
+        reading can be corrected.
+        """
+        values = (mx, my, mz, roll, pitch)
+        names = ("mx", "my", "mz", "roll", "pitch")
+        if all(isinstance(v, numbers.Real) for v in values):
+            out = c_double()
+            args = [_real(v, n) for v, n in zip(values, names)]
+            with _Access(self, False) as h:
+                _lib.magcal_correct_mag(h, *args, byref(out))
+            return out.value
+        arrays = [_doubles(v, n) for v, n in zip(values, names)]
+        n = arrays[0][2]
+        for (_, _, k), name in zip(arrays, names):
+            if k != n:
+                raise ValueError(f"{name} has {k} values, mx has {n}")
+        result = (c_double * max(n, 1))()
+        with _Access(self, False) as h:
+            _lib.magcal_correct_mag_batch(
+                h, *[ptr for _, ptr, _ in arrays], result if n else None, n
+            )
+        if _np is not None:
+            return _np.array(result[:n], dtype=_np.float64)
+        return list(result[:n])
 
     def correct(self, compass):
         """Corrects compass headings into true headings in [0, 360).

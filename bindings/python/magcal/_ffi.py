@@ -190,6 +190,14 @@ _SIGNATURES = {
         MagcalStatus,
         [CalPtr, c_double_p, c_double_p, c_size_t],
     ),
+    "magcal_correct_mag": (
+        MagcalStatus,
+        [CalPtr, c_double, c_double, c_double, c_double, c_double, c_double_p],
+    ),
+    "magcal_correct_mag_batch": (
+        MagcalStatus,
+        [CalPtr, c_double_p, c_double_p, c_double_p, c_double_p, c_double_p, c_double_p, c_size_t],
+    ),
     "magcal_save": (MagcalStatus, [CalPtr, c_char_p]),
     "magcal_load": (MagcalStatus, [c_char_p, POINTER(CalPtr)]),
     "magcal_save_to_buffer": (

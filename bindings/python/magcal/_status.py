@@ -24,6 +24,8 @@ class Model(enum.IntEnum):
     NETWORK = 0
     HARMONIC = 1
     PAPER_NETWORK = 2
+    FIELD = 3
+    HARD_SOFT_IRON = 4
 
 
 #: ``MAGCAL_COVERAGE_BINS``: bins of :meth:`magcal.Calibrator.coverage`.

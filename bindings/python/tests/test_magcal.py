@@ -442,6 +442,50 @@ def test_add_mag_sample_with_tilt():
         assert len(cal) == 720
 
 
+def test_field_model_corrects_readings_where_the_hard_iron_outweighs_the_field():
+    """Hard iron three times the horizontal field: the compass heading does
+    not sweep the circle, heading models are refused, the field model
+    calibrates the readings themselves."""
+    rng = np.random.default_rng(3)
+
+    def reading(psi_deg, roll, pitch):
+        psi = math.radians(psi_deg)
+        return _tilt((1.1 * math.cos(psi) + 2.5, -0.9 * math.sin(psi) - 1.7, 2.0), roll, pitch)
+
+    heading = magcal.Calibrator()
+    field = magcal.Calibrator(model="field")
+    for psi in np.arange(0, 720, 0.75):
+        roll, pitch = rng.uniform(-3, 3, 2)
+        mx, my, mz = reading(psi, roll, pitch)
+        for cal in (heading, field):
+            cal.add_mag_sample(mx, my, mz, roll, pitch, psi % 360)
+    with pytest.raises(magcal.MagcalError) as e:
+        heading.train()
+    assert e.value.status == magcal.STATUS_INSUFFICIENT_DATA
+    assert "magcal_add_mag_sample" in str(e.value)
+    field.train()
+    with pytest.raises(magcal.MagcalError) as e:
+        field.correct(100.0)
+    assert "magcal_correct_mag" in str(e.value)
+    truth = rng.uniform(0, 360, 300)
+    tilts = rng.uniform(-3, 3, (300, 2))
+    m = np.array([reading(t, r, p) for t, (r, p) in zip(truth, tilts)])
+    batch = field.correct_mag(m[:, 0], m[:, 1], m[:, 2], tilts[:, 0], tilts[:, 1])
+    assert isinstance(batch, np.ndarray) and batch.shape == (300,)
+    assert np.abs(angle_error(batch, truth)).max() < 0.2
+    one = field.correct_mag(*m[5], *tilts[5])
+    assert isinstance(one, float) and one == batch[5]
+    with pytest.raises(ValueError):
+        field.correct_mag(m[:, 0], m[:5, 1], m[:, 2], tilts[:, 0], tilts[:, 1])
+    bad = tilts[:, 1].copy()
+    bad[9] = np.nan
+    with pytest.raises(magcal.MagcalError) as e:
+        field.correct_mag(m[:, 0], m[:, 1], m[:, 2], tilts[:, 0], bad)
+    assert "reading 9" in str(e.value)
+    heading.close()
+    field.close()
+
+
 def _level_field(psi_deg):
     """Levelled, distorted field whose compass heading is simulated_compass(psi) - declination."""
     psi = math.radians(psi_deg)
