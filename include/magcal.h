@@ -37,7 +37,9 @@
  * header's sizeof(MagcalReport) and zeroes the rest. Every field is listed,
  * so that it compiles warning-free under -Wextra in C89 to C++17 (the C
  * tests compile it so and fail when it drifts from the struct). */
-#define MAGCAL_REPORT_INIT { sizeof(MagcalReport), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, { 0 } }
+#define MAGCAL_REPORT_INIT \
+    { sizeof(MagcalReport), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, \
+      { 0.0 }, { 0.0 }, { 0.0 }, 0.0, 0.0, { 0 } }
 
 
 /**
@@ -206,9 +208,43 @@ typedef struct MagcalReport {
    */
   uint32_t samples_dropped;
   /**
+   * The model kind trained (`MAGCAL_MODEL_*`).
+   */
+  uint32_t model;
+  /**
+   * Field models: which tilt terms were fitted, bit 0 pitch, bit 1 roll;
+   * 0 is the levelled 2-D model of a vehicle that stays level (or a
+   * heading model).
+   */
+  uint32_t tilt_terms_fitted;
+  /**
+   * Field models: `P` of the levelled field `m_h = P u(psi) + q + K t`,
+   * row-major: soft iron and scale factors, with declination and the
+   * mounting yaw folded in (zero for heading models). Magnetometer units.
+   */
+  double soft_iron[4];
+  /**
+   * Field models: `q`, the levelled hard iron. Magnetometer units.
+   */
+  double hard_iron[2];
+  /**
+   * Field models: `K`, row-major, columns pitch and roll (`t = (sin
+   * pitch, sin roll)`): how tilt moves the levelled field.
+   */
+  double tilt_terms[4];
+  /**
+   * Field models: the horizontal field strength the fit implies.
+   */
+  double field_strength;
+  /**
+   * Field models: RMS distance of the kept samples' levelled field from
+   * the model, magnetometer units.
+   */
+  double field_residual;
+  /**
    * Space for fields of later versions; this version writes zeros.
    */
-  uint64_t reserved[32];
+  uint64_t reserved[19];
 } MagcalReport;
 
 /**

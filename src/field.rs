@@ -141,6 +141,47 @@ impl LevelledFieldModel {
         self.det().abs().sqrt()
     }
 
+    /// The levelled field the model predicts at true heading `psi`
+    /// (radians) and tilt terms `t`.
+    pub(crate) fn predict(&self, psi: f64, t: [f64; 2]) -> [f64; 2] {
+        let (s, c) = psi.sin_cos();
+        let (p, k) = (&self.p, &self.k);
+        [
+            p[0] * c + p[1] * s + self.q[0] + k[0] * t[0] + k[1] * t[1],
+            p[2] * c + p[3] * s + self.q[1] + k[2] * t[0] + k[3] * t[1],
+        ]
+    }
+
+    /// What the report says of the model, its residual measured over the
+    /// samples of `data` that `weights` keeps.
+    pub(crate) fn calibration(
+        &self,
+        levelled: &[[f64; 2]],
+        psi: impl Fn(usize) -> f64,
+        tilt: &[[f64; 2]],
+        weights: &[f64],
+    ) -> crate::report::FieldCalibration {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for (i, m) in levelled.iter().enumerate() {
+            if weights[i] > 0.0 {
+                let p = self.predict(psi(i), tilt[i]);
+                sum += (m[0] - p[0]).powi(2) + (m[1] - p[1]).powi(2);
+                count += 1;
+            }
+        }
+        crate::report::FieldCalibration {
+            soft_iron: self.p,
+            hard_iron: self.q,
+            tilt_terms: self.k,
+            tilt_fitted: [
+                self.k[0] != 0.0 || self.k[2] != 0.0,
+                self.k[1] != 0.0 || self.k[3] != 0.0,
+            ],
+            field_strength: self.strength(),
+            field_residual: (sum / count.max(1) as f64).sqrt(),
+        }
+    }
+
     /// The true heading (radians, `(-pi, pi]`) of a levelled reading with
     /// tilt terms `t` ([`tilt_terms`]).
     #[inline]

@@ -66,8 +66,19 @@ impl ModelFile {
             }
             None => return Err(Error::Format("model has no format version".into())),
         }
-        let file: ModelFile = serde_json::from_value(probe)
+        // Reports of 0.1 files do not name their model kind: it is the
+        // config's.
+        let names_kind = probe.get("report").and_then(|r| r.get("model")).is_some();
+        let mut file: ModelFile = serde_json::from_value(probe)
             .map_err(|e| Error::Format(format!("corrupt model: {e}")))?;
+        if !names_kind {
+            file.report.model = file.config.model;
+        }
+        if file.report.model != file.config.model {
+            return Err(Error::Format(
+                "the report's model kind differs from its config's".into(),
+            ));
+        }
         file.validate()?;
         Ok(file)
     }

@@ -97,7 +97,19 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
     gates::signature(window, &fit.weights, config)?;
     // 8. Report.
     let trained = TrainedModel::new(model.correction(data.offset_deg)?);
-    let report = report(window, &fit, &trained, max_gap_deg, noise_deg, cv);
+    let field = trained.correction().field().map(|f| {
+        f.calibration(
+            &data.levelled,
+            |i| data.reference_rad(i),
+            &data.tilt,
+            &fit.weights,
+        )
+    });
+    let report = TrainReport {
+        model: config.model,
+        field,
+        ..report(window, &fit, &trained, max_gap_deg, noise_deg, cv)
+    };
     Ok(Trained {
         model: trained,
         report,
@@ -220,7 +232,8 @@ impl Reweighted for Settling<'_> {
     }
 }
 
-/// Stage 8: the report of a successful training.
+/// Stage 8: the report of a successful training, as far as every model
+/// kind has it.
 fn report(
     window: &SampleWindow,
     fit: &Fit,
@@ -251,6 +264,8 @@ fn report(
         cv_rms_deg,
         uncalibrated_rms_deg: rms_over_kept(&|s| wrap_180(s.reference_deg - s.compass_deg)),
         samples_dropped: window.dropped().min(u32::MAX as u64) as u32,
+        model: crate::config::ModelKind::Network,
+        field: None,
     }
 }
 

@@ -2,6 +2,32 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::ModelKind;
+
+/// What a field model learnt of the sensor: its levelled field is
+/// `m_h = P u(psi) + q + K t`, `u(psi) = (cos psi, sin psi)` of the true
+/// heading and `t = (sin pitch, sin roll)`, in the magnetometer's units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FieldCalibration {
+    /// `P`, row-major: soft iron and scale factors, with declination and
+    /// the mounting yaw folded in.
+    pub soft_iron: [f64; 4],
+    /// `q`: the levelled hard iron.
+    pub hard_iron: [f64; 2],
+    /// `K`, row-major (columns pitch, roll): how tilt moves the levelled
+    /// field (the vertical hard iron, and the vertical field through soft
+    /// iron); zero in a column the samples could not observe.
+    pub tilt_terms: [f64; 4],
+    /// Whether the pitch and the roll terms were fitted: each only when the
+    /// samples' tilt varied enough to observe it. Neither: the levelled
+    /// 2-D model of a vehicle that stays level.
+    pub tilt_fitted: [bool; 2],
+    /// The horizontal field's strength the fit implies, `sqrt |det P|`.
+    pub field_strength: f64,
+    /// RMS distance of the kept samples' levelled field from the model.
+    pub field_residual: f64,
+}
+
 /// Summary of a successful training.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainReport {
@@ -36,6 +62,17 @@ pub struct TrainReport {
     /// successful training: data that training never saw.
     #[serde(default)]
     pub samples_dropped: u32,
+    /// The model kind trained.
+    #[serde(default = "default_kind")]
+    pub model: ModelKind,
+    /// What a field model learnt of the sensor (field models only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field: Option<FieldCalibration>,
+}
+
+/// The model kind of a report written before reports named it (0.1).
+fn default_kind() -> ModelKind {
+    ModelKind::Network
 }
 
 impl TrainReport {
@@ -55,6 +92,15 @@ impl TrainReport {
         }
         if self.samples_rejected > self.samples_used {
             return Err("report rejects more samples than it used".into());
+        }
+        if let Some(f) = &self.field {
+            let numbers = f.soft_iron.iter().chain(&f.hard_iron).chain(&f.tilt_terms);
+            if !numbers
+                .chain([&f.field_strength, &f.field_residual])
+                .all(|x| x.is_finite())
+            {
+                return Err("report's field calibration is not finite".into());
+            }
         }
         Ok(())
     }

@@ -49,16 +49,33 @@ fn the_field_model_calibrates_a_car_that_heading_calibration_refuses() {
             );
             let cal = trained(&s, ModelKind::Field).unwrap();
             let report = cal.report().unwrap();
+            assert_eq!(report.model, ModelKind::Field);
+            let field = report.field.unwrap();
+            // The Earth's horizontal field is the unit; soft iron moves it
+            // by up to 10 % per entry.
+            assert!((field.field_strength - 1.0).abs() < 0.25, "{field:?}");
+            assert_eq!(field.tilt_fitted, [tilt_deg > 0.0; 2], "{field:?}");
             if disturbed > 0.0 {
-                assert!(report.samples_rejected > 0, "tilt {tilt_deg}: nothing rejected");
+                assert!(
+                    report.samples_rejected > 0,
+                    "tilt {tilt_deg}: nothing rejected"
+                );
             }
             scores.push(rms0(&cal, &s));
         }
         let mean = scores.iter().sum::<f64>() / scores.len() as f64;
         let worst = scores.iter().copied().fold(0.0, f64::max);
-        println!("tilt {tilt_deg} deg, {disturbed} disturbed: RMS0 mean {mean:.3}, worst {worst:.3}");
-        assert!(mean <= 0.30, "tilt {tilt_deg}, {disturbed}: mean RMS0 {mean:.3}");
-        assert!(worst <= 0.45, "tilt {tilt_deg}, {disturbed}: worst RMS0 {worst:.3}");
+        println!(
+            "tilt {tilt_deg} deg, {disturbed} disturbed: RMS0 mean {mean:.3}, worst {worst:.3}"
+        );
+        assert!(
+            mean <= 0.30,
+            "tilt {tilt_deg}, {disturbed}: mean RMS0 {mean:.3}"
+        );
+        assert!(
+            worst <= 0.45,
+            "tilt {tilt_deg}, {disturbed}: worst RMS0 {worst:.3}"
+        );
     }
 }
 
@@ -96,9 +113,13 @@ fn a_field_model_corrects_readings_not_headings_and_round_trips_through_its_file
     let roll: Vec<f64> = s.test.iter().map(|x| x.roll_deg).collect();
     let pitch: Vec<f64> = s.test.iter().map(|x| x.pitch_deg).collect();
     let mut batch = vec![0.0; mag.len()];
-    cal.correct_mag_batch(&mag, &roll, &pitch, &mut batch).unwrap();
+    cal.correct_mag_batch(&mag, &roll, &pitch, &mut batch)
+        .unwrap();
     for (i, x) in s.test.iter().enumerate() {
-        assert_eq!(batch[i], cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap());
+        assert_eq!(
+            batch[i],
+            cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap()
+        );
     }
     let mut bad_pitch = pitch.clone();
     bad_pitch[5] = f64::NAN;
@@ -124,12 +145,21 @@ fn a_field_model_needs_every_sample_to_carry_its_field() {
     }
     cal.add_sample(10.0, 20.0).unwrap();
     let err = cal.train().unwrap_err().to_string();
-    assert!(err.contains("1 of 961 samples carry no magnetometer field"), "{err}");
+    assert!(
+        err.contains("1 of 961 samples carry no magnetometer field"),
+        "{err}"
+    );
     // A heading model still corrects the compass heading of a reading.
-    let heading = trained(&vehicle_draw(&VehicleConfig {
-        hard_iron_ratio: 0.4,
-        ..VehicleConfig::car(0.0, 0.0)
-    }, 5), ModelKind::Network)
+    let heading = trained(
+        &vehicle_draw(
+            &VehicleConfig {
+                hard_iron_ratio: 0.4,
+                ..VehicleConfig::car(0.0, 0.0)
+            },
+            5,
+        ),
+        ModelKind::Network,
+    )
     .unwrap();
     let x = &s.test[100];
     let via_mag = heading.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap();

@@ -35,6 +35,8 @@ fn files_of_0_1_0_load_and_correct_as_0_1_0_did() {
         assert_eq!(cal.config().model, model);
         let report = cal.report().unwrap();
         assert_eq!(report.samples_used, 960, "{kind}");
+        // 0.1 reports do not name their kind: it is taken from the config.
+        assert_eq!(report.model, model, "{kind}");
         let pairs = corrections(kind);
         assert_eq!(pairs.len(), 720);
         let worst = pairs

@@ -19,8 +19,8 @@ struct Row {
 }
 
 fn drive() -> Vec<Row> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/nuance_car_circles/car_circles.csv");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/nuance_car_circles/car_circles.csv");
     let text = std::fs::read_to_string(&path).unwrap();
     text.lines()
         .skip(1)
@@ -67,7 +67,9 @@ fn the_field_model_trained_on_half_a_drive_beats_a_circle_fit_on_all_of_it() {
     let half = rows.last().unwrap().t / 2.0;
     let (first, second): (Vec<&Row>, Vec<&Row>) = rows.iter().partition(|r| r.t < half);
 
-    let refusal = calibrate(&first, ModelKind::Network).unwrap_err().to_string();
+    let refusal = calibrate(&first, ModelKind::Network)
+        .unwrap_err()
+        .to_string();
     assert!(refusal.contains("does not turn once"), "{refusal}");
 
     let mut scores = vec![];
@@ -83,7 +85,10 @@ fn the_field_model_trained_on_half_a_drive_beats_a_circle_fit_on_all_of_it() {
             report.samples_rejected,
             report.samples_used
         );
-        assert!(held_out < 2.8, "{model:?}: {held_out:.2} deg on the second half");
+        assert!(
+            held_out < 2.8,
+            "{model:?}: {held_out:.2} deg on the second half"
+        );
         // The report's estimate is honest about the held-out half.
         assert!(
             (report.cv_rms_deg - held_out).abs() <= 0.3 * held_out,
@@ -94,5 +99,10 @@ fn the_field_model_trained_on_half_a_drive_beats_a_circle_fit_on_all_of_it() {
     }
     // The network on the field fit's residual helps here (the GNSS course's
     // crab in a steady turn and what the linear model cannot express).
-    assert!(scores[1] < scores[0], "field + network {:.2} vs linear {:.2}", scores[1], scores[0]);
+    assert!(
+        scores[1] < scores[0],
+        "field + network {:.2} vs linear {:.2}",
+        scores[1],
+        scores[0]
+    );
 }

@@ -94,6 +94,9 @@ const MODEL_CODES: [(ModelKind, u32); 5] = [
 const CONFIG_MIN_SIZE: usize = offset_of!(MagcalConfig, reserved);
 /// The smallest report any version fills: the fields of 0.2.0.
 const REPORT_MIN_SIZE: usize = offset_of!(MagcalReport, reserved);
+// New fields take reserved space: the struct's size never changes.
+const _: () = assert!(size_of::<MagcalReport>() == 336);
+const _: () = assert!(size_of::<MagcalConfig>() == 200);
 /// A `struct_size` beyond this is taken for an uninitialised field.
 const MAX_STRUCT_SIZE: usize = 4096;
 
@@ -109,10 +112,7 @@ impl From<&Config> for MagcalConfig {
             weight_decay: c.weight_decay,
             max_gap_deg: c.max_gap_deg,
             robust: c.robust as u32,
-            model: MODEL_CODES
-                .iter()
-                .find(|(k, _)| *k == c.model)
-                .map_or(MAGCAL_MODEL_NETWORK, |(_, code)| *code),
+            model: model_code(c.model),
             harmonic_order: c.harmonic_order,
             reserved: [0; 16],
         }
@@ -161,6 +161,13 @@ impl TryFrom<&MagcalConfig> for Config {
         config.validate()?;
         Ok(config)
     }
+}
+
+fn model_code(kind: ModelKind) -> u32 {
+    MODEL_CODES
+        .iter()
+        .find(|(k, _)| *k == kind)
+        .map_or(MAGCAL_MODEL_NETWORK, |(_, code)| *code)
 }
 
 fn unknown_fields(what: &str) -> Error {
@@ -257,8 +264,28 @@ pub struct MagcalReport {
     /// Samples the full window dropped (oldest first) since the previous
     /// successful training: data that training never saw.
     pub samples_dropped: u32,
+    /// The model kind trained (`MAGCAL_MODEL_*`).
+    pub model: u32,
+    /// Field models: which tilt terms were fitted, bit 0 pitch, bit 1 roll;
+    /// 0 is the levelled 2-D model of a vehicle that stays level (or a
+    /// heading model).
+    pub tilt_terms_fitted: u32,
+    /// Field models: `P` of the levelled field `m_h = P u(psi) + q + K t`,
+    /// row-major: soft iron and scale factors, with declination and the
+    /// mounting yaw folded in (zero for heading models). Magnetometer units.
+    pub soft_iron: [f64; 4],
+    /// Field models: `q`, the levelled hard iron. Magnetometer units.
+    pub hard_iron: [f64; 2],
+    /// Field models: `K`, row-major, columns pitch and roll (`t = (sin
+    /// pitch, sin roll)`): how tilt moves the levelled field.
+    pub tilt_terms: [f64; 4],
+    /// Field models: the horizontal field strength the fit implies.
+    pub field_strength: f64,
+    /// Field models: RMS distance of the kept samples' levelled field from
+    /// the model, magnetometer units.
+    pub field_residual: f64,
     /// Space for fields of later versions; this version writes zeros.
-    pub reserved: [u64; 32],
+    pub reserved: [u64; 19],
 }
 
 impl From<&TrainReport> for MagcalReport {
@@ -275,7 +302,16 @@ impl From<&TrainReport> for MagcalReport {
             cv_rms_deg: r.cv_rms_deg,
             uncalibrated_rms_deg: r.uncalibrated_rms_deg,
             samples_dropped: r.samples_dropped,
-            reserved: [0; 32],
+            model: model_code(r.model),
+            tilt_terms_fitted: r.field.map_or(0, |f| {
+                u32::from(f.tilt_fitted[0]) | (u32::from(f.tilt_fitted[1]) << 1)
+            }),
+            soft_iron: r.field.map_or([0.0; 4], |f| f.soft_iron),
+            hard_iron: r.field.map_or([0.0; 2], |f| f.hard_iron),
+            tilt_terms: r.field.map_or([0.0; 4], |f| f.tilt_terms),
+            field_strength: r.field.map_or(0.0, |f| f.field_strength),
+            field_residual: r.field.map_or(0.0, |f| f.field_residual),
+            reserved: [0; 19],
         }
     }
 }

@@ -1319,6 +1319,13 @@ static void test_field_model(void) {
     CHECK_MESSAGE("MAGCAL_MODEL_FIELD");
     CHECK_STATUS(magcal_train(field, &r), MAGCAL_STATUS_OK);
     CHECK(r.samples_used == 720 && r.samples_rejected == 0);
+    /* The report says what the field model learnt of the sensor. */
+    CHECK(r.model == MAGCAL_MODEL_FIELD);
+    CHECK(fabs(r.hard_iron[0] - 2.4) < 1e-3 && fabs(r.hard_iron[1] + 1.8) < 1e-3);
+    CHECK(fabs(r.field_strength - sqrt(0.995)) < 1e-3);
+    CHECK(r.tilt_terms_fitted == 0); /* a level car */
+    CHECK(r.field_residual < 1e-3);
+    CHECK(g_report.model == MAGCAL_MODEL_NETWORK && g_report.field_strength == 0.0);
 
     /* A field model corrects readings, not compass headings. */
     CHECK_STATUS(magcal_correct(field, 100.0, &d), MAGCAL_STATUS_INVALID_ARGUMENT);

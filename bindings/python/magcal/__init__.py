@@ -103,10 +103,32 @@ class Report:
     uncalibrated_rms_deg: float
     #: Samples the full window dropped since the previous successful training.
     samples_dropped: int
+    #: The model kind trained.
+    model: Model
+    #: Field models: which tilt terms were fitted, bit 0 pitch, bit 1 roll
+    #: (0: the levelled 2-D model, or a heading model).
+    tilt_terms_fitted: int
+    #: Field models: ``P`` of the levelled field ``m_h = P u(psi) + q + K t``
+    #: (row-major), in the magnetometer's units; zeros for heading models.
+    soft_iron: tuple
+    #: Field models: ``q``, the levelled hard iron.
+    hard_iron: tuple
+    #: Field models: ``K`` (row-major, columns pitch and roll).
+    tilt_terms: tuple
+    #: Field models: the horizontal field strength the fit implies.
+    field_strength: float
+    #: Field models: RMS distance of the kept samples' field from the model.
+    field_residual: float
 
     @classmethod
     def _from_c(cls, report):
-        return cls(**{f.name: getattr(report, f.name) for f in fields(cls)})
+        def value(name):
+            v = getattr(report, name)
+            if name == "model":
+                return Model(v)
+            return tuple(v) if hasattr(v, "_length_") else v
+
+        return cls(**{f.name: value(f.name) for f in fields(cls)})
 
 
 # --- Argument conversion -----------------------------------------------------

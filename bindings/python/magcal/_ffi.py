@@ -102,7 +102,14 @@ class MagcalReport(Structure):
         ("cv_rms_deg", c_double),
         ("uncalibrated_rms_deg", c_double),
         ("samples_dropped", c_uint32),
-        ("reserved", c_uint64 * 32),
+        ("model", c_uint32),
+        ("tilt_terms_fitted", c_uint32),
+        ("soft_iron", c_double * 4),
+        ("hard_iron", c_double * 2),
+        ("tilt_terms", c_double * 4),
+        ("field_strength", c_double),
+        ("field_residual", c_double),
+        ("reserved", c_uint64 * 19),
     ]
 
     @classmethod
