@@ -10,7 +10,7 @@ use crate::heading::{heading_of, level};
 use crate::model_file::{write_atomically, ModelFile, FORMAT_TAG, FORMAT_VERSION};
 use crate::pipeline;
 use crate::report::TrainReport;
-use crate::samples::{Sample, SampleWindow};
+use crate::samples::{FieldReading, Sample, SampleWindow};
 use crate::trained::TrainedModel;
 
 /// Learns the compass's heading error from reference headings and removes it.
@@ -70,7 +70,6 @@ impl Calibrator {
             compass_deg: wrap_360(compass_heading_deg),
             reference_deg: wrap_360(reference_heading_deg),
             field: None,
-            tilt_deg: [0.0; 2],
             rejected: false,
         });
         Ok(())
@@ -113,8 +112,12 @@ impl Calibrator {
         self.window.push(Sample {
             compass_deg: compass,
             reference_deg: wrap_360(reference_heading_deg),
-            field: Some(field),
-            tilt_deg: [roll_deg, pitch_deg],
+            field: Some(FieldReading {
+                mag,
+                roll_deg,
+                pitch_deg,
+                levelled: field,
+            }),
             rejected: false,
         });
         Ok(())

@@ -60,7 +60,7 @@ pub use error::Error;
 pub use heading::{compass_heading, heading_of, level, LevelledField};
 pub use models::Correction;
 pub use report::TrainReport;
-pub use samples::Sample;
+pub use samples::{FieldReading, Sample};
 pub use trained::TrainedModel;
 
 /// This library's version, `MAJOR.MINOR.PATCH`.

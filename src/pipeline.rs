@@ -288,7 +288,6 @@ mod tests {
                 compass_deg: wrap_360(x + noise(i)),
                 reference_deg: wrap_360(reference),
                 field: None,
-                tilt_deg: [0.0; 2],
                 rejected: false,
             });
         }

@@ -15,16 +15,25 @@ pub struct Sample {
     pub compass_deg: f64,
     /// Reference (true) heading, degrees in `[0, 360)`.
     pub reference_deg: f64,
-    /// The levelled field the compass heading came from, when the sample was
-    /// added as a raw magnetometer reading; the field models read it.
-    pub field: Option<LevelledField>,
-    /// Roll and pitch of a magnetometer reading, degrees (0 for a heading
-    /// sample): the field models observe the vertical hard iron through
-    /// them.
-    pub tilt_deg: [f64; 2],
+    /// The magnetometer reading the compass heading came from, when the
+    /// sample was added as one; the field models read it.
+    pub field: Option<FieldReading>,
     /// Whether the last training that saw this sample rejected it as
     /// disturbed (false until then).
     pub rejected: bool,
+}
+
+/// A raw magnetometer reading with its tilt, as `add_mag_sample` took it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FieldReading {
+    /// Body-frame field (x forward, y right, z down), the sensor's unit.
+    pub mag: [f64; 3],
+    /// Roll, degrees.
+    pub roll_deg: f64,
+    /// Pitch, degrees.
+    pub pitch_deg: f64,
+    /// The field levelled with that tilt (eq. 1).
+    pub levelled: LevelledField,
 }
 
 /// First-in, first-out window of at most `capacity` samples.
@@ -98,7 +107,6 @@ mod tests {
                 compass_deg: i as f64,
                 reference_deg: 0.0,
                 field: None,
-                tilt_deg: [0.0; 2],
                 rejected: false,
             });
         }

@@ -95,7 +95,11 @@ fn mag_samples_keep_their_levelled_field() {
     assert!((s.compass_deg - 90.0).abs() < 1e-12);
     assert_eq!(s.reference_deg, 91.0);
     let f = s.field.unwrap();
-    assert!((f.x).abs() < 1e-12 && (f.y + 20.0).abs() < 1e-12);
+    assert_eq!(
+        (f.mag, f.roll_deg, f.pitch_deg),
+        ([0.0, -20.0, 45.0], 0.0, 0.0)
+    );
+    assert!((f.levelled.x).abs() < 1e-12 && (f.levelled.y + 20.0).abs() < 1e-12);
     cal.add_sample(10.0, 12.0).unwrap();
     assert!(cal.samples().nth(1).unwrap().field.is_none());
 }

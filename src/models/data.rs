@@ -2,7 +2,7 @@
 
 use crate::angle::{wrap_180, wrap_360};
 use crate::coverage;
-use crate::samples::SampleWindow;
+use crate::samples::{FieldReading, SampleWindow};
 
 /// Training samples as every model and stage reads them.
 #[derive(Debug, Clone, Default)]
@@ -30,6 +30,8 @@ pub(crate) struct TrainData {
     pub(crate) levelled: Vec<[f64; 2]>,
     /// The tilt terms of each sample with a field ([`crate::field::tilt_terms`]).
     pub(crate) tilt: Vec<[f64; 2]>,
+    /// The raw readings behind `levelled`.
+    pub(crate) readings: Vec<FieldReading>,
 }
 
 impl TrainData {
@@ -39,14 +41,12 @@ impl TrainData {
             window.iter().map(|s| (s.compass_deg, s.reference_deg)),
             offset_deg,
         );
-        let levelled: Option<Vec<[f64; 2]>> =
-            window.iter().map(|s| s.field.map(|f| [f.x, f.y])).collect();
-        data.levelled = levelled.unwrap_or_default();
-        if !data.levelled.is_empty() {
-            data.tilt = window
-                .iter()
-                .map(|s| crate::field::tilt_terms(s.tilt_deg[0], s.tilt_deg[1]))
-                .collect();
+        let readings: Option<Vec<FieldReading>> = window.iter().map(|s| s.field).collect();
+        for r in readings.unwrap_or_default() {
+            data.levelled.push([r.levelled.x, r.levelled.y]);
+            data.tilt
+                .push(crate::field::tilt_terms(r.roll_deg, r.pitch_deg));
+            data.readings.push(r);
         }
         data
     }
