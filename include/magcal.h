@@ -27,6 +27,10 @@
 #define MAGCAL_VERSION_MINOR 1
 #define MAGCAL_VERSION_PATCH 0
 
+#ifdef __cplusplus
+extern "C" {
+#endif /* __cplusplus */
+
 
 /**
  * Number of bins `magcal_coverage` fills: one per 10 degrees.
@@ -214,10 +218,6 @@ typedef struct MagcalReport {
  * An internal error (a Rust panic) was caught at the boundary.
  */
 #define MAGCAL_STATUS_PANIC 9
-
-#ifdef __cplusplus
-extern "C" {
-#endif // __cplusplus
 
 /**
  * The default configuration: 12 hidden neurons, the default seed, a window
@@ -509,7 +509,7 @@ const char *magcal_last_error_message(void);
 const char *magcal_status_string(MagcalStatus status);
 
 #ifdef __cplusplus
-}  // extern "C"
-#endif  // __cplusplus
+}  /* extern "C" */
+#endif /* __cplusplus */
 
 #endif  /* MAGCAL_H */

@@ -2,7 +2,8 @@
 //! compiled against `include/magcal.h` with the C compiler `cc` finds,
 //! linked against the library cargo just built (once as `libmagcal.so`,
 //! found through an rpath, once statically with `libmagcal.a`), and run.
-//! The header on its own must also compile cleanly as C99 and as C++17.
+//! The header on its own must also compile cleanly as C89, C99, C11 and
+//! C++17.
 //!
 //! Linux only: the link lines (rpath, the system libraries of Rust's std)
 //! are those of Linux.
@@ -91,19 +92,26 @@ fn c_api_tests_static() {
 }
 
 /// The header alone, and included twice (the include guard), compiles
-/// without a warning.
-fn check_header(cpp: bool) {
+/// without a warning in the language standard `std` (`-std=...`).
+fn check_header(cpp: bool, std: &str) {
     let lang = if cpp { "c++" } else { "c" };
-    let dir = fresh_dir("c_programs", &format!("header-{lang}"));
+    let dir = fresh_dir("c_programs", &format!("header-{std}"));
     let header = manifest_dir().join("include").join("magcal.h");
-    let flags = if cpp { CXX_FLAGS } else { C_FLAGS };
+    let base = if cpp { CXX_FLAGS } else { C_FLAGS };
+    // The shared flags with their -std= replaced.
+    let std_flag = format!("-std={std}");
+    let flags: Vec<&str> = base
+        .iter()
+        .map(|f| if f.starts_with("-std=") { std_flag.as_str() } else { f })
+        .collect();
+    let flags = &flags[..];
 
     let mut alone = compiler(cpp, &dir);
     alone
         .args(flags)
         .args(["-x", lang, "-fsyntax-only"])
         .arg(&header);
-    run_compiler(alone, &format!("include/magcal.h as {lang}"));
+    run_compiler(alone, &format!("include/magcal.h as {std}"));
 
     let unit = dir.join(if cpp { "twice.cpp" } else { "twice.c" });
     fs::write(
@@ -121,15 +129,27 @@ fn check_header(cpp: bool) {
         .arg(&unit)
         .arg("-o")
         .arg(dir.join("twice.o"));
-    run_compiler(twice, &format!("a {lang} file including magcal.h twice"));
+    run_compiler(twice, &format!("a {std} file including magcal.h twice"));
+}
+
+/// C89/C90 is what many embedded toolchains still build: no `//` comments,
+/// no declarations after statements, no `inline`.
+#[test]
+fn header_is_clean_c89() {
+    check_header(false, "c89");
 }
 
 #[test]
 fn header_is_clean_c99() {
-    check_header(false);
+    check_header(false, "c99");
+}
+
+#[test]
+fn header_is_clean_c11() {
+    check_header(false, "c11");
 }
 
 #[test]
 fn header_is_clean_cpp17() {
-    check_header(true);
+    check_header(true, "c++17");
 }
