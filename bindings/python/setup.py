@@ -1,26 +1,22 @@
-"""Build step of the magcal Python package.
+"""Build step of the magcal-nn Python package, with setuptools-rust.
 
-`pip install ./bindings/python` builds in place (pip >= 21.3 builds local
-directories in-tree), so the repository root is this file's grandparent
-directory; MAGCAL_REPO_ROOT overrides it (needed when building from an
-unpacked sdist elsewhere). The build runs
+setuptools-rust runs `cargo rustc --lib --crate-type cdylib --release` on the
+crate and copies the library into the package as
+``magcal_nn/_lib/libmagcal.so`` (a ``NoBinding`` extension: a plain C
+library, loaded with ctypes by ``magcal_nn/_ffi.py``), stripped.
 
-    $CARGO build --release --lib --manifest-path <root>/Cargo.toml
+The crate is the repository's (``../../Cargo.toml``) when building from a
+checkout, and ``rust/Cargo.toml`` when building from an sdist: ``sdist``
+copies the crate's sources (Cargo.toml, Cargo.lock, build.rs, cbindgen.toml,
+src/, include/, the licences) into ``rust/`` of the archive, so that
+``pip install magcal_nn-X.tar.gz`` builds anywhere with cargo.
 
-(CARGO defaults to `cargo`; CARGO_TARGET_DIR and cargo's own configuration
-are respected, as cargo reads them itself), takes the path of the cdylib
-from cargo's JSON messages, and copies it into the package as
-magcal/_lib/libmagcal.so, where magcal/_ffi.py loads it relative to
-__file__. The wheel is tagged py3-none-<platform>: it holds no Python
-extension, only a native library loaded with ctypes.
-
-The package version is the [package] version of the repository's
-Cargo.toml, so it always equals magcal_version() of the library it ships.
+The wheel is tagged ``py3-none-<platform>``: it holds no Python extension,
+only a native library, so any Python 3 can load it. The package version is
+the crate's, converted to PEP 440.
 """
 
-import json
 import os
-import re
 import runpy
 import shutil
 import subprocess
@@ -28,8 +24,10 @@ import sys
 from pathlib import Path
 
 from setuptools import setup
-from setuptools.dist import Distribution
-from setuptools.command.build_py import build_py as _build_py
+from setuptools.command.build_ext import build_ext as _build_ext
+from setuptools.command.sdist import sdist as _sdist
+from setuptools_rust import Binding, RustExtension, Strip
+from setuptools_rust import build_rust as _build_rust
 
 try:  # setuptools >= 70.1
     from setuptools.command.bdist_wheel import bdist_wheel as _bdist_wheel
@@ -37,133 +35,97 @@ except ImportError:  # pragma: no cover - older setuptools with `wheel`
     from wheel.bdist_wheel import bdist_wheel as _bdist_wheel
 
 HERE = Path(__file__).resolve().parent
-CRATE = "magcal"
+#: The module the library becomes: magcal_nn/_lib/libmagcal.so.
+LIBRARY_MODULE = "magcal_nn._lib.libmagcal"
+#: What an sdist carries of the crate, relative to the crate root.
+CRATE_FILES = [
+    "Cargo.toml",
+    "Cargo.lock",
+    "build.rs",
+    "cbindgen.toml",
+    "README.md",
+    "LICENSE-MIT",
+    "LICENSE-APACHE",
+    "src",
+    "include",
+]
 
 
-def _library_name():
-    if sys.platform == "win32":
-        return "magcal.dll"
-    if sys.platform == "darwin":
-        return "libmagcal.dylib"
-    return "libmagcal.so"
-
-
-def _cargo_package(manifest):
-    """The [package] table of a Cargo.toml, or None."""
-    try:
-        text = manifest.read_text(encoding="utf-8")
-    except OSError:
-        return None
-    try:
-        import tomllib  # Python >= 3.11
-
-        return tomllib.loads(text).get("package")
-    except ImportError:
-        # A minimal reader for name and version in [package].
-        section = re.search(r"(?ms)^\[package\]\s*$(.*?)(?=^\[|\Z)", text)
-        if not section:
-            return None
-        fields = dict(re.findall(r'(?m)^\s*(name|version)\s*=\s*"([^"]*)"', section.group(1)))
-        return fields or None
-
-
-def repo_root():
-    candidates = []
-    if os.environ.get("MAGCAL_REPO_ROOT"):
-        candidates.append(Path(os.environ["MAGCAL_REPO_ROOT"]).resolve())
-    candidates.append(HERE.parent.parent)
-    for root in candidates:
-        package = _cargo_package(root / "Cargo.toml")
-        if package and package.get("name") == CRATE:
-            return root
+def crate_dir():
+    """The crate to build, relative to this directory (setuptools-rust
+    wants a relative manifest path): an sdist's copy, or the checkout's."""
+    for candidate in ("rust", os.path.join("..", "..")):
+        if (HERE / candidate / "Cargo.toml").is_file() and (HERE / candidate / "src").is_dir():
+            return candidate
     raise SystemExit(
-        "magcal: cannot find the magcal Rust crate (looked for Cargo.toml in "
-        + ", ".join(str(c) for c in candidates)
-        + "). Build from the repository (pip install ./bindings/python) or "
-        "set MAGCAL_REPO_ROOT to the repository root."
+        "magcal-nn: no Rust crate found (looked for rust/Cargo.toml and "
+        "../../Cargo.toml); build from the repository (pip install "
+        "./bindings/python) or from an sdist made by `python -m build --sdist`"
     )
 
 
-ROOT = repo_root()
-CARGO_VERSION = _cargo_package(ROOT / "Cargo.toml")["version"]
-VERSION = runpy.run_path(str(HERE / "magcal" / "_pep440.py"))["pep440"](CARGO_VERSION)
-
-
-def build_library():
-    """Runs cargo and returns the path of the built cdylib."""
-    cargo = os.environ.get("CARGO") or "cargo"
-    cmd = [
-        cargo,
-        "build",
-        "--release",
-        "--lib",
-        "--manifest-path",
-        str(ROOT / "Cargo.toml"),
-        "--message-format=json-render-diagnostics",
-    ]
-    print("magcal: running " + " ".join(cmd), file=sys.stderr, flush=True)
+def cargo_version(manifest):
+    """version of the [package] table of a Cargo.toml."""
     try:
-        proc = subprocess.run(cmd, cwd=str(ROOT), stdout=subprocess.PIPE, text=True)
-    except FileNotFoundError:
-        raise SystemExit(
-            f"magcal: cannot run {cargo!r}: install a Rust toolchain "
-            "(https://rustup.rs) or set CARGO to the cargo binary"
-        ) from None
-    if proc.returncode != 0:
-        raise SystemExit(f"magcal: cargo build failed (exit {proc.returncode})")
-    name = _library_name()
-    found = None
-    for line in proc.stdout.splitlines():
+        import tomllib  # Python >= 3.11
+    except ImportError:  # Python 3.9, 3.10: setuptools vendors tomli
         try:
-            msg = json.loads(line)
-        except ValueError:
-            continue
-        if msg.get("reason") != "compiler-artifact":
-            continue
-        target = msg.get("target", {})
-        if target.get("name") != CRATE or "cdylib" not in target.get("crate_types", []):
-            continue
-        for filename in msg.get("filenames", []):
-            if Path(filename).name == name:
-                found = Path(filename)
-    if found is None or not found.is_file():
-        raise SystemExit(
-            f"magcal: cargo built no {name}; Cargo.toml must keep crate-type cdylib"
-        )
-    return found
+            import tomli as tomllib
+        except ImportError:
+            from setuptools.extern import tomli as tomllib  # type: ignore
+    with open(manifest, "rb") as f:
+        return tomllib.load(f)["package"]["version"]
 
 
-class build_py(_build_py):
-    """The usual build_py, then the Rust library into magcal/_lib/."""
+CRATE = crate_dir()
+VERSION = runpy.run_path(str(HERE / "magcal_nn" / "_pep440.py"))["pep440"](
+    cargo_version(HERE / CRATE / "Cargo.toml")
+)
+
+
+class build_ext(_build_ext):
+    """Names the library libmagcal.so, not libmagcal.cpython-3XY-...so: it
+    is no Python extension, and _ffi.py loads it by that name."""
+
+    def get_ext_filename(self, fullname):
+        if fullname.split(".")[-1] == LIBRARY_MODULE.split(".")[-1]:
+            return os.path.join(*fullname.split(".")) + ".so"
+        return super().get_ext_filename(fullname)
+
+
+class build_rust(_build_rust):
+    """setuptools-rust's build, then a complete strip: its Strip.All
+    (`strip -x`) keeps the symbol table."""
 
     def run(self):
-        if not self.editable_mode:
-            # A stale tree from an earlier build would end up in the wheel.
-            shutil.rmtree(Path(self.build_lib) / "magcal", ignore_errors=True)
         super().run()
-        if self.dry_run:
+        library = Path(self.get_finalized_command("build_ext").get_ext_fullpath(LIBRARY_MODULE))
+        if not (library.is_file() and sys.platform.startswith("linux")):
             return
-        library = build_library()
-        base = HERE if self.editable_mode else Path(self.build_lib)
-        dest_dir = base / "magcal" / "_lib"
-        dest_dir.mkdir(parents=True, exist_ok=True)
-        dest = dest_dir / _library_name()
-        shutil.copyfile(library, dest)
-        os.chmod(dest, 0o755)
-        print(f"magcal: shipped {library} as {dest}", file=sys.stderr, flush=True)
-
-    def get_outputs(self, include_bytecode=True):
-        outputs = super().get_outputs(include_bytecode)
-        if not self.editable_mode:
-            outputs.append(str(Path(self.build_lib) / "magcal" / "_lib" / _library_name()))
-        return outputs
+        strip = shutil.which("strip")
+        if strip is None:
+            print("magcal-nn: no `strip` on PATH (binutils): the library stays unstripped",
+                  file=sys.stderr)
+            return
+        subprocess.run([strip, "--strip-all", str(library)], check=True)
 
 
-class BinaryDistribution(Distribution):
-    """Not pure Python: installs into platlib, gets a platform wheel."""
+class sdist(_sdist):
+    """Adds the crate's sources under rust/, and the licences."""
 
-    def has_ext_modules(self):
-        return True
+    def make_release_tree(self, base_dir, files):
+        super().make_release_tree(base_dir, files)
+        if CRATE == "rust":  # an sdist of an sdist: rust/ is among `files`
+            return
+        dest = Path(base_dir) / "rust"
+        for name in CRATE_FILES:
+            source = HERE / CRATE / name
+            if source.is_dir():
+                shutil.copytree(source, dest / name,
+                                ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+            else:
+                dest.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(source, dest / name)
 
 
 class bdist_wheel(_bdist_wheel):
@@ -176,6 +138,21 @@ class bdist_wheel(_bdist_wheel):
 
 setup(
     version=VERSION,
-    distclass=BinaryDistribution,
-    cmdclass={"build_py": build_py, "bdist_wheel": bdist_wheel},
+    rust_extensions=[
+        RustExtension(
+            LIBRARY_MODULE,
+            path=os.path.join(CRATE, "Cargo.toml"),
+            binding=Binding.NoBinding,
+            strip=Strip.All,
+            py_limited_api=False,
+            # The sdist's Cargo.lock is the one the crate was tested with.
+            args=["--locked"],
+        )
+    ],
+    cmdclass={
+        "build_ext": build_ext,
+        "build_rust": build_rust,
+        "sdist": sdist,
+        "bdist_wheel": bdist_wheel,
+    },
 )

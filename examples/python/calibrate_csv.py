@@ -26,7 +26,7 @@ import math
 import random
 import sys
 
-import magcal
+import magcal_nn as magcal
 
 COLUMNS = ("compass_deg", "reference_deg")
 

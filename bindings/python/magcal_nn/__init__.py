@@ -19,17 +19,50 @@ are serialised, reading calls (``correct``, ``save``, ``to_bytes``, ...) run
 in parallel, and ``close`` waits for calls in flight.
 """
 
-import numbers
-import os
-import threading
-from array import array
-from ctypes import byref, c_double, c_size_t, c_uint8, c_uint32, create_string_buffer
-from dataclasses import dataclass, fields
+from __future__ import annotations
+
+# Imported under private names: dir(magcal_nn) shows the API, not these.
+import numbers as _numbers
+import os as _os
+import threading as _threading
+from array import array as _array
+from ctypes import byref as _byref
+from ctypes import c_double as _c_double
+from ctypes import c_size_t as _c_size_t
+from ctypes import c_uint8 as _c_uint8
+from ctypes import c_uint32 as _c_uint32
+from ctypes import create_string_buffer as _create_string_buffer
+from dataclasses import dataclass as _dataclass
+from dataclasses import fields as _fields
+from typing import TYPE_CHECKING as _TYPE_CHECKING
+from typing import Any as _Any
+from typing import Callable as _Callable
+from typing import Iterable as _Iterable
+from typing import Optional as _Optional
+from typing import Union as _Union
+from typing import overload as _overload
 
 from . import _ffi
 from ._ffi import MagcalError
 from ._status import COVERAGE_BINS, Model, Status
 
+if _TYPE_CHECKING:
+    import os
+
+    import numpy
+    import numpy.typing
+
+    #: A float64 array, what ``correct`` returns for an array.
+    _FloatArray = numpy.typing.NDArray[numpy.float64]
+    #: Headings in: a numpy array or any iterable of numbers.
+    _Headings = _Union[_Iterable[float], numpy.typing.NDArray[_Any]]
+    #: A file path, as ``open`` takes it.
+    _Path = _Union[str, bytes, os.PathLike[str], os.PathLike[bytes]]
+
+# The future import stays in force for this module; its name need not show.
+del annotations
+
+_np: _Any
 try:  # numpy is optional: scalars, lists and array('d') work without it.
     import numpy as _np
 except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
@@ -40,7 +73,7 @@ _lib = _ffi.lib
 # Shown as magcal.MagcalError etc. in tracebacks and reprs.
 MagcalError.__module__ = Status.__module__ = Model.__module__ = __name__
 
-__version__ = _lib.magcal_version().decode("ascii")
+__version__: str = _lib.magcal_version().decode("ascii")
 
 __all__ = [
     "Calibrator",
@@ -75,7 +108,7 @@ _MODEL_NAMES = {m.name.lower(): m for m in Model}
 # --- Results -----------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@_dataclass(frozen=True)
 class Report:
     """Summary of a successful training (the C ``MagcalReport``)."""
 
@@ -103,14 +136,14 @@ class Report:
     samples_dropped: int
 
     @classmethod
-    def _from_c(cls, report):
-        return cls(**{f.name: getattr(report, f.name) for f in fields(cls)})
+    def _from_c(cls, report: _Any) -> Report:
+        return cls(**{f.name: getattr(report, f.name) for f in _fields(cls)})
 
 
 # --- Argument conversion -----------------------------------------------------
 
 
-def _real(value, name):
+def _real(value: _Any, name: str) -> float:
     """A float from any real number (numpy scalars included), never a str."""
     if isinstance(value, (str, bytes, bytearray)):
         raise TypeError(f"{name} must be a number, not {type(value).__name__}")
@@ -122,27 +155,27 @@ def _real(value, name):
         ) from None
 
 
-def _invalid(message):
+def _invalid(message: str) -> MagcalError:
     return MagcalError(Status.INVALID_ARGUMENT, message)
 
 
-def _uint(value, name, bits=32):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+def _uint(value: _Any, name: str, bits: int = 32) -> int:
+    if isinstance(value, bool) or not isinstance(value, _numbers.Integral):
         raise TypeError(f"{name} must be an int, not {type(value).__name__}")
-    value = int(value)
-    if not 0 <= value < (1 << bits):
+    number = int(value)
+    if not 0 <= number < (1 << bits):
         # ctypes would silently wrap it into range.
-        raise _invalid(f"{name} = {value} does not fit in a uint{bits}_t")
-    return value
+        raise _invalid(f"{name} = {number} does not fit in a uint{bits}_t")
+    return number
 
 
-def _float_field(value, name):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+def _float_field(value: _Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, _numbers.Real):
         raise TypeError(f"{name} must be a number, not {type(value).__name__}")
     return float(value)
 
 
-def _model(value):
+def _model(value: _Any) -> int:
     if isinstance(value, str):
         try:
             return int(_MODEL_NAMES[value.lower()])
@@ -152,26 +185,26 @@ def _model(value):
     return _uint(value, "model")
 
 
-def _robust(value):
+def _robust(value: _Any) -> int:
     if isinstance(value, bool):
         return int(value)
     return _uint(value, "robust")
 
 
-def _path_bytes(path):
-    raw = os.fsencode(path)  # str, bytes or os.PathLike
+def _path_bytes(path: _Path) -> bytes:
+    raw = _os.fsencode(path)  # str, bytes or os.PathLike
     if b"\0" in raw:
         raise _invalid("path contains a NUL byte")
     return raw
 
 
-def _is_sized(values):
+def _is_sized(values: _Any) -> bool:
     return hasattr(values, "__len__") or (
         _np is not None and isinstance(values, _np.ndarray)
     )
 
 
-def _doubles(values, name):
+def _doubles(values: _Any, name: str) -> tuple[_Any, _Any, int]:
     """``values`` as 1-D contiguous float64 memory: (owner, pointer, n).
 
     ``owner`` keeps the memory alive while the pointer is in use. With numpy
@@ -189,11 +222,11 @@ def _doubles(values, name):
         return arr, arr.ctypes.data_as(_ffi.c_double_p), arr.size
     if isinstance(values, (str, bytes, bytearray)):
         raise TypeError(f"{name} must be a sequence of numbers, not {type(values).__name__}")
-    buf = values if isinstance(values, array) and values.typecode == "d" else array("d", values)
+    buf = values if isinstance(values, _array) and values.typecode == "d" else _array("d", values)
     n = len(buf)
     if n == 0:
         return buf, None, 0
-    carr = (c_double * n).from_buffer(buf)  # no copy; keeps buf alive
+    carr = (_c_double * n).from_buffer(buf)  # no copy; keeps buf alive
     return carr, carr, n
 
 
@@ -205,12 +238,12 @@ class _HandleLock:
 
     __slots__ = ("_cond", "_readers", "_writer")
 
-    def __init__(self):
-        self._cond = threading.Condition(threading.Lock())
+    def __init__(self) -> None:
+        self._cond = _threading.Condition(_threading.Lock())
         self._readers = 0
         self._writer = False
 
-    def acquire(self, write):
+    def acquire(self, write: bool) -> None:
         with self._cond:
             if write:
                 while self._writer or self._readers:
@@ -221,7 +254,7 @@ class _HandleLock:
                     self._cond.wait()
                 self._readers += 1
 
-    def release(self, write):
+    def release(self, write: bool) -> None:
         with self._cond:
             if write:
                 self._writer = False
@@ -237,11 +270,11 @@ class _Access:
 
     __slots__ = ("_cal", "_write")
 
-    def __init__(self, cal, write):
+    def __init__(self, cal: Calibrator, write: bool) -> None:
         self._cal = cal
         self._write = write
 
-    def __enter__(self):
+    def __enter__(self) -> _Any:
         lock = self._cal._lock
         lock.acquire(self._write)
         handle = self._cal._ptr
@@ -250,9 +283,8 @@ class _Access:
             raise MagcalError(Status.NULL_POINTER, "the calibrator is closed")
         return handle
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self._cal._lock.release(self._write)
-        return False
 
 
 # --- The calibrator ----------------------------------------------------------
@@ -277,21 +309,21 @@ class Calibrator:
     def __init__(
         self,
         *,
-        hidden_neurons=None,
-        seed=None,
-        max_samples=None,
-        restarts=None,
-        max_iterations=None,
-        weight_decay=None,
-        max_gap_deg=None,
-        robust=None,
-        model=None,
-        harmonic_order=None,
-    ):
+        hidden_neurons: _Optional[int] = None,
+        seed: _Optional[int] = None,
+        max_samples: _Optional[int] = None,
+        restarts: _Optional[int] = None,
+        max_iterations: _Optional[int] = None,
+        weight_decay: _Optional[float] = None,
+        max_gap_deg: _Optional[float] = None,
+        robust: _Optional[bool] = None,
+        model: _Union[str, int, Model, None] = None,
+        harmonic_order: _Optional[int] = None,
+    ) -> None:
         self._lock = _HandleLock()
-        self._ptr = None
+        self._ptr: _Any = None
         config = _lib.magcal_config_default()
-        given = {
+        given: dict[str, tuple[_Any, _Callable[[_Any, str], _Any]]] = {
             "hidden_neurons": (hidden_neurons, _uint),
             "seed": (seed, lambda v, n: _uint(v, n, 64)),
             "max_samples": (max_samples, _uint),
@@ -307,11 +339,11 @@ class Calibrator:
             if value is not None:
                 setattr(config, name, convert(value, name))
         handle = _ffi.CalPtr()
-        _lib.magcal_new(byref(config), byref(handle))
+        _lib.magcal_new(_byref(config), _byref(handle))
         self._ptr = handle
 
     @classmethod
-    def _from_handle(cls, handle):
+    def _from_handle(cls, handle: _Any) -> Calibrator:
         self = cls.__new__(cls)
         self._lock = _HandleLock()
         self._ptr = handle
@@ -319,14 +351,14 @@ class Calibrator:
 
     # -- samples --
 
-    def add_sample(self, compass, reference):
+    def add_sample(self, compass: float, reference: float) -> None:
         """Adds one (compass heading, reference heading) pair, degrees."""
         c = _real(compass, "compass")
         r = _real(reference, "reference")
         with _Access(self, True) as h:
             _lib.magcal_add_sample(h, c, r)
 
-    def add_samples(self, compass, reference):
+    def add_samples(self, compass: _Headings, reference: _Headings) -> None:
         """Adds many pairs at once from two equally long 1-D arrays or
         sequences, oldest first. All or nothing: if any value is NaN or
         infinite, no sample is added."""
@@ -340,7 +372,9 @@ class Calibrator:
         with _Access(self, True) as h:
             _lib.magcal_add_samples(h, c_ptr, r_ptr, n)
 
-    def add_mag_sample(self, mx, my, mz, roll, pitch, reference):
+    def add_mag_sample(
+        self, mx: float, my: float, mz: float, roll: float, pitch: float, reference: float
+    ) -> None:
         """Adds a raw magnetometer reading (body frame: x forward, y right,
         z down; any unit), roll and pitch in degrees, and the reference
         heading."""
@@ -358,55 +392,56 @@ class Calibrator:
         with _Access(self, True) as h:
             _lib.magcal_add_mag_sample(h, *args)
 
-    def clear_samples(self):
+    def clear_samples(self) -> None:
         """Drops every sample; a trained model stays in use."""
         with _Access(self, True) as h:
             _lib.magcal_clear_samples(h)
 
-    def __len__(self):
+    def __len__(self) -> int:
         """The number of samples in the window."""
         with _Access(self, False) as h:
-            return _lib.magcal_sample_count(h)
+            count: int = _lib.magcal_sample_count(h)
+            return count
 
-    def coverage(self):
+    def coverage(self) -> list[int]:
         """Samples per 10-degree bin of reference heading: a list of 36 ints
         (bin 0 is [0, 10))."""
-        counts = (c_uint32 * COVERAGE_BINS)()
+        counts = (_c_uint32 * COVERAGE_BINS)()
         with _Access(self, False) as h:
             _lib.magcal_coverage(h, counts, COVERAGE_BINS)
         return list(counts)
 
-    def rejected(self):
+    def rejected(self) -> list[bool]:
         """For each sample in the window, oldest first: ``True`` where the
         last successful training rejected it as disturbed (a list of bools;
         samples added since are ``False``)."""
-        n = c_size_t(0)
+        n = _c_size_t(0)
         with _Access(self, False) as h:
-            _lib.magcal_rejected(h, None, 0, byref(n))
-            flags = (c_uint8 * n.value)()
-            _lib.magcal_rejected(h, flags, n.value, byref(n))
+            _lib.magcal_rejected(h, None, 0, _byref(n))
+            flags = (_c_uint8 * n.value)()
+            _lib.magcal_rejected(h, flags, n.value, _byref(n))
         return [bool(f) for f in flags]
 
     # -- training --
 
-    def train(self):
+    def train(self) -> Report:
         """Trains on the samples in the window and returns the
         :class:`Report`. On failure the previous model, if any, stays."""
         report = _ffi.MagcalReport()
         with _Access(self, True) as h:
-            _lib.magcal_train(h, byref(report))
+            _lib.magcal_train(h, _byref(report))
         return Report._from_c(report)
 
     @property
-    def report(self):
+    def report(self) -> Report:
         """The :class:`Report` of the model in use (``NOT_TRAINED`` before)."""
         report = _ffi.MagcalReport()
         with _Access(self, False) as h:
-            _lib.magcal_get_report(h, byref(report))
+            _lib.magcal_get_report(h, _byref(report))
         return Report._from_c(report)
 
     @property
-    def is_trained(self):
+    def is_trained(self) -> bool:
         """True when a model is in use (trained or loaded)."""
         try:
             self.report
@@ -418,7 +453,14 @@ class Calibrator:
 
     # -- correcting --
 
-    def correct(self, compass):
+    @_overload
+    def correct(self, compass: float) -> float: ...
+    @_overload
+    def correct(self, compass: numpy.typing.NDArray[_Any]) -> _FloatArray: ...
+    @_overload
+    def correct(self, compass: _Iterable[float]) -> list[float]: ...
+
+    def correct(self, compass: _Any) -> _Any:
         """Corrects compass headings into true headings in [0, 360).
 
         A number gives a float. A numpy array gives a float64 array of the
@@ -426,13 +468,13 @@ class Calibrator:
         library in one call (``magcal_correct_batch``); nothing is returned
         unless every input is finite.
         """
-        if isinstance(compass, numbers.Real) or (
+        if isinstance(compass, _numbers.Real) or (
             _np is not None and isinstance(compass, _np.ndarray) and compass.ndim == 0
         ):
-            out = c_double()
+            out = _c_double()
             value = _real(compass, "compass")
             with _Access(self, False) as h:
-                _lib.magcal_correct(h, value, byref(out))
+                _lib.magcal_correct(h, value, _byref(out))
             return out.value
         if isinstance(compass, (str, bytes, bytearray)):
             raise TypeError(f"compass must be a number or an array, not {type(compass).__name__}")
@@ -457,14 +499,14 @@ class Calibrator:
                     _lib.magcal_correct_batch(h, None, None, 0)
             return out if want_array else out.tolist()
         _, ptr, n = _doubles(compass, "compass")
-        out = (c_double * n)()
+        results = (_c_double * n)()
         with _Access(self, False) as h:
-            _lib.magcal_correct_batch(h, ptr, out if n else None, n)
-        return list(out)
+            _lib.magcal_correct_batch(h, ptr, results if n else None, n)
+        return list(results)
 
     # -- persistence --
 
-    def save(self, path):
+    def save(self, path: _Path) -> None:
         """Saves the trained model to ``path`` (str, bytes or os.PathLike),
         atomically."""
         raw = _path_bytes(path)
@@ -472,42 +514,43 @@ class Calibrator:
             _lib.magcal_save(h, raw)
 
     @classmethod
-    def load(cls, path):
+    def load(cls, path: _Path) -> Calibrator:
         """A trained calibrator (with no samples) from a file :meth:`save`
         wrote."""
         raw = _path_bytes(path)
         handle = _ffi.CalPtr()
-        _lib.magcal_load(raw, byref(handle))
+        _lib.magcal_load(raw, _byref(handle))
         return cls._from_handle(handle)
 
-    def to_bytes(self):
+    def to_bytes(self) -> bytes:
         """The trained model as bytes (the file format of :meth:`save`)."""
-        needed = c_size_t()
-        written = c_size_t()
+        needed = _c_size_t()
+        written = _c_size_t()
         with _Access(self, False) as h:
-            _lib.magcal_save_to_buffer(h, None, 0, byref(needed))
-            buf = create_string_buffer(needed.value)
-            _lib.magcal_save_to_buffer(h, buf, needed.value, byref(written))
-        return buf.raw[: written.value]
+            _lib.magcal_save_to_buffer(h, None, 0, _byref(needed))
+            buf = _create_string_buffer(needed.value)
+            _lib.magcal_save_to_buffer(h, buf, needed.value, _byref(written))
+        raw: bytes = buf.raw
+        return raw[: written.value]
 
     @classmethod
-    def from_bytes(cls, data):
+    def from_bytes(cls, data: _Union[bytes, bytearray, memoryview]) -> Calibrator:
         """A trained calibrator from :meth:`to_bytes` output (any bytes-like
         object)."""
         if isinstance(data, str):
             raise TypeError("from_bytes needs bytes, not str")
         data = bytes(data)
         handle = _ffi.CalPtr()
-        _lib.magcal_load_from_buffer(data, len(data), byref(handle))
+        _lib.magcal_load_from_buffer(data, len(data), _byref(handle))
         return cls._from_handle(handle)
 
     # -- lifetime --
 
     @property
-    def closed(self):
+    def closed(self) -> bool:
         return not self._ptr
 
-    def close(self):
+    def close(self) -> None:
         """Releases the library's calibrator. Idempotent; any later call
         raises :class:`MagcalError` (``NULL_POINTER``)."""
         lock = self._lock
@@ -519,45 +562,44 @@ class Calibrator:
         finally:
             lock.release(True)
 
-    def __enter__(self):
+    def __enter__(self) -> Calibrator:
         if not self._ptr:
             raise MagcalError(Status.NULL_POINTER, "the calibrator is closed")
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
-        return False
 
-    def __del__(self):
+    def __del__(self) -> None:
         if getattr(self, "_ptr", None) and getattr(self, "_lock", None):
             try:
                 self.close()
             except Exception:  # interpreter shutdown: nothing sensible to do
                 pass
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         if not self._ptr:
-            return "<magcal.Calibrator closed>"
+            return "<magcal_nn.Calibrator closed>"
         try:
             state = "trained" if self.is_trained else "untrained"
-            return f"<magcal.Calibrator {len(self)} samples, {state}>"
+            return f"<magcal_nn.Calibrator {len(self)} samples, {state}>"
         except MagcalError:  # closed meanwhile
-            return "<magcal.Calibrator closed>"
+            return "<magcal_nn.Calibrator closed>"
 
-    def __reduce__(self):
+    def __reduce__(self) -> _Any:
         raise TypeError(
             "a magcal.Calibrator cannot be pickled: store to_bytes() and "
             "use Calibrator.from_bytes()"
         )
 
 
-def compass_heading(mx, my, mz, roll, pitch):
+def compass_heading(mx: float, my: float, mz: float, roll: float, pitch: float) -> float:
     """Tilt-compensated compass heading in [0, 360) degrees from a body-frame
     field (x forward, y right, z down) and roll and pitch in degrees."""
     args = [
         _real(v, n)
         for v, n in ((mx, "mx"), (my, "my"), (mz, "mz"), (roll, "roll"), (pitch, "pitch"))
     ]
-    out = c_double()
-    _lib.magcal_compass_heading(*args, byref(out))
+    out = _c_double()
+    _lib.magcal_compass_heading(*args, _byref(out))
     return out.value

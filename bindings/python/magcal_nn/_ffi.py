@@ -54,7 +54,7 @@ if not LIBRARY_PATH.is_file():
     raise ImportError(
         f"magcal: the shared library {LIBRARY_PATH} is missing. Install the "
         "package with `pip install ./bindings/python` (its build runs "
-        "`cargo build --release --lib` and ships the library inside the "
+        "cargo through setuptools-rust and ships the library inside the "
         "package), or point MAGCAL_LIBRARY at a libmagcal build. Importing "
         "from the source tree (bindings/python) does not work: it has no "
         "library."
@@ -131,7 +131,7 @@ class MagcalError(Exception):
         self.message = message or self.status_name
         super().__init__(self.message)
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[type, tuple[int, str]]:
         return (type(self), (int(self.status), self.message))
 
     def __repr__(self) -> str:
@@ -139,14 +139,16 @@ class MagcalError(Exception):
 
 
 def status_string(status: int) -> str:
-    return lib.magcal_status_string(status).decode("utf-8", "replace")
+    text: bytes = lib.magcal_status_string(status)
+    return text.decode("utf-8", "replace")
 
 
 def last_error_message() -> str:
-    return lib.magcal_last_error_message().decode("utf-8", "replace")
+    text: bytes = lib.magcal_last_error_message()
+    return text.decode("utf-8", "replace")
 
 
-def _errcheck(status, func, args):
+def _errcheck(status: int, func: object, args: object) -> int:
     # Runs right after the call, on the calling thread: nothing can
     # overwrite this thread's message in between.
     if status != 0:
@@ -157,7 +159,7 @@ def _errcheck(status, func, args):
 # --- Declarations ------------------------------------------------------------
 
 # name: (restype, argtypes). A restype of MagcalStatus gets _errcheck.
-_SIGNATURES = {
+_SIGNATURES: "dict[str, tuple[object, list[object]]]" = {
     "magcal_config_default": (MagcalConfig, []),
     "magcal_new": (MagcalStatus, [POINTER(MagcalConfig), POINTER(CalPtr)]),
     "magcal_free": (None, [CalPtr]),
@@ -201,10 +203,10 @@ _SIGNATURES = {
 }
 
 #: Names of the functions declared on ``lib`` (for the tests).
-DECLARED = []
+DECLARED: "list[str]" = []
 
 
-def _declare(name, restype, argtypes):
+def _declare(name: str, restype: object, argtypes: "list[object]") -> None:
     func = getattr(lib, name)
     func.restype = restype
     func.argtypes = argtypes

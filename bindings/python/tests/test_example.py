@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-import magcal
+import magcal_nn as magcal
 
 EXAMPLE = pathlib.Path(__file__).resolve().parents[3] / "examples" / "python" / "calibrate_csv.py"
 

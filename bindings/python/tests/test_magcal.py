@@ -23,9 +23,9 @@ from array import array
 import numpy as np
 import pytest
 
-import magcal
-from magcal import _ffi
-from magcal._pep440 import pep440
+import magcal_nn as magcal
+from magcal_nn import _ffi
+from magcal_nn._pep440 import pep440
 
 REPO = pathlib.Path(__file__).resolve().parents[3]
 HEADER = REPO / "include" / "magcal.h"
@@ -84,7 +84,7 @@ def test_version_matches_library_cargo_and_metadata():
         cargo = re.search(r'(?ms)^\[package\].*?^version\s*=\s*"([^"]+)"', text).group(1)
         assert magcal.__version__ == cargo
     # The package metadata is built from Cargo.toml: same version.
-    assert importlib.metadata.version("magcal") == pep440(magcal.__version__)
+    assert importlib.metadata.version("magcal-nn") == pep440(magcal.__version__)
 
 
 def test_pep440_conversion():
@@ -102,7 +102,7 @@ def test_library_ships_inside_the_package():
     assert _ffi.LIBRARY_PATH.parent == package_dir / "_lib"
     assert _ffi.LIBRARY_PATH.is_file()
     # Not loaded from the source tree: the test runs against the install.
-    assert package_dir != REPO / "bindings" / "python" / "magcal"
+    assert package_dir != REPO / "bindings" / "python" / "magcal_nn"
 
 
 def _header_functions():
@@ -283,7 +283,7 @@ def test_import_without_numpy(tmp_path):
     script = """
 import sys
 sys.modules["numpy"] = None  # import numpy now raises ImportError
-import math, magcal
+import math, magcal_nn as magcal
 assert magcal._np is None
 psi = [i * 0.5 for i in range(720)]
 def compass(p):
@@ -733,7 +733,7 @@ def test_with_and_len():
         cal.add_sample(10, 20)
         cal.add_sample(370, -340)  # wrapped: any finite degrees
         assert len(cal) == 2
-        assert repr(cal) == "<magcal.Calibrator 2 samples, untrained>"
+        assert repr(cal) == "<magcal_nn.Calibrator 2 samples, untrained>"
     assert cal.closed
     # The block's exception propagates and the calibrator is closed.
     with pytest.raises(ZeroDivisionError):
