@@ -153,3 +153,49 @@ fn header_is_clean_c11() {
 fn header_is_clean_cpp17() {
     check_header(true, "c++17");
 }
+
+/// The ```c block under `heading` in README.md, as printed.
+fn readme_code_block(heading: &str) -> String {
+    let readme = fs::read_to_string(manifest_dir().join("README.md")).unwrap();
+    let section = readme
+        .split_once(&format!("\n{heading}\n"))
+        .unwrap_or_else(|| panic!("README.md has no {heading:?}"))
+        .1;
+    let code = section
+        .split_once("```c\n")
+        .and_then(|(_, rest)| rest.split_once("\n```\n"))
+        .unwrap_or_else(|| panic!("no ```c block under {heading:?}"))
+        .0;
+    format!("{code}\n")
+}
+
+/// The README's C quickstart compiles as printed (with the warnings flags
+/// of every C program here), links against the library and trains.
+#[test]
+fn readme_c_quickstart_compiles_and_runs() {
+    let base = fresh_dir("c_programs", "readme-quickstart");
+    let source = base.join("app.c");
+    fs::write(&source, readme_code_block("## C quickstart")).unwrap();
+    let exe = base.join("app");
+    let mut cmd = compiler(false, &base);
+    cmd.args(C_FLAGS)
+        .arg("-I")
+        .arg(manifest_dir().join("include"))
+        .arg(&source)
+        .arg("-o")
+        .arg(&exe);
+    link_shared(&mut cmd);
+    run_compiler(cmd, "the README's C quickstart");
+    let output = run_program(&exe, Path::new(""), &base);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let heading: f64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("true heading "))
+        .and_then(|l| l.strip_suffix(" deg"))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no true heading printed\n{}", show(&output)));
+    // The simulated compass reads 4 degrees high: corrected, 123 again.
+    assert!((heading - 123.0).abs() < 0.5, "{heading}\n{}", show(&output));
+    assert!(stdout.contains("rejected 0 disturbed samples"), "{}", show(&output));
+    assert!(base.join("compass.json").is_file(), "the quickstart saved no model");
+}

@@ -16,7 +16,7 @@ the deviation curve (correction against compass heading) into a PNG.
 declination, heading noise, one magnetically disturbed stretch) and then
 calibrates on it, as above.
 
-Needs the magcal package (pip install ./bindings/python) and, unless
+Needs the magcal-nn package (pip install ./bindings/python) and, unless
 --no-plot is given, matplotlib (pip install matplotlib).
 """
 
