@@ -2,7 +2,8 @@
 //! al., Data 6(7), 2021), an optical reference heading against magnetic north.
 //!
 //! `cargo run --release --example broad [data_dir] [--interleaved]`
-//! (default `../shared/data/broad`)
+//! (default: `tests/data/broad` of this repository, trials 07 and 32; the
+//! directory of all seven trials can be given instead)
 //!
 //! For each trial: the tilt-compensated compass heading (eq. 1 and 2, with
 //! the reference tilt) against the reference heading, calibrated on the
@@ -16,7 +17,7 @@
 //! that regime (a body-fixed hard iron is a calibration, not a disturbance)
 //! and does not fit the magnet-free stretch it is scored on.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use magcal::angle::wrap_180;
 use magcal::{compass_heading, Calibrator, Config};
@@ -32,16 +33,20 @@ fn rms(e: &[f64]) -> f64 {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let interleaved = args.iter().any(|a| a == "--interleaved");
-    let dir = PathBuf::from(
-        args.iter()
-            .find(|a| !a.starts_with("--"))
-            .cloned()
-            .unwrap_or_else(|| "../shared/data/broad".into()),
-    );
-    let mut names: Vec<PathBuf> = std::fs::read_dir(&dir)?
+    let dir = args
+        .iter()
+        .find(|a| !a.starts_with("--"))
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/broad"));
+    let entries = std::fs::read_dir(&dir)
+        .map_err(|e| format!("cannot read the BROAD trials in {}: {e}", dir.display()))?;
+    let mut names: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "csv"))
         .collect();
+    if names.is_empty() {
+        return Err(format!("no BROAD trial (*.csv) in {}", dir.display()).into());
+    }
     names.sort();
     println!(
         "{:<36} {:>6} {:>9} {:>9} {:>9} {:>8} {:>9}",

@@ -1,0 +1,50 @@
+//! `cargo run --example broad` works on a fresh clone: it reads the trials
+//! the repository ships (`tests/data/broad`), or a directory given as its
+//! argument, and names a missing directory in its error.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+mod common;
+use common::{manifest_dir, show};
+
+/// `cargo run --example broad -- args` in the dev profile (this test's own),
+/// from a working directory outside the repository.
+fn broad(args: &[&Path]) -> Output {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    Command::new(cargo)
+        .args(["run", "--quiet", "--example", "broad", "--manifest-path"])
+        .arg(manifest_dir().join("Cargo.toml"))
+        .arg("--")
+        .args(args)
+        .current_dir(std::env::temp_dir())
+        .output()
+        .expect("cannot run cargo")
+}
+
+#[test]
+fn broad_example_reads_the_shipped_trials() {
+    let out = broad(&[]);
+    assert!(out.status.success(), "{}", show(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("07_undisturbed_fast_rotation_B")
+            && stdout.contains("32_disturbed_attached_magnet_1cm"),
+        "{}",
+        show(&out)
+    );
+}
+
+#[test]
+fn broad_example_names_a_missing_directory() {
+    let missing = std::env::temp_dir().join("magcal-no-such-broad-dir");
+    let out = broad(&[&missing]);
+    assert!(!out.status.success(), "{}", show(&out));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&missing.display().to_string()),
+        "the error does not name {}\n{}",
+        missing.display(),
+        show(&out)
+    );
+}
