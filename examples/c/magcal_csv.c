@@ -509,6 +509,11 @@ static int cmd_train(int argc, char **argv) {
     printf("noise:            %.4f deg\n", report.noise_deg);
     printf("max gap:          %.2f deg\n", report.max_gap_deg);
     printf("offset:           %.3f deg\n", report.offset_deg);
+    /* Whether to trust it: the out-of-sample error against no calibration. */
+    printf("CV RMS:           %.4f deg (cv_rms_deg: cross-validated estimate)\n",
+           report.cv_rms_deg);
+    printf("uncalibrated RMS: %.4f deg (uncalibrated_rms_deg: the compass alone)\n",
+           report.uncalibrated_rms_deg);
     printf("model saved to %s\n", positional[1]);
     if (fflush(stdout) != 0) {
         fprintf(stderr, "magcal_csv: cannot write the report: %s\n", strerror(errno));
