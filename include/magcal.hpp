@@ -9,6 +9,17 @@
  * Conventions:
  *  - Every failure throws magcal::Error (a std::runtime_error): what() is the
  *    library's message, copied at once, and status() the MagcalStatus.
+ *  - Without exceptions (-fno-exceptions, detected, or MAGCAL_NO_EXCEPTIONS
+ *    defined before including this header) the throwing members are left
+ *    out and the status-returning ones remain, in both modes:
+ *
+ *      magcal::Calibrator cal(nullptr);                    // empty
+ *      if (magcal::Calibrator::create(cfg, cal) != MAGCAL_STATUS_OK) ...
+ *      MagcalStatus st = cal.try_train(report);            // try_correct, try_save, ...
+ *      if (st != MAGCAL_STATUS_OK) puts(magcal::last_error_message());
+ *
+ *    Each try_ member returns the MagcalStatus and writes its result only on
+ *    MAGCAL_STATUS_OK; magcal::last_error_message() then holds the message.
  *  - Thread safety is the C API's: const member functions only read
  *    (`const MagcalCalibrator *`), so any number of threads may call them on
  *    one Calibrator at once; non-const ones change it and need exclusive
@@ -43,7 +54,14 @@
 
 #include "magcal.h"
 
+#if !defined(MAGCAL_NO_EXCEPTIONS) && !defined(__cpp_exceptions) && !defined(__EXCEPTIONS)
+#define MAGCAL_NO_EXCEPTIONS 1
+#endif
+
 namespace magcal {
+
+/// This thread's message about the last failed call ("" after a success).
+inline const char *last_error_message() noexcept { return magcal_last_error_message(); }
 
 /// The static name of a status, e.g. "MAGCAL_STATUS_OK" (any value accepted).
 inline const char *status_string(MagcalStatus status) noexcept {
@@ -71,6 +89,7 @@ private:
 
 namespace detail {
 
+#ifndef MAGCAL_NO_EXCEPTIONS
 /// Throws Error for a failed status, copying this thread's message first.
 inline void check(MagcalStatus status) {
     if (status != MAGCAL_STATUS_OK) {
@@ -79,6 +98,7 @@ inline void check(MagcalStatus status) {
         throw Error(status, message);
     }
 }
+#endif
 
 #ifdef MAGCAL_HPP_HAS_FILESYSTEM
 /// A path as the UTF-8 the library expects.
@@ -102,30 +122,33 @@ inline MagcalConfig default_config() noexcept { return magcal_config_default(); 
 /// match the MAGCAL_VERSION_* macros of the header).
 inline std::string version() { return std::string(magcal_version()); }
 
-/// Compass heading in [0, 360) degrees from a body-frame field (x forward,
-/// y right, z down; any unit) and roll and pitch in degrees.
-/// Throws Error (INVALID_ARGUMENT: NaN or infinity, pitch outside [-90, 90],
-/// zero horizontal field).
+/// Compass heading in [0, 360) degrees into `heading` from a body-frame
+/// field (x forward, y right, z down; any unit) and roll and pitch in
+/// degrees. INVALID_ARGUMENT: NaN or infinity, pitch outside [-90, 90],
+/// zero horizontal field.
+inline MagcalStatus try_compass_heading(double mx, double my, double mz, double roll_deg,
+                                        double pitch_deg, double &heading) noexcept {
+    return magcal_compass_heading(mx, my, mz, roll_deg, pitch_deg, &heading);
+}
+
+#ifndef MAGCAL_NO_EXCEPTIONS
+/// As try_compass_heading(), returning the heading. Throws Error.
 inline double compass_heading(double mx, double my, double mz, double roll_deg,
                               double pitch_deg) {
     double heading = 0.0;
-    detail::check(magcal_compass_heading(mx, my, mz, roll_deg, pitch_deg, &heading));
+    detail::check(try_compass_heading(mx, my, mz, roll_deg, pitch_deg, heading));
     return heading;
 }
+#endif
 
 /// Owns one MagcalCalibrator: samples, configuration and the trained model.
 /// Const member functions may run on one Calibrator from many threads at
 /// once; non-const ones need exclusive access.
 class Calibrator {
 public:
-    /// A calibrator with the default configuration.
-    Calibrator() { detail::check(magcal_new(nullptr, &handle_)); }
-
-    /// A calibrator with `config` (start from default_config()).
-    /// Throws Error (INVALID_ARGUMENT: a field out of range).
-    explicit Calibrator(const MagcalConfig &config) {
-        detail::check(magcal_new(&config, &handle_));
-    }
+    /// An empty calibrator (no handle), to be filled by create(), try_load()
+    /// or try_from_buffer(), or assigned to.
+    explicit Calibrator(std::nullptr_t) noexcept {}
 
     Calibrator(const Calibrator &) = delete;
     Calibrator &operator=(const Calibrator &) = delete;
@@ -145,12 +168,104 @@ public:
     /// Frees the handle (nothing for an empty calibrator).
     ~Calibrator() { magcal_free(handle_); }
 
+    // --- status-returning members (with or without exceptions) -------------
+
+    /// Makes `out` a new calibrator with `config` (start from
+    /// default_config()). INVALID_ARGUMENT: a field out of range.
+    static MagcalStatus create(const MagcalConfig &config, Calibrator &out) noexcept {
+        MagcalCalibrator *handle = nullptr;
+        const MagcalStatus status = magcal_new(&config, &handle);
+        return adopt(status, handle, out);
+    }
+    /// Makes `out` a new calibrator with the default configuration.
+    static MagcalStatus create(Calibrator &out) noexcept {
+        MagcalCalibrator *handle = nullptr;
+        const MagcalStatus status = magcal_new(nullptr, &handle);
+        return adopt(status, handle, out);
+    }
+    /// Makes `out` the model saved at `path` (INVALID_ARGUMENT, IO, FORMAT).
+    static MagcalStatus try_load(const char *path, Calibrator &out) noexcept {
+        MagcalCalibrator *handle = nullptr;
+        const MagcalStatus status = magcal_load(path, &handle);
+        return adopt(status, handle, out);
+    }
+    /// Makes `out` the model in `len` bytes written by to_buffer() (FORMAT).
+    static MagcalStatus try_from_buffer(const char *data, std::size_t len,
+                                        Calibrator &out) noexcept {
+        // An empty container may have no storage: zero bytes are still bytes.
+        const char *bytes = (data == nullptr && len == 0) ? "" : data;
+        MagcalCalibrator *handle = nullptr;
+        const MagcalStatus status = magcal_load_from_buffer(bytes, len, &handle);
+        return adopt(status, handle, out);
+    }
+
+    /// add_sample() without exceptions (INVALID_ARGUMENT).
+    MagcalStatus try_add_sample(double compass_deg, double reference_deg) noexcept {
+        return magcal_add_sample(handle_, compass_deg, reference_deg);
+    }
+    /// add_mag_sample() without exceptions (INVALID_ARGUMENT).
+    MagcalStatus try_add_mag_sample(double mx, double my, double mz, double roll_deg,
+                                    double pitch_deg, double reference_deg) noexcept {
+        return magcal_add_mag_sample(handle_, mx, my, mz, roll_deg, pitch_deg, reference_deg);
+    }
+    /// clear_samples() without exceptions.
+    MagcalStatus try_clear_samples() noexcept { return magcal_clear_samples(handle_); }
+    /// train() into `report` (INSUFFICIENT_DATA, TRAINING_FAILED).
+    MagcalStatus try_train(MagcalReport &report) noexcept {
+        return magcal_train(handle_, &report);
+    }
+    /// report() into `report` (NOT_TRAINED).
+    MagcalStatus try_report(MagcalReport &report) const noexcept {
+        return magcal_get_report(handle_, &report);
+    }
+    /// coverage() into `counts`.
+    MagcalStatus try_coverage(std::array<std::uint32_t, MAGCAL_COVERAGE_BINS> &counts) const noexcept {
+        return magcal_coverage(handle_, counts.data(), counts.size());
+    }
+    /// correct() into `true_deg` (INVALID_ARGUMENT, NOT_TRAINED).
+    MagcalStatus try_correct(double compass_deg, double &true_deg) const noexcept {
+        return magcal_correct(handle_, compass_deg, &true_deg);
+    }
+    /// Corrects `n` headings from `compass_deg` into `true_deg` (may be the
+    /// same array); nothing is written unless every input is finite.
+    MagcalStatus try_correct(const double *compass_deg, double *true_deg,
+                             std::size_t n) const noexcept {
+        return magcal_correct_batch(handle_, compass_deg, true_deg, n);
+    }
+    /// save() without exceptions (INVALID_ARGUMENT, NOT_TRAINED, IO).
+    MagcalStatus try_save(const char *path) const noexcept { return magcal_save(handle_, path); }
+
+    /// True unless empty (moved from, or not yet created).
+    explicit operator bool() const noexcept { return handle_ != nullptr; }
+
+    /// The C handle, for calls the wrapper does not cover (still owned here).
+    MagcalCalibrator *handle() noexcept { return handle_; }
+    /// The C handle, for read-only calls.
+    const MagcalCalibrator *handle() const noexcept { return handle_; }
+
+    /// Exchanges the handles of two calibrators.
+    void swap(Calibrator &other) noexcept { std::swap(handle_, other.handle_); }
+    friend void swap(Calibrator &a, Calibrator &b) noexcept { a.swap(b); }
+
+    /// Number of samples in the window (0 for an empty calibrator).
+    std::size_t sample_count() const noexcept { return magcal_sample_count(handle_); }
+
+#ifndef MAGCAL_NO_EXCEPTIONS
+    // --- throwing members ----------------------------------------------------
+
+    /// A calibrator with the default configuration.
+    Calibrator() { detail::check(create(*this)); }
+
+    /// A calibrator with `config` (start from default_config()).
+    /// Throws Error (INVALID_ARGUMENT: a field out of range).
+    explicit Calibrator(const MagcalConfig &config) { detail::check(create(config, *this)); }
+
     /// Loads a model saved by save(): a trained calibrator with no samples.
     /// Throws Error (INVALID_ARGUMENT, IO, FORMAT).
     static Calibrator load(const char *path) {
-        MagcalCalibrator *handle = nullptr;
-        detail::check(magcal_load(path, &handle));
-        return Calibrator(handle);
+        Calibrator cal(nullptr);
+        detail::check(try_load(path, cal));
+        return cal;
     }
     /// As load(const char *).
     static Calibrator load(const std::string &path) { return load(path.c_str()); }
@@ -163,11 +278,9 @@ public:
 
     /// Loads a model from `len` bytes written by to_buffer(). Throws Error (FORMAT).
     static Calibrator from_buffer(const char *data, std::size_t len) {
-        MagcalCalibrator *handle = nullptr;
-        // An empty container may have no storage: zero bytes are still bytes.
-        const char *bytes = (data == nullptr && len == 0) ? "" : data;
-        detail::check(magcal_load_from_buffer(bytes, len, &handle));
-        return Calibrator(handle);
+        Calibrator cal(nullptr);
+        detail::check(try_from_buffer(data, len, cal));
+        return cal;
     }
     /// As from_buffer(const char *, std::size_t).
     static Calibrator from_buffer(const std::vector<char> &bytes) {
@@ -178,57 +291,41 @@ public:
         return from_buffer(bytes.data(), bytes.size());
     }
 
-    /// True unless moved from.
-    explicit operator bool() const noexcept { return handle_ != nullptr; }
-
-    /// The C handle, for calls the wrapper does not cover (still owned here).
-    MagcalCalibrator *handle() noexcept { return handle_; }
-    /// The C handle, for read-only calls.
-    const MagcalCalibrator *handle() const noexcept { return handle_; }
-
-    /// Exchanges the handles of two calibrators.
-    void swap(Calibrator &other) noexcept { std::swap(handle_, other.handle_); }
-    friend void swap(Calibrator &a, Calibrator &b) noexcept { a.swap(b); }
-
     /// Adds a (compass heading, reference heading) pair in degrees; any finite
     /// values, wrapped to [0, 360). Throws Error (INVALID_ARGUMENT: NaN or infinity).
     void add_sample(double compass_deg, double reference_deg) {
-        detail::check(magcal_add_sample(handle_, compass_deg, reference_deg));
+        detail::check(try_add_sample(compass_deg, reference_deg));
     }
 
     /// Adds a raw body-frame magnetometer reading with roll and pitch in
     /// degrees and the reference heading. Throws Error (INVALID_ARGUMENT).
     void add_mag_sample(double mx, double my, double mz, double roll_deg, double pitch_deg,
                         double reference_deg) {
-        detail::check(
-            magcal_add_mag_sample(handle_, mx, my, mz, roll_deg, pitch_deg, reference_deg));
+        detail::check(try_add_mag_sample(mx, my, mz, roll_deg, pitch_deg, reference_deg));
     }
 
-    /// Number of samples in the window (0 for an empty calibrator).
-    std::size_t sample_count() const noexcept { return magcal_sample_count(handle_); }
-
     /// Drops every sample; a trained model stays in use.
-    void clear_samples() { detail::check(magcal_clear_samples(handle_)); }
+    void clear_samples() { detail::check(try_clear_samples()); }
 
     /// Trains on the window; the new model replaces the old one. On failure
     /// the old model stays in use. Throws Error (INSUFFICIENT_DATA, TRAINING_FAILED).
     MagcalReport train() {
         MagcalReport report{};
-        detail::check(magcal_train(handle_, &report));
+        detail::check(try_train(report));
         return report;
     }
 
     /// The report of the model in use. Throws Error (NOT_TRAINED).
     MagcalReport report() const {
         MagcalReport report{};
-        detail::check(magcal_get_report(handle_, &report));
+        detail::check(try_report(report));
         return report;
     }
 
     /// Samples per 10-degree bin of reference heading (bin 0 is [0, 10)).
     std::array<std::uint32_t, MAGCAL_COVERAGE_BINS> coverage() const {
         std::array<std::uint32_t, MAGCAL_COVERAGE_BINS> counts{};
-        detail::check(magcal_coverage(handle_, counts.data(), counts.size()));
+        detail::check(try_coverage(counts));
         return counts;
     }
 
@@ -246,7 +343,7 @@ public:
     /// Throws Error (INVALID_ARGUMENT, NOT_TRAINED).
     double correct(double compass_deg) const {
         double heading = 0.0;
-        detail::check(magcal_correct(handle_, compass_deg, &heading));
+        detail::check(try_correct(compass_deg, heading));
         return heading;
     }
 
@@ -254,20 +351,19 @@ public:
     /// Throws Error (INVALID_ARGUMENT if any is not finite, NOT_TRAINED).
     std::vector<double> correct(const std::vector<double> &compass_deg) const {
         std::vector<double> out(compass_deg.size());
-        detail::check(
-            magcal_correct_batch(handle_, compass_deg.data(), out.data(), compass_deg.size()));
+        detail::check(try_correct(compass_deg.data(), out.data(), compass_deg.size()));
         return out;
     }
 
     /// Corrects `n` headings from `compass_deg` into `true_deg` (may be the same
     /// array); nothing is written unless every input is finite.
     void correct(const double *compass_deg, double *true_deg, std::size_t n) const {
-        detail::check(magcal_correct_batch(handle_, compass_deg, true_deg, n));
+        detail::check(try_correct(compass_deg, true_deg, n));
     }
 
     /// Saves the trained model to `path` (UTF-8), atomically replacing a file.
     /// Throws Error (INVALID_ARGUMENT, NOT_TRAINED, IO).
-    void save(const char *path) const { detail::check(magcal_save(handle_, path)); }
+    void save(const char *path) const { detail::check(try_save(path)); }
     /// As save(const char *).
     void save(const std::string &path) const { save(path.c_str()); }
 #ifdef MAGCAL_HPP_HAS_FILESYSTEM
@@ -286,9 +382,20 @@ public:
         bytes.resize(written);
         return bytes;
     }
+#endif // MAGCAL_NO_EXCEPTIONS
 
 private:
-    explicit Calibrator(MagcalCalibrator *handle) noexcept : handle_(handle) {}
+    /// After the C call (called first: argument order is unspecified), on
+    /// success `out` takes `handle` (freeing the one it had); on failure it
+    /// stays as it was (the C call wrote no handle).
+    static MagcalStatus adopt(MagcalStatus status, MagcalCalibrator *handle,
+                              Calibrator &out) noexcept {
+        if (status == MAGCAL_STATUS_OK) {
+            magcal_free(out.handle_);
+            out.handle_ = handle;
+        }
+        return status;
+    }
 
     MagcalCalibrator *handle_ = nullptr;
 };

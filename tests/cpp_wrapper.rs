@@ -4,6 +4,9 @@
 //! just built (found through an rpath), and run in a fresh directory. The
 //! header must also survive being included twice in one translation unit,
 //! and in two translation units of one program (everything in it inline).
+//! `tests/cpp/test_no_exceptions.cpp` exercises the status-returning
+//! members built with `-fno-exceptions` (the wrapper's no-exceptions mode)
+//! and, the same source, with exceptions.
 //!
 //! Linux only: the link lines (rpath, -pthread) are those of Linux.
 #![cfg(target_os = "linux")]
@@ -27,9 +30,14 @@ fn cxx_compiler(out_dir: &Path) -> Command {
 /// Compiles `sources` (relative to the crate root) into the executable
 /// `name` in `build_dir`, linked against `libmagcal.so`.
 fn build(sources: &[PathBuf], name: &str, build_dir: &Path) -> PathBuf {
+    build_with(sources, name, build_dir, &[])
+}
+
+/// As [`build`], with extra compiler flags.
+fn build_with(sources: &[PathBuf], name: &str, build_dir: &Path, flags: &[&str]) -> PathBuf {
     let exe = build_dir.join(name);
     let mut cmd = cxx_compiler(build_dir);
-    cmd.args(sources).arg("-o").arg(&exe);
+    cmd.args(flags).args(sources).arg("-o").arg(&exe);
     link_shared(&mut cmd);
     run_compiler(cmd, name);
     exe
@@ -120,4 +128,30 @@ fn cpp_header_is_clean_and_inline() {
     .unwrap();
     let exe = build(&[twice, other], "two_units", &dir);
     run_program(&exe, &dir, &dir);
+}
+
+/// Embedded C++ often builds with -fno-exceptions: magcal.hpp then leaves
+/// out its throwing members and the status-returning ones do the workflow.
+#[test]
+fn cpp_wrapper_without_exceptions() {
+    let (build_dir, run_dir) = build_and_run_dirs("no_exceptions");
+    let source = manifest_dir().join("tests/cpp/test_no_exceptions.cpp");
+    let exe = build_with(&[source], "test_no_exceptions", &build_dir, &["-fno-exceptions"]);
+    let output = run_program(&exe, &run_dir, &run_dir);
+    assert_all_passed(&output);
+}
+
+/// The status-returning members exist with exceptions too.
+#[test]
+fn cpp_wrapper_status_members_with_exceptions() {
+    let (build_dir, run_dir) = build_and_run_dirs("status_with_exceptions");
+    let source = manifest_dir().join("tests/cpp/test_no_exceptions.cpp");
+    let exe = build_with(
+        &[source],
+        "test_status_members",
+        &build_dir,
+        &["-DMAGCAL_EXPECT_EXCEPTIONS"],
+    );
+    let output = run_program(&exe, &run_dir, &run_dir);
+    assert_all_passed(&output);
 }
