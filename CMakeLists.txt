@@ -5,10 +5,22 @@
 #   include/magcal.h (and include/magcal.hpp)
 #   lib/pkgconfig/magcal.pc
 #   lib/cmake/magcal/magcalConfig.cmake, magcalConfigVersion.cmake
+#   share/licenses/magcal/LICENSE-MIT, LICENSE-APACHE
 #
 #   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
 #   cmake --build build
 #   cmake --install build --prefix <prefix>
+#
+# in three install components, as distributions split packages:
+#   Runtime      lib/libmagcal.so.X.Y.Z and lib/libmagcal.so.X
+#   Development  lib/libmagcal.so, lib/libmagcal.a, the headers, magcal.pc,
+#                the CMake package
+#   Licenses     share/licenses/magcal/
+# (`cmake --install build --component Development`).
+#
+# MAGCAL_CARGO_TARGET=<triple> cross-compiles (cargo --target <triple>);
+# with BUILD_TESTING (CTest's option, ON by default at the top level) the
+# C and C++ test programs are built and `ctest` runs them.
 #
 # Everything installed is relocatable: the pkg-config file and the CMake
 # package find the prefix from their own location.
@@ -118,6 +130,22 @@ endif()
 set(MAGCAL_CARGO_TARGET_DIR "${CMAKE_CURRENT_BINARY_DIR}/cargo" CACHE PATH
   "cargo --target-dir for the CMake build")
 set(MAGCAL_CARGO_FLAGS "" CACHE STRING "Extra arguments to cargo build, a ;-list (e.g. --locked)")
+# Cross builds: cargo then writes into <target dir>/<triple>/<profile>/.
+set(MAGCAL_CARGO_TARGET "" CACHE STRING
+  "Rust target triple to build for (cargo --target; empty: the host)")
+if(MAGCAL_CARGO_FLAGS MATCHES "(^|;)--target(=|;|$)")
+  # The copy step would look in the host's output directory, and with a
+  # shared target directory silently stage a host library.
+  message(FATAL_ERROR "magcal: pass the target as -DMAGCAL_CARGO_TARGET=<triple>, "
+    "not in MAGCAL_CARGO_FLAGS (${MAGCAL_CARGO_FLAGS})")
+endif()
+if(MAGCAL_CARGO_TARGET)
+  set(_magcal_target_args --target "${MAGCAL_CARGO_TARGET}")
+  set(_magcal_rustc_target_args --target "${MAGCAL_CARGO_TARGET}")
+else()
+  set(_magcal_target_args "")
+  set(_magcal_rustc_target_args "")
+endif()
 
 # --- the system libraries a static link needs ------------------------------
 
@@ -138,6 +166,7 @@ else()
     "// Empty: a staticlib carries Rust's std, whose system libraries rustc prints.\n")
   execute_process(
     COMMAND "${MAGCAL_RUSTC}" --crate-type staticlib --crate-name magcal_probe --edition 2021
+            ${_magcal_rustc_target_args}
             --print native-static-libs -o "${_magcal_probe}/libmagcal_probe.a" "${_magcal_probe}/probe.rs"
     # rustup picks the toolchain by directory: the same one as cargo's.
     WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
@@ -154,25 +183,35 @@ endif()
 string(REPLACE ";" " " MAGCAL_NATIVE_STATIC_LIBS_PC "${_magcal_native_libs}")
 
 message(STATUS "magcal ${MAGCAL_VERSION_STRING}: ${MAGCAL_CARGO}, profile ${_magcal_profile}, "
-  "target dir ${MAGCAL_CARGO_TARGET_DIR}")
+  "target dir ${MAGCAL_CARGO_TARGET_DIR}, Rust target ${MAGCAL_CARGO_TARGET}")
 message(STATUS "magcal: a static link needs ${MAGCAL_NATIVE_STATIC_LIBS_PC}")
 
 # --- build: cargo, then the versioned file names ---------------------------
 
 set(MAGCAL_SONAME "libmagcal.so.${PROJECT_VERSION_MAJOR}")
 set(MAGCAL_SHARED_FILE "libmagcal.so.${PROJECT_VERSION}")
-set(_magcal_cargo_out "${MAGCAL_CARGO_TARGET_DIR}/${_magcal_profile_dir}")
+if(MAGCAL_CARGO_TARGET)
+  set(_magcal_cargo_out "${MAGCAL_CARGO_TARGET_DIR}/${MAGCAL_CARGO_TARGET}/${_magcal_profile_dir}")
+else()
+  set(_magcal_cargo_out "${MAGCAL_CARGO_TARGET_DIR}/${_magcal_profile_dir}")
+endif()
 # The libraries under the names they are installed with, for the build tree.
 set(_magcal_stage "${CMAKE_CURRENT_BINARY_DIR}/lib")
 file(MAKE_DIRECTORY "${_magcal_stage}")
 file(CREATE_LINK "${MAGCAL_SHARED_FILE}" "${_magcal_stage}/${MAGCAL_SONAME}" SYMBOLIC)
 file(CREATE_LINK "${MAGCAL_SONAME}" "${_magcal_stage}/libmagcal.so" SYMBOLIC)
 
-# Always run: cargo knows when the library is up to date (then it takes a
-# fraction of a second), and copy_if_different leaves the staged files, and
-# so the programs linked against them, alone.
-add_custom_target(magcal_cargo ALL
-  COMMAND "${MAGCAL_CARGO}" build --lib ${_magcal_profile_args}
+# Always run (the SYMBOLIC output never exists): cargo knows when the
+# library is up to date (then it takes a fraction of a second), and
+# copy_if_different leaves the staged files, and so the programs linked
+# against them, alone. The staged files are outputs of this one command of
+# this one target, which is what CMake's install_prep targets need to know
+# (CMake 4 warns about installing mere BYPRODUCTS).
+set(_magcal_always "${CMAKE_CURRENT_BINARY_DIR}/magcal_cargo_always_runs")
+set_source_files_properties("${_magcal_always}" PROPERTIES SYMBOLIC TRUE)
+add_custom_command(
+  OUTPUT "${_magcal_stage}/${MAGCAL_SHARED_FILE}" "${_magcal_stage}/libmagcal.a" "${_magcal_always}"
+  COMMAND "${MAGCAL_CARGO}" build --lib ${_magcal_profile_args} ${_magcal_target_args}
           --manifest-path "${CMAKE_CURRENT_SOURCE_DIR}/Cargo.toml"
           --target-dir "${MAGCAL_CARGO_TARGET_DIR}"
           ${MAGCAL_CARGO_FLAGS}
@@ -180,13 +219,13 @@ add_custom_target(magcal_cargo ALL
           "${_magcal_cargo_out}/libmagcal.so" "${_magcal_stage}/${MAGCAL_SHARED_FILE}"
   COMMAND "${CMAKE_COMMAND}" -E copy_if_different
           "${_magcal_cargo_out}/libmagcal.a" "${_magcal_stage}/libmagcal.a"
-  BYPRODUCTS
-    "${_magcal_cargo_out}/libmagcal.so" "${_magcal_cargo_out}/libmagcal.a"
-    "${_magcal_stage}/${MAGCAL_SHARED_FILE}" "${_magcal_stage}/libmagcal.a"
+  BYPRODUCTS "${_magcal_cargo_out}/libmagcal.so" "${_magcal_cargo_out}/libmagcal.a"
   WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
-  COMMENT "cargo build --lib (${_magcal_profile} profile)"
+  COMMENT "cargo build --lib (${_magcal_profile} profile) ${_magcal_target_args}"
   USES_TERMINAL
   VERBATIM)
+add_custom_target(magcal_cargo ALL
+  DEPENDS "${_magcal_stage}/${MAGCAL_SHARED_FILE}" "${_magcal_stage}/libmagcal.a" "${_magcal_always}")
 
 # Build-tree targets (add_subdirectory, FetchContent): the same names and
 # properties as the installed package's.
@@ -218,14 +257,22 @@ if(MAGCAL_INSTALL)
   include(CMakePackageConfigHelpers)
   set(_magcal_cmake_dir "${CMAKE_INSTALL_LIBDIR}/cmake/magcal")
 
-  install(PROGRAMS "${_magcal_stage}/${MAGCAL_SHARED_FILE}" DESTINATION "${CMAKE_INSTALL_LIBDIR}")
-  # The two symlinks are installed as symlinks.
-  install(FILES "${_magcal_stage}/${MAGCAL_SONAME}" "${_magcal_stage}/libmagcal.so"
-    DESTINATION "${CMAKE_INSTALL_LIBDIR}")
-  install(FILES "${_magcal_stage}/libmagcal.a" DESTINATION "${CMAKE_INSTALL_LIBDIR}")
-  install(FILES include/magcal.h DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}")
+  # Runtime: what a program linked against the library needs to run. The
+  # symlinks are installed as symlinks.
+  install(PROGRAMS "${_magcal_stage}/${MAGCAL_SHARED_FILE}"
+    DESTINATION "${CMAKE_INSTALL_LIBDIR}" COMPONENT Runtime)
+  install(FILES "${_magcal_stage}/${MAGCAL_SONAME}"
+    DESTINATION "${CMAKE_INSTALL_LIBDIR}" COMPONENT Runtime)
+  # Development: what building against it needs.
+  install(FILES "${_magcal_stage}/libmagcal.so" "${_magcal_stage}/libmagcal.a"
+    DESTINATION "${CMAKE_INSTALL_LIBDIR}" COMPONENT Development)
+  install(FILES include/magcal.h DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}" COMPONENT Development)
   # The C++ wrapper, if the tree has it when installing.
-  install(FILES include/magcal.hpp DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}" OPTIONAL)
+  install(FILES include/magcal.hpp DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}"
+    COMPONENT Development OPTIONAL)
+  # Licenses: MIT OR Apache-2.0, both texts.
+  install(FILES LICENSE-MIT LICENSE-APACHE
+    DESTINATION "${CMAKE_INSTALL_DATAROOTDIR}/licenses/magcal" COMPONENT Licenses)
 
   # pkg-config: prefix relative to the .pc file's own directory.
   if(IS_ABSOLUTE "${CMAKE_INSTALL_LIBDIR}" OR IS_ABSOLUTE "${CMAKE_INSTALL_INCLUDEDIR}")
@@ -242,7 +289,8 @@ if(MAGCAL_INSTALL)
     set(MAGCAL_PC_INCLUDEDIR "\${prefix}/${CMAKE_INSTALL_INCLUDEDIR}")
   endif()
   configure_file(cmake/magcal.pc.in "${CMAKE_CURRENT_BINARY_DIR}/magcal.pc" @ONLY)
-  install(FILES "${CMAKE_CURRENT_BINARY_DIR}/magcal.pc" DESTINATION "${CMAKE_INSTALL_LIBDIR}/pkgconfig")
+  install(FILES "${CMAKE_CURRENT_BINARY_DIR}/magcal.pc"
+    DESTINATION "${CMAKE_INSTALL_LIBDIR}/pkgconfig" COMPONENT Development)
 
   # The CMake package: paths relative to magcalConfig.cmake's directory.
   configure_package_config_file(cmake/magcalConfig.cmake.in
@@ -256,5 +304,46 @@ if(MAGCAL_INSTALL)
   install(FILES
     "${CMAKE_CURRENT_BINARY_DIR}/magcalConfig.cmake"
     "${CMAKE_CURRENT_BINARY_DIR}/magcalConfigVersion.cmake"
-    DESTINATION "${_magcal_cmake_dir}")
+    DESTINATION "${_magcal_cmake_dir}" COMPONENT Development)
+endif()
+
+# --- tests -----------------------------------------------------------------
+
+# The C and C++ test programs and examples, run by `ctest` (top level only:
+# a project embedding magcal does not get them).
+if(_magcal_top_level)
+  include(CTest)
+endif()
+if(_magcal_top_level AND BUILD_TESTING)
+  enable_language(CXX)
+  find_package(Threads REQUIRED)
+  set(_magcal_test_dir "${CMAKE_CURRENT_BINARY_DIR}/test-scratch")
+  file(MAKE_DIRECTORY "${_magcal_test_dir}")
+  # name, source, C or C++ standard, and the argument: a scratch directory,
+  # or the path of the model file the example writes.
+  foreach(_magcal_test
+      "c_api|tests/c/test_api.c|DIR"
+      "c_workflow|examples/c/workflow.c|${_magcal_test_dir}/c_workflow_model.json"
+      "cpp_wrapper|tests/cpp/test_wrapper.cpp|DIR"
+      "cpp_workflow|examples/cpp/workflow.cpp|${_magcal_test_dir}/cpp_workflow_model.json")
+    string(REPLACE "|" ";" _magcal_test "${_magcal_test}")
+    list(GET _magcal_test 0 _magcal_name)
+    list(GET _magcal_test 1 _magcal_source)
+    list(GET _magcal_test 2 _magcal_arg)
+    if(_magcal_arg STREQUAL "DIR")
+      set(_magcal_arg "${_magcal_test_dir}/${_magcal_name}")
+      file(MAKE_DIRECTORY "${_magcal_arg}")
+    endif()
+    add_executable(magcal_test_${_magcal_name} "${_magcal_source}")
+    target_link_libraries(magcal_test_${_magcal_name} PRIVATE magcal::magcal Threads::Threads)
+    if(_magcal_source MATCHES "\\.cpp$")
+      set_target_properties(magcal_test_${_magcal_name} PROPERTIES
+        CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON CXX_EXTENSIONS OFF)
+    else()
+      set_target_properties(magcal_test_${_magcal_name} PROPERTIES
+        C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+      target_link_libraries(magcal_test_${_magcal_name} PRIVATE m)
+    endif()
+    add_test(NAME magcal_${_magcal_name} COMMAND magcal_test_${_magcal_name} "${_magcal_arg}")
+  endforeach()
 endif()

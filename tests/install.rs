@@ -15,8 +15,13 @@
 //! more for the `--crate-type staticlib` build of the `Libs.private` check).
 //!
 //! Then the tests check the installed files: the versioned SONAME and its
-//! symlinks, the export list, `Libs.private` against what rustc prints, the
-//! CMake version file; and build and run the consumers:
+//! symlinks, the licences, the export list, `Libs.private` against what
+//! rustc prints, the CMake version file, the Runtime/Development/Licenses
+//! install components; run `ctest` in the build tree (the C and C++ test
+//! programs); configure without warnings; build with
+//! `-DMAGCAL_CARGO_TARGET=<host triple>` (about 40 s more: cargo's
+//! `--target` directory is a build of its own); and build and run the
+//! consumers:
 //! `tests/cmake_consumer` (find_package, shared and static, against the
 //! prefix and a copy of it elsewhere), `tests/pkgconfig_consumer` (a
 //! Makefile using pkg-config, ditto) and `tests/cmake_subdir_consumer`
@@ -158,6 +163,46 @@ fn cmake() -> PathBuf {
         .clone()
 }
 
+/// ctest, beside the CMake in use.
+fn ctest() -> PathBuf {
+    let cmake = cmake();
+    match cmake.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.join("ctest"),
+        _ => PathBuf::from("ctest"),
+    }
+}
+
+/// The host's Rust target triple (`rustc -vV`).
+fn host_triple() -> String {
+    let rustc = std::env::var_os("RUSTC").unwrap_or_else(|| "rustc".into());
+    stdout_of(command(rustc).arg("-vV"))
+        .lines()
+        .find_map(|l| l.strip_prefix("host: "))
+        .expect("rustc -vV names the host")
+        .to_string()
+}
+
+/// Every file and symlink under `dir`, relative to it.
+fn tree(dir: &Path) -> BTreeSet<String> {
+    let mut found = BTreeSet::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = fs::read_dir(&d) else {
+            continue;
+        };
+        for entry in entries {
+            let path = entry.unwrap().path();
+            if fs::symlink_metadata(&path).unwrap().is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path.strip_prefix(dir).unwrap();
+                found.insert(rel.to_string_lossy().into_owned());
+            }
+        }
+    }
+    found
+}
+
 /// A command without cargo's `LD_LIBRARY_PATH` (it holds `target/debug/deps`,
 /// whose `libmagcal.so.0` would shadow the installed one).
 fn command(program: impl AsRef<OsStr>) -> Command {
@@ -198,6 +243,8 @@ fn fresh_dir(dir: &Path) -> PathBuf {
 
 #[derive(Clone, Debug)]
 struct Installed {
+    /// The CMake build directory (configured with the defaults: BUILD_TESTING on).
+    build: PathBuf,
     prefix: PathBuf,
     /// The cargo target directory of the CMake build (kept between runs).
     cargo_target: PathBuf,
@@ -256,6 +303,7 @@ fn install() -> Installed {
         .arg("--prefix")
         .arg(&prefix));
     Installed {
+        build,
         prefix,
         cargo_target,
     }
@@ -419,6 +467,15 @@ fn installs_the_documented_layout() {
         assert!(
             installed.prefix.join(file).is_file(),
             "{file} not installed"
+        );
+    }
+    // The licences, as they are in the tree.
+    for licence in ["LICENSE-MIT", "LICENSE-APACHE"] {
+        let copy = installed.prefix.join("share/licenses/magcal").join(licence);
+        assert_eq!(
+            fs::read(&copy).unwrap_or_else(|e| panic!("{}: {e}", copy.display())),
+            fs::read(root().join(licence)).unwrap(),
+            "installed {licence} differs from the tree's"
         );
     }
     // The headers, as they are in the tree; the C++ wrapper if there is one.
@@ -669,4 +726,144 @@ fn add_subdirectory_consumer() {
 #[test]
 fn fetchcontent_consumer() {
     subdir_consumer("fetchcontent-consumer", true);
+}
+
+/// `cmake --install --component` installs what packagers split: Runtime
+/// (the versioned library and its SONAME link), Development (the rest a
+/// build needs) and Licenses; together exactly the full install.
+#[test]
+fn install_components_split_the_prefix() {
+    let installed = installed();
+    let mut parts = Vec::new();
+    for component in ["Runtime", "Development", "Licenses"] {
+        let prefix = fresh_dir(&work().join("components").join(component));
+        run(command(cmake())
+            .arg("--install")
+            .arg(&installed.build)
+            .args(["--component", component])
+            .arg("--prefix")
+            .arg(&prefix));
+        parts.push((component, tree(&prefix)));
+    }
+    let lib = |name: &str| format!("lib/{name}");
+    let expect: [(&str, Vec<String>); 3] = [
+        ("Runtime", vec![lib(&shared_file()), lib(&soname())]),
+        (
+            "Development",
+            vec![
+                "include/magcal.h".into(),
+                "include/magcal.hpp".into(),
+                lib("libmagcal.a"),
+                lib("libmagcal.so"),
+                lib("pkgconfig/magcal.pc"),
+                lib("cmake/magcal/magcalConfig.cmake"),
+                lib("cmake/magcal/magcalConfigVersion.cmake"),
+            ],
+        ),
+        (
+            "Licenses",
+            vec![
+                "share/licenses/magcal/LICENSE-APACHE".into(),
+                "share/licenses/magcal/LICENSE-MIT".into(),
+            ],
+        ),
+    ];
+    let mut union = BTreeSet::new();
+    for ((component, files), (_, wanted)) in parts.iter().zip(expect) {
+        let wanted: BTreeSet<String> = wanted
+            .into_iter()
+            .filter(|f| f != "include/magcal.hpp" || root().join(f).exists())
+            .collect();
+        assert_eq!(files, &wanted, "component {component}");
+        union.extend(files.iter().cloned());
+    }
+    assert_eq!(union, tree(&installed.prefix), "the components vs the full install");
+}
+
+/// `ctest` in the build tree runs the C and C++ test programs and examples.
+#[test]
+fn ctest_runs_the_c_and_cpp_programs() {
+    let installed = installed();
+    let out = run(command(ctest())
+        .arg("--output-on-failure")
+        .current_dir(&installed.build));
+    let text = String::from_utf8_lossy(&out.stdout);
+    for name in ["magcal_c_api", "magcal_c_workflow", "magcal_cpp_wrapper", "magcal_cpp_workflow"] {
+        assert!(text.contains(name), "ctest did not run {name}\n{text}");
+    }
+    assert!(
+        text.contains("100% tests passed, 0 tests failed out of 4"),
+        "{text}"
+    );
+}
+
+/// `-DMAGCAL_CARGO_TARGET=<triple>` (here the host's, spelled out) builds
+/// with `cargo --target` and stages that build, from the same cargo target
+/// directory as the host build; `--target` in MAGCAL_CARGO_FLAGS is refused.
+#[test]
+fn cargo_target_option_stages_the_targets_library() {
+    let installed = installed();
+    let triple = host_triple();
+    let build = fresh_dir(&work().join("cross-build"));
+    run(command(cmake())
+        .arg("-S")
+        .arg(root())
+        .arg("-B")
+        .arg(&build)
+        .arg("-DCMAKE_BUILD_TYPE=Release")
+        .arg("-DBUILD_TESTING=OFF")
+        .arg(format!("-DMAGCAL_CARGO_TARGET={triple}"))
+        .arg(format!(
+            "-DMAGCAL_CARGO_TARGET_DIR={}",
+            installed.cargo_target.display()
+        )));
+    run(command(cmake()).arg("--build").arg(&build));
+    let cargo_out = installed.cargo_target.join(&triple).join("release");
+    for (built, staged) in [
+        ("libmagcal.so", shared_file()),
+        ("libmagcal.a", "libmagcal.a".to_string()),
+    ] {
+        let built = cargo_out.join(built);
+        let staged = build.join("lib").join(staged);
+        assert_eq!(
+            fs::read(&staged).unwrap_or_else(|e| panic!("{}: {e}", staged.display())),
+            fs::read(&built).unwrap_or_else(|e| panic!("{}: {e}", built.display())),
+            "{} is not the --target {triple} build",
+            staged.display()
+        );
+    }
+
+    let refused = fresh_dir(&work().join("cross-flags"));
+    let out = output_of(
+        command(cmake())
+            .arg("-S")
+            .arg(root())
+            .arg("-B")
+            .arg(&refused)
+            .arg(format!("-DMAGCAL_CARGO_FLAGS=--target;{triple}")),
+    );
+    let text = show(&out);
+    assert!(!out.status.success(), "--target in MAGCAL_CARGO_FLAGS accepted\n{text}");
+    assert!(text.contains("MAGCAL_CARGO_TARGET"), "{text}");
+}
+
+/// No author warnings (CMake 4 warns about installing files that are not
+/// the unique output of one target).
+#[test]
+fn configure_prints_no_warnings() {
+    installed();
+    let build = fresh_dir(&work().join("warnings-build"));
+    let out = run(command(cmake())
+        .arg("-S")
+        .arg(root())
+        .arg("-B")
+        .arg(&build)
+        .arg("-DCMAKE_BUILD_TYPE=Release")
+        .arg("-Wdev")
+        .arg(format!(
+            "-DMAGCAL_CARGO_TARGET_DIR={}",
+            installed().cargo_target.display()
+        )));
+    let text = show(&out);
+    assert!(!text.contains("CMake Warning"), "{text}");
 }
