@@ -30,8 +30,8 @@
 # magcal::magcal_static, as aliases, and no install rules unless
 # MAGCAL_INSTALL is ON.
 #
-# The SONAME is set by build.rs (cargo sets none), so a plain `cargo build`
-# gives the same library.
+# The SONAME is set by build.rs (cargo sets none), so a plain
+# `cargo rustc --lib --features capi --crate-type cdylib` gives the same library.
 cmake_minimum_required(VERSION 3.16)
 
 # The version is Cargo.toml's [package] version, read here so that there is
@@ -129,7 +129,7 @@ endif()
 # target/. Point it at <repo>/target to share the compiled dependencies.
 set(MAGCAL_CARGO_TARGET_DIR "${CMAKE_CURRENT_BINARY_DIR}/cargo" CACHE PATH
   "cargo --target-dir for the CMake build")
-set(MAGCAL_CARGO_FLAGS "" CACHE STRING "Extra arguments to cargo build, a ;-list (e.g. --locked)")
+set(MAGCAL_CARGO_FLAGS "" CACHE STRING "Extra arguments to cargo rustc, a ;-list (e.g. --locked)")
 # Cross builds: cargo then writes into <target dir>/<triple>/<profile>/.
 set(MAGCAL_CARGO_TARGET "" CACHE STRING
   "Rust target triple to build for (cargo --target; empty: the host)")
@@ -211,7 +211,9 @@ set(_magcal_always "${CMAKE_CURRENT_BINARY_DIR}/magcal_cargo_always_runs")
 set_source_files_properties("${_magcal_always}" PROPERTIES SYMBOLIC TRUE)
 add_custom_command(
   OUTPUT "${_magcal_stage}/${MAGCAL_SHARED_FILE}" "${_magcal_stage}/libmagcal.a" "${_magcal_always}"
-  COMMAND "${MAGCAL_CARGO}" build --lib ${_magcal_profile_args} ${_magcal_target_args}
+  # The crate builds an rlib by default; the C library is asked for.
+  COMMAND "${MAGCAL_CARGO}" rustc --lib ${_magcal_profile_args} ${_magcal_target_args}
+          --features capi --crate-type cdylib,staticlib
           --manifest-path "${CMAKE_CURRENT_SOURCE_DIR}/Cargo.toml"
           --target-dir "${MAGCAL_CARGO_TARGET_DIR}"
           ${MAGCAL_CARGO_FLAGS}
@@ -221,7 +223,7 @@ add_custom_command(
           "${_magcal_cargo_out}/libmagcal.a" "${_magcal_stage}/libmagcal.a"
   BYPRODUCTS "${_magcal_cargo_out}/libmagcal.so" "${_magcal_cargo_out}/libmagcal.a"
   WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
-  COMMENT "cargo build --lib (${_magcal_profile} profile) ${_magcal_target_args}"
+  COMMENT "cargo rustc --lib --features capi (${_magcal_profile} profile) ${_magcal_target_args}"
   USES_TERMINAL
   VERBATIM)
 add_custom_target(magcal_cargo ALL

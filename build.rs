@@ -24,6 +24,11 @@ fn main() {
     if env::var("CARGO_CFG_TARGET_OS").as_deref() != Ok("linux") {
         return;
     }
+    // Only the C library (feature `capi`, built as a cdylib) has a SONAME;
+    // a Rust dependent's build gets no cdylib link argument to warn about.
+    if env::var_os("CARGO_FEATURE_CAPI").is_none() {
+        return;
+    }
     let major = env::var("CARGO_PKG_VERSION_MAJOR").expect("cargo sets CARGO_PKG_VERSION_MAJOR");
     let soname = format!("lib{LIB_NAME}.so.{major}");
     println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,{soname}");

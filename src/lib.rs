@@ -28,6 +28,7 @@ mod calibrator;
 mod config;
 pub mod coverage;
 mod error;
+#[cfg(feature = "capi")]
 pub mod ffi;
 pub mod harmonic;
 pub mod heading;

@@ -102,7 +102,13 @@ fn check_header(cpp: bool, std: &str) {
     let std_flag = format!("-std={std}");
     let flags: Vec<&str> = base
         .iter()
-        .map(|f| if f.starts_with("-std=") { std_flag.as_str() } else { f })
+        .map(|f| {
+            if f.starts_with("-std=") {
+                std_flag.as_str()
+            } else {
+                f
+            }
+        })
         .collect();
     let flags = &flags[..];
 
@@ -195,7 +201,18 @@ fn readme_c_quickstart_compiles_and_runs() {
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no true heading printed\n{}", show(&output)));
     // The simulated compass reads 4 degrees high: corrected, 123 again.
-    assert!((heading - 123.0).abs() < 0.5, "{heading}\n{}", show(&output));
-    assert!(stdout.contains("rejected 0 disturbed samples"), "{}", show(&output));
-    assert!(base.join("compass.json").is_file(), "the quickstart saved no model");
+    assert!(
+        (heading - 123.0).abs() < 0.5,
+        "{heading}\n{}",
+        show(&output)
+    );
+    assert!(
+        stdout.contains("rejected 0 disturbed samples"),
+        "{}",
+        show(&output)
+    );
+    assert!(
+        base.join("compass.json").is_file(),
+        "the quickstart saved no model"
+    );
 }

@@ -136,7 +136,12 @@ fn cpp_header_is_clean_and_inline() {
 fn cpp_wrapper_without_exceptions() {
     let (build_dir, run_dir) = build_and_run_dirs("no_exceptions");
     let source = manifest_dir().join("tests/cpp/test_no_exceptions.cpp");
-    let exe = build_with(&[source], "test_no_exceptions", &build_dir, &["-fno-exceptions"]);
+    let exe = build_with(
+        &[source],
+        "test_no_exceptions",
+        &build_dir,
+        &["-fno-exceptions"],
+    );
     let output = run_program(&exe, &run_dir, &run_dir);
     assert_all_passed(&output);
 }

@@ -187,8 +187,14 @@ fn train_paper_model(dir: &Path, seed: u64, model: &str) -> magcal::sim::Scenari
     // (several degrees on the paper's sensors).
     let cv = report_value(&stdout, "CV RMS");
     let uncalibrated = report_value(&stdout, "uncalibrated RMS");
-    assert!(stdout.contains("(cv_rms_deg:") && stdout.contains("(uncalibrated_rms_deg:"), "{stdout}");
-    assert!(cv > 0.0 && cv < 0.5 * uncalibrated, "cv {cv}, uncalibrated {uncalibrated}\n{stdout}");
+    assert!(
+        stdout.contains("(cv_rms_deg:") && stdout.contains("(uncalibrated_rms_deg:"),
+        "{stdout}"
+    );
+    assert!(
+        cv > 0.0 && cv < 0.5 * uncalibrated,
+        "cv {cv}, uncalibrated {uncalibrated}\n{stdout}"
+    );
     assert!(uncalibrated > 2.0, "{stdout}");
     let text = fs::read_to_string(dir.join(model)).expect("the model was saved");
     assert!(text.contains("\"magcal-model\""), "{text}");

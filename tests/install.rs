@@ -506,10 +506,11 @@ fn shared_library_has_a_versioned_soname() {
     assert!(dynamic.contains(&expected), "installed library:\n{dynamic}");
 
     // A plain cargo build has it too (build.rs): the libmagcal.so built for
-    // this test run, in target/<profile>/deps/ beside this test binary, with
-    // the libmagcal.so.<major> symlink that programs linked against it need.
-    let exe = std::env::current_exe().unwrap();
-    let deps = exe.parent().unwrap();
+    // this test run (`cargo rustc --crate-type cdylib`, in
+    // target/<profile>/deps/), with the libmagcal.so.<major> symlink that
+    // programs linked against it need.
+    let deps = common::library_dir();
+    let deps = deps.as_path();
     let cargo_lib = deps.join("libmagcal.so");
     let dynamic = stdout_of(command("readelf").arg("-d").arg(&cargo_lib));
     assert!(
@@ -579,7 +580,15 @@ fn static_link_libraries_match_rustc() {
     let installed = installed();
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let out = run(command(cargo)
-        .args(["rustc", "--release", "--lib", "--crate-type", "staticlib"])
+        .args([
+            "rustc",
+            "--release",
+            "--lib",
+            "--features",
+            "capi",
+            "--crate-type",
+            "staticlib",
+        ])
         .arg("--manifest-path")
         .arg(root().join("Cargo.toml"))
         .arg("--target-dir")
@@ -777,7 +786,11 @@ fn install_components_split_the_prefix() {
         assert_eq!(files, &wanted, "component {component}");
         union.extend(files.iter().cloned());
     }
-    assert_eq!(union, tree(&installed.prefix), "the components vs the full install");
+    assert_eq!(
+        union,
+        tree(&installed.prefix),
+        "the components vs the full install"
+    );
 }
 
 /// `ctest` in the build tree runs the C and C++ test programs and examples.
@@ -788,11 +801,18 @@ fn ctest_runs_the_c_and_cpp_programs() {
         .arg("--output-on-failure")
         .current_dir(&installed.build));
     let text = String::from_utf8_lossy(&out.stdout);
-    for name in ["magcal_c_api", "magcal_c_workflow", "magcal_cpp_wrapper", "magcal_cpp_workflow"] {
+    for name in [
+        "magcal_c_api",
+        "magcal_c_workflow",
+        "magcal_cpp_wrapper",
+        "magcal_cpp_workflow",
+    ] {
         assert!(text.contains(name), "ctest did not run {name}\n{text}");
     }
+    // "100% tests passed, 0 tests failed out of 4" (CMake 3) or
+    // "100% tests passed out of 4" (CMake 4).
     assert!(
-        text.contains("100% tests passed, 0 tests failed out of 4"),
+        text.contains("100% tests passed") && text.contains("out of 4"),
         "{text}"
     );
 }
@@ -843,7 +863,10 @@ fn cargo_target_option_stages_the_targets_library() {
             .arg(format!("-DMAGCAL_CARGO_FLAGS=--target;{triple}")),
     );
     let text = show(&out);
-    assert!(!out.status.success(), "--target in MAGCAL_CARGO_FLAGS accepted\n{text}");
+    assert!(
+        !out.status.success(),
+        "--target in MAGCAL_CARGO_FLAGS accepted\n{text}"
+    );
     assert!(text.contains("MAGCAL_CARGO_TARGET"), "{text}");
 }
 

@@ -67,7 +67,10 @@ fn relative_links(text: &str) -> Vec<String> {
 
 #[test]
 fn readmes_have_no_relative_links() {
-    assert_eq!(relative_links("[a](b.md) ![c](https://x/y.svg) [d](#e)"), ["b.md"]);
+    assert_eq!(
+        relative_links("[a](b.md) ![c](https://x/y.svg) [d](#e)"),
+        ["b.md"]
+    );
     for readme in ["README.md", "bindings/python/README.md"] {
         let text = std::fs::read_to_string(manifest_dir().join(readme)).unwrap();
         let bad = relative_links(&text);
@@ -128,10 +131,7 @@ fn rust_version_covers_the_locked_dependencies() {
             too_new.push(format!("{name} needs {declared}"));
         }
     }
-    assert!(
-        too_new.is_empty(),
-        "rust-version = {ours}, but {too_new:?}"
-    );
+    assert!(too_new.is_empty(), "rust-version = {ours}, but {too_new:?}");
     assert_eq!(
         (newest.0, newest.1),
         (ours_v.0, ours_v.1),

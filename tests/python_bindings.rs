@@ -110,7 +110,11 @@ fn venv_python() -> PathBuf {
         "pip could not install numpy, pytest, mypy and build into the test venv \
          (is PyPI reachable?)",
     );
-    fs::write(venv.join(READY_STAMP), "numpy, pytest, mypy and build installed\n").unwrap();
+    fs::write(
+        venv.join(READY_STAMP),
+        "numpy, pytest, mypy and build installed\n",
+    )
+    .unwrap();
     python
 }
 
@@ -138,7 +142,12 @@ fn the_file(dir: &Path, suffix: &str) -> PathBuf {
         .map(|e| e.unwrap().path())
         .filter(|p| p.to_string_lossy().ends_with(suffix))
         .collect();
-    assert_eq!(found.len(), 1, "want one *{suffix} in {}: {found:?}", dir.display());
+    assert_eq!(
+        found.len(),
+        1,
+        "want one *{suffix} in {}: {found:?}",
+        dir.display()
+    );
     found[0].clone()
 }
 
@@ -237,7 +246,11 @@ fn check_wheel(python: &Path, wheel: &Path, scratch: &Path) {
         .split("@GLIBC_")
         .skip(1)
         .filter_map(|s| s.split(|c: char| !(c.is_ascii_digit() || c == '.')).next())
-        .max_by_key(|v| v.split('.').map(|p| p.parse::<u32>().unwrap_or(0)).collect::<Vec<_>>());
+        .max_by_key(|v| {
+            v.split('.')
+                .map(|p| p.parse::<u32>().unwrap_or(0))
+                .collect::<Vec<_>>()
+        });
     println!("wheel {name}: the library needs glibc {newest:?}");
 }
 

@@ -1,7 +1,7 @@
 """Build step of the magcal-nn Python package, with setuptools-rust.
 
-setuptools-rust runs `cargo rustc --lib --crate-type cdylib --release` on the
-crate and copies the library into the package as
+setuptools-rust runs `cargo rustc --lib --crate-type cdylib --release
+--features capi` on the crate (whose default build is an rlib) and copies the library into the package as
 ``magcal_nn/_lib/libmagcal.so`` (a ``NoBinding`` extension: a plain C
 library, loaded with ctypes by ``magcal_nn/_ffi.py``), stripped.
 
@@ -143,6 +143,8 @@ setup(
             LIBRARY_MODULE,
             path=os.path.join(CRATE, "Cargo.toml"),
             binding=Binding.NoBinding,
+            # The C API; setuptools-rust asks for --crate-type cdylib.
+            features=["capi"],
             strip=Strip.All,
             py_limited_api=False,
             # The sdist's Cargo.lock is the one the crate was tested with.

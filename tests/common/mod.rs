@@ -9,6 +9,7 @@ pub mod broad;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::OnceLock;
 
 /// Warnings are errors: headers, examples and tests must compile cleanly.
 pub const C_FLAGS: &[&str] = &["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic"];
@@ -66,24 +67,63 @@ pub fn compiler(cpp: bool, out_dir: &Path) -> Command {
 }
 
 /// The directory holding the `libmagcal.so` and `libmagcal.a` built for
-/// this test run. A test binary is `target/<profile>/deps/<name>-*`. Cargo
-/// writes the library's cdylib and staticlib into `deps/` whenever it builds
-/// the library, and copies them up to `target/<profile>/` only when the
-/// library itself was asked for (`cargo build`, a plain `cargo test`), so
-/// `deps/` is preferred: after `cargo test --test NAME` the copies one level
-/// up may be older than the code.
+/// this test run. The crate builds only its rlib (`crate-type = ["rlib"]`),
+/// so the C library is built here, once per test binary, as CMake and the
+/// Python build do: `cargo rustc --lib --features capi --crate-type
+/// cdylib,staticlib`, in this test's profile and target directory (a test
+/// binary is `target/<profile>/deps/<name>-*`), where its dependencies are
+/// compiled already. Cargo locks the target directory, so test binaries
+/// running at once wait for one build; an up-to-date library takes a
+/// fraction of a second. Cargo writes both files into `deps/`.
 pub fn library_dir() -> PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(build_c_library).clone()
+}
+
+fn build_c_library() -> PathBuf {
     let exe = std::env::current_exe().expect("path of the test binary");
     let deps = exe.parent().expect("the test binary's directory");
-    let candidates = [deps, deps.parent().expect("the profile directory")];
-    for dir in candidates {
+    let profile_dir = deps.parent().expect("the profile directory");
+    let target_dir = profile_dir.parent().expect("the target directory");
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.args([
+        "rustc",
+        "--lib",
+        "--features",
+        "capi",
+        "--crate-type",
+        "cdylib,staticlib",
+    ])
+    .arg("--manifest-path")
+    .arg(manifest_dir().join("Cargo.toml"))
+    .arg("--target-dir")
+    .arg(target_dir);
+    match profile_dir.file_name().and_then(|n| n.to_str()) {
+        Some("debug") => {}
+        Some("release") => {
+            cmd.arg("--release");
+        }
+        Some(other) => {
+            cmd.args(["--profile", other]);
+        }
+        None => panic!("no profile directory above {}", exe.display()),
+    }
+    let output = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
+    assert!(
+        output.status.success(),
+        "building the C library failed\n{cmd:?}\n{}",
+        show(&output)
+    );
+    for dir in [deps, profile_dir] {
         if dir.join("libmagcal.so").is_file() && dir.join("libmagcal.a").is_file() {
             return dir.to_path_buf();
         }
     }
     panic!(
-        "libmagcal.so and libmagcal.a not found in {} or its parent; \
-         Cargo.toml must keep crate-type cdylib and staticlib",
+        "{cmd:?} left no libmagcal.so and libmagcal.a in {} or its parent",
         deps.display()
     );
 }
