@@ -139,3 +139,24 @@ fn rust_version_covers_the_locked_dependencies() {
     );
     assert!(Path::new(&manifest_dir().join("Cargo.lock")).is_file());
 }
+
+/// A Rust dependent builds the rlib alone: no cdylib or staticlib unless
+/// the C library is asked for (`--features capi --crate-type ...`).
+#[test]
+fn rust_dependents_get_the_rlib_only() {
+    let json = stdout_of(cargo().args(["metadata", "--format-version", "1", "--no-deps"]));
+    let metadata: serde_json::Value = serde_json::from_str(&json).expect("cargo metadata JSON");
+    let package = &metadata["packages"][0];
+    let lib = package["targets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["name"] == "magcal")
+        .expect("the library target, named magcal");
+    assert_eq!(lib["crate_types"], serde_json::json!(["rlib"]), "{lib}");
+    assert!(
+        package["features"]["capi"].is_array(),
+        "no capi feature: {}",
+        package["features"]
+    );
+}
