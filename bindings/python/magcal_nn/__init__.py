@@ -1,9 +1,9 @@
-"""magcal: magnetic compass calibration with a small robust neural network.
+"""magcal_nn: magnetic compass calibration with a small robust neural network.
 
-Python bindings (ctypes) to the magcal C ABI (``include/magcal.h``). The
-shared library ships inside this package.
+Python bindings (ctypes) to the magcal C ABI (``include/magcal.h``), the
+``magcal-nn`` distribution. The shared library ships inside this package.
 
-    >>> import magcal
+    >>> import magcal_nn as magcal
     >>> cal = magcal.Calibrator(seed=7)
     >>> cal.add_samples(compass_deg, reference_deg)     # while GPS/INS is there
     >>> report = cal.train()
