@@ -17,6 +17,7 @@ the crate's, converted to PEP 440.
 """
 
 import os
+import re
 import runpy
 import shutil
 import subprocess
@@ -66,15 +67,16 @@ def crate_dir():
 
 def cargo_version(manifest):
     """version of the [package] table of a Cargo.toml."""
+    text = Path(manifest).read_text(encoding="utf-8")
     try:
         import tomllib  # Python >= 3.11
-    except ImportError:  # Python 3.9, 3.10: setuptools vendors tomli
-        try:
-            import tomli as tomllib
-        except ImportError:
-            from setuptools.extern import tomli as tomllib  # type: ignore
-    with open(manifest, "rb") as f:
-        return tomllib.load(f)["package"]["version"]
+    except ImportError:  # Python 3.9, 3.10: the [package] table by hand
+        section = re.search(r"(?ms)^\[package\]\s*$(.*?)(?=^\[|\Z)", text)
+        found = section and re.search(r'(?m)^\s*version\s*=\s*"([^"]+)"', section.group(1))
+        if not found:
+            raise SystemExit(f"magcal-nn: no [package] version in {manifest}")
+        return found.group(1)
+    return tomllib.loads(text)["package"]["version"]
 
 
 CRATE = crate_dir()
@@ -115,9 +117,9 @@ class sdist(_sdist):
 
     def make_release_tree(self, base_dir, files):
         super().make_release_tree(base_dir, files)
-        if CRATE == "rust":  # an sdist of an sdist: rust/ is among `files`
-            return
         dest = Path(base_dir) / "rust"
+        if dest.exists():  # an sdist of an sdist may carry it along already
+            return
         for name in CRATE_FILES:
             source = HERE / CRATE / name
             if source.is_dir():
