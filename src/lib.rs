@@ -37,6 +37,7 @@ mod config;
 mod coverage;
 mod cross_validation;
 mod error;
+#[cfg(feature = "capi")]
 pub mod ffi;
 mod field;
 mod gates;

@@ -16,7 +16,7 @@ the deviation curve (correction against compass heading) into a PNG.
 declination, heading noise, one magnetically disturbed stretch) and then
 calibrates on it, as above.
 
-Needs the magcal package (pip install ./bindings/python) and, unless
+Needs the magcal-nn package (pip install ./bindings/python) and, unless
 --no-plot is given, matplotlib (pip install matplotlib).
 """
 
@@ -26,7 +26,7 @@ import math
 import random
 import sys
 
-import magcal
+import magcal_nn as magcal
 
 COLUMNS = ("compass_deg", "reference_deg")
 
