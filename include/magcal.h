@@ -85,6 +85,26 @@ extern "C" {
 #define MAGCAL_MODEL_HARD_SOFT_IRON 4
 
 /**
+ * `MagcalReport.field_variant` of a heading model.
+ */
+#define MAGCAL_FIELD_NONE 0
+
+/**
+ * The levelled field of a vehicle that stays level.
+ */
+#define MAGCAL_FIELD_LEVELLED 1
+
+/**
+ * The levelled field with tilt terms: a vehicle tilting by a few degrees.
+ */
+#define MAGCAL_FIELD_LEVELLED_TILT 2
+
+/**
+ * The body-frame field in 3-D: attitudes that vary widely.
+ */
+#define MAGCAL_FIELD_BODY 3
+
+/**
  * An opaque calibrator: samples, configuration and the trained model.
  * Create it with `magcal_new` or `magcal_load`, release it with `magcal_free`.
  */
@@ -216,24 +236,25 @@ typedef struct MagcalReport {
    */
   uint32_t model;
   /**
-   * Field models: which tilt terms were fitted, bit 0 pitch, bit 1 roll;
-   * 0 is the levelled 2-D model of a vehicle that stays level (or a
-   * heading model).
+   * Field models: the form fitted, from how much the samples' attitude
+   * varied (`MAGCAL_FIELD_*`); `MAGCAL_FIELD_NONE` for heading models.
    */
-  uint32_t tilt_terms_fitted;
+  uint32_t field_variant;
   /**
-   * Field models: `P` of the levelled field `m_h = P u(psi) + q + K t`,
-   * row-major: soft iron and scale factors, with declination and the
-   * mounting yaw folded in (zero for heading models). Magnetometer units.
+   * Field models: soft iron, 3x3 row-major. `MAGCAL_FIELD_BODY`: `S` of
+   * `m = S R^T n + b`, normalised to determinant 1. Levelled forms: `P`
+   * of `m_h = P u(psi) + q + K t` (soft iron and scale factors, with
+   * declination and the mounting yaw folded in) in the top-left 2x2.
    */
-  double soft_iron[4];
+  double soft_iron[9];
   /**
-   * Field models: `q`, the levelled hard iron. Magnetometer units.
+   * Field models: hard iron, magnetometer units. `MAGCAL_FIELD_BODY`:
+   * `b`, 3-D; levelled forms: `q`, the levelled hard iron, and 0.
    */
-  double hard_iron[2];
+  double hard_iron[3];
   /**
-   * Field models: `K`, row-major, columns pitch and roll (`t = (sin
-   * pitch, sin roll)`): how tilt moves the levelled field.
+   * `MAGCAL_FIELD_LEVELLED_TILT`: `K`, 2x2 row-major, columns pitch and
+   * roll (`t = (sin pitch, sin roll)`): how tilt moves the levelled field.
    */
   double tilt_terms[4];
   /**
@@ -248,7 +269,7 @@ typedef struct MagcalReport {
   /**
    * Space for fields of later versions; this version writes zeros.
    */
-  uint64_t reserved[19];
+  uint64_t reserved[13];
 } MagcalReport;
 
 /**

@@ -60,7 +60,7 @@ pub use config::{Config, ModelKind, DEFAULT_SEED};
 pub use error::Error;
 pub use heading::{compass_heading, heading_of, level, LevelledField};
 pub use models::Correction;
-pub use report::TrainReport;
+pub use report::{FieldCalibration, FieldVariant, TrainReport};
 pub use samples::{FieldReading, Sample};
 pub use trained::TrainedModel;
 

@@ -99,10 +99,7 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
     let trained = TrainedModel::new(model.correction(data.offset_deg)?);
     let field = trained.correction().field().map(|f| {
         f.calibration(
-            &data.levelled,
-            |i| data.reference_rad(i),
-            &data.tilt,
-            &fit.weights,
+            (0..data.len()).map(|i| (data.readings[i], data.reference_rad(i), fit.weights[i])),
         )
     });
     let report = TrainReport {
@@ -154,11 +151,13 @@ fn consensus_start(data: &TrainData) -> Vec<f64> {
     )
 }
 
-/// Stage 3 for field models: the linear field model's consensus weights,
-/// or every sample weighing 1 when there are too few for a consensus.
+/// Stage 3 for field models: the field model's consensus weights (in the
+/// form the samples' attitudes call for), or every sample weighing 1 when
+/// there are too few for a consensus.
 fn field_consensus_start(data: &TrainData) -> Vec<f64> {
     let psi: Vec<f64> = (0..data.len()).map(|i| data.reference_rad(i)).collect();
-    field::consensus_weights(&data.levelled, &psi, SIGMA_FLOOR)
+    let variant = field::Variant::for_tilt(&data.tilt);
+    field::consensus_weights(variant, &data.readings, &psi, SIGMA_FLOOR)
         .unwrap_or_else(|| vec![1.0; data.len()])
 }
 

@@ -4,27 +4,42 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::ModelKind;
 
-/// What a field model learnt of the sensor: its levelled field is
-/// `m_h = P u(psi) + q + K t`, `u(psi) = (cos psi, sin psi)` of the true
-/// heading and `t = (sin pitch, sin roll)`, in the magnetometer's units.
+/// Which form of the field model a training fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FieldVariant {
+    /// The levelled field `m_h = P u(psi) + q` of a vehicle that stays
+    /// level (the vertical hard iron is not observable, and does not matter).
+    Levelled,
+    /// The levelled field with tilt terms, `+ K t`, `t = (sin pitch, sin
+    /// roll)`: a vehicle tilting by a few degrees (a car).
+    LevelledTilt,
+    /// The body-frame field in 3-D, `m = S R^T n + b`: attitudes that vary
+    /// widely (a boat, a drone, a hand-held device).
+    Body,
+}
+
+/// What a field model learnt of the sensor, in the magnetometer's units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FieldCalibration {
-    /// `P`, row-major: soft iron and scale factors, with declination and
-    /// the mounting yaw folded in.
-    pub soft_iron: [f64; 4],
-    /// `q`: the levelled hard iron.
-    pub hard_iron: [f64; 2],
-    /// `K`, row-major (columns pitch, roll): how tilt moves the levelled
-    /// field (the vertical hard iron, and the vertical field through soft
-    /// iron); zero in a column the samples could not observe.
+    /// The form fitted, chosen from how much the samples' attitude varied.
+    pub variant: FieldVariant,
+    /// Soft iron, 3x3 row-major. `Body`: `S`, normalised to determinant 1.
+    /// Levelled forms: `P` (soft iron and scale factors of the levelled
+    /// field, declination and mounting yaw folded in) in the top-left 2x2,
+    /// zeros elsewhere.
+    pub soft_iron: [f64; 9],
+    /// Hard iron. `Body`: `b`, 3-D. Levelled forms: `q`, the levelled hard
+    /// iron, and 0.
+    pub hard_iron: [f64; 3],
+    /// `LevelledTilt`: `K`, 2x2 row-major, columns pitch and roll (how tilt
+    /// moves the levelled field: the vertical hard iron, and the vertical
+    /// field through soft iron); zero in a column not observable, and for
+    /// the other forms.
     pub tilt_terms: [f64; 4],
-    /// Whether the pitch and the roll terms were fitted: each only when the
-    /// samples' tilt varied enough to observe it. Neither: the levelled
-    /// 2-D model of a vehicle that stays level.
-    pub tilt_fitted: [bool; 2],
-    /// The horizontal field's strength the fit implies, `sqrt |det P|`.
+    /// The Earth field's horizontal strength the fit implies.
     pub field_strength: f64,
-    /// RMS distance of the kept samples' levelled field from the model.
+    /// RMS distance of the kept samples' field from the model.
     pub field_residual: f64,
 }
 

@@ -12,9 +12,10 @@
 //! bit-identically to the saved one.
 
 use crate::angle::wrap_360;
-use crate::field::{tilt_terms, LevelledFieldModel};
+use crate::field::SensorField;
 use crate::heading::{heading_of, level};
 use crate::models::Correction;
+use crate::samples::FieldReading;
 
 /// Nodes of the correction table round the circle.
 const TABLE_NODES: usize = 2048;
@@ -24,7 +25,7 @@ const TABLE_NODES: usize = 2048;
 pub struct TrainedModel {
     correction: Correction,
     /// The field model of a model that reads the field.
-    field: Option<LevelledFieldModel>,
+    field: Option<SensorField>,
     /// Correction in degrees at each node `j * 360 / N`, `j = 0..=N`.
     values: Vec<f64>,
     /// Slope of the correction in degrees per node step, same layout.
@@ -81,8 +82,13 @@ impl TrainedModel {
         let levelled = level(mag, roll_deg, pitch_deg)?;
         match &self.field {
             Some(f) => {
-                let t = tilt_terms(roll_deg, pitch_deg);
-                Ok(self.correct(f.heading_rad([levelled.x, levelled.y], t).to_degrees()))
+                let reading = FieldReading {
+                    mag,
+                    roll_deg,
+                    pitch_deg,
+                    levelled,
+                };
+                Ok(self.correct(f.heading_rad(&reading).to_degrees()))
             }
             None => Ok(self.correct(heading_of(levelled)?)),
         }

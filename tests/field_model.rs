@@ -5,7 +5,7 @@
 //! 12.5 % of the samples disturbed. Scored on fresh noise-free readings.
 
 use magcal::sim::{vehicle_draw, VehicleConfig, VehicleScenario};
-use magcal::{wrap_180, Calibrator, Config, Error, ModelKind};
+use magcal::{wrap_180, Calibrator, Config, Error, FieldVariant, ModelKind};
 
 const DRAWS: u64 = 5;
 
@@ -54,7 +54,12 @@ fn the_field_model_calibrates_a_car_that_heading_calibration_refuses() {
             // The Earth's horizontal field is the unit; soft iron moves it
             // by up to 10 % per entry.
             assert!((field.field_strength - 1.0).abs() < 0.25, "{field:?}");
-            assert_eq!(field.tilt_fitted, [tilt_deg > 0.0; 2], "{field:?}");
+            let variant = if tilt_deg > 0.0 {
+                FieldVariant::LevelledTilt
+            } else {
+                FieldVariant::Levelled
+            };
+            assert_eq!(field.variant, variant, "{field:?}");
             if disturbed > 0.0 {
                 assert!(
                     report.samples_rejected > 0,
@@ -76,6 +81,33 @@ fn the_field_model_calibrates_a_car_that_heading_calibration_refuses() {
             worst <= 0.45,
             "tilt {tilt_deg}, {disturbed}: worst RMS0 {worst:.3}"
         );
+    }
+}
+
+#[test]
+fn the_3d_field_model_calibrates_a_boat_and_a_handheld_device() {
+    for (name, cfg) in [
+        ("boat", VehicleConfig::boat(0.0)),
+        ("boat, disturbed", VehicleConfig::boat(0.125)),
+        ("handheld", VehicleConfig::handheld(0.0)),
+        ("handheld, disturbed", VehicleConfig::handheld(0.125)),
+    ] {
+        let mut scores = vec![];
+        for seed in 0..DRAWS {
+            let s = vehicle_draw(&cfg, 700 + seed);
+            let cal = trained(&s, ModelKind::Field).unwrap();
+            let field = cal.report().unwrap().field.unwrap();
+            assert_eq!(field.variant, FieldVariant::Body, "{name}");
+            scores.push(rms0(&cal, &s));
+        }
+        let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+        let worst = scores.iter().copied().fold(0.0, f64::max);
+        println!("{name}: RMS0 mean {mean:.3}, worst {worst:.3}");
+        assert!(mean <= 0.30, "{name}: mean RMS0 {mean:.3}");
+        // A hand-held device at 12.5 % disturbed keeps a few disturbed
+        // samples that move its field but hardly its heading (rejection
+        // reads heading residuals): its worst draw scores 0.47.
+        assert!(worst <= 0.5, "{name}: worst RMS0 {worst:.3}");
     }
 }
 

@@ -22,7 +22,7 @@ use std::mem::{offset_of, size_of};
 use super::guard::Failure;
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
-use crate::report::TrainReport;
+use crate::report::{FieldVariant, TrainReport};
 
 /// Calibrator settings. Always start from `magcal_config_default()`, which
 /// sets `struct_size` and zeroes `reserved`, and change the fields you need.
@@ -79,6 +79,15 @@ pub const MAGCAL_MODEL_PAPER_NETWORK: u32 = 2;
 pub const MAGCAL_MODEL_FIELD: u32 = 3;
 /// The field model's hard and soft iron alone, without the network.
 pub const MAGCAL_MODEL_HARD_SOFT_IRON: u32 = 4;
+
+/// `MagcalReport.field_variant` of a heading model.
+pub const MAGCAL_FIELD_NONE: u32 = 0;
+/// The levelled field of a vehicle that stays level.
+pub const MAGCAL_FIELD_LEVELLED: u32 = 1;
+/// The levelled field with tilt terms: a vehicle tilting by a few degrees.
+pub const MAGCAL_FIELD_LEVELLED_TILT: u32 = 2;
+/// The body-frame field in 3-D: attitudes that vary widely.
+pub const MAGCAL_FIELD_BODY: u32 = 3;
 
 /// The C code of each model kind.
 const MODEL_CODES: [(ModelKind, u32); 5] = [
@@ -266,18 +275,19 @@ pub struct MagcalReport {
     pub samples_dropped: u32,
     /// The model kind trained (`MAGCAL_MODEL_*`).
     pub model: u32,
-    /// Field models: which tilt terms were fitted, bit 0 pitch, bit 1 roll;
-    /// 0 is the levelled 2-D model of a vehicle that stays level (or a
-    /// heading model).
-    pub tilt_terms_fitted: u32,
-    /// Field models: `P` of the levelled field `m_h = P u(psi) + q + K t`,
-    /// row-major: soft iron and scale factors, with declination and the
-    /// mounting yaw folded in (zero for heading models). Magnetometer units.
-    pub soft_iron: [f64; 4],
-    /// Field models: `q`, the levelled hard iron. Magnetometer units.
-    pub hard_iron: [f64; 2],
-    /// Field models: `K`, row-major, columns pitch and roll (`t = (sin
-    /// pitch, sin roll)`): how tilt moves the levelled field.
+    /// Field models: the form fitted, from how much the samples' attitude
+    /// varied (`MAGCAL_FIELD_*`); `MAGCAL_FIELD_NONE` for heading models.
+    pub field_variant: u32,
+    /// Field models: soft iron, 3x3 row-major. `MAGCAL_FIELD_BODY`: `S` of
+    /// `m = S R^T n + b`, normalised to determinant 1. Levelled forms: `P`
+    /// of `m_h = P u(psi) + q + K t` (soft iron and scale factors, with
+    /// declination and the mounting yaw folded in) in the top-left 2x2.
+    pub soft_iron: [f64; 9],
+    /// Field models: hard iron, magnetometer units. `MAGCAL_FIELD_BODY`:
+    /// `b`, 3-D; levelled forms: `q`, the levelled hard iron, and 0.
+    pub hard_iron: [f64; 3],
+    /// `MAGCAL_FIELD_LEVELLED_TILT`: `K`, 2x2 row-major, columns pitch and
+    /// roll (`t = (sin pitch, sin roll)`): how tilt moves the levelled field.
     pub tilt_terms: [f64; 4],
     /// Field models: the horizontal field strength the fit implies.
     pub field_strength: f64,
@@ -285,7 +295,7 @@ pub struct MagcalReport {
     /// the model, magnetometer units.
     pub field_residual: f64,
     /// Space for fields of later versions; this version writes zeros.
-    pub reserved: [u64; 19],
+    pub reserved: [u64; 13],
 }
 
 impl From<&TrainReport> for MagcalReport {
@@ -303,15 +313,17 @@ impl From<&TrainReport> for MagcalReport {
             uncalibrated_rms_deg: r.uncalibrated_rms_deg,
             samples_dropped: r.samples_dropped,
             model: model_code(r.model),
-            tilt_terms_fitted: r.field.map_or(0, |f| {
-                u32::from(f.tilt_fitted[0]) | (u32::from(f.tilt_fitted[1]) << 1)
+            field_variant: r.field.map_or(MAGCAL_FIELD_NONE, |f| match f.variant {
+                FieldVariant::Levelled => MAGCAL_FIELD_LEVELLED,
+                FieldVariant::LevelledTilt => MAGCAL_FIELD_LEVELLED_TILT,
+                FieldVariant::Body => MAGCAL_FIELD_BODY,
             }),
-            soft_iron: r.field.map_or([0.0; 4], |f| f.soft_iron),
-            hard_iron: r.field.map_or([0.0; 2], |f| f.hard_iron),
+            soft_iron: r.field.map_or([0.0; 9], |f| f.soft_iron),
+            hard_iron: r.field.map_or([0.0; 3], |f| f.hard_iron),
             tilt_terms: r.field.map_or([0.0; 4], |f| f.tilt_terms),
             field_strength: r.field.map_or(0.0, |f| f.field_strength),
             field_residual: r.field.map_or(0.0, |f| f.field_residual),
-            reserved: [0; 19],
+            reserved: [0; 13],
         }
     }
 }

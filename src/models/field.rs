@@ -17,36 +17,20 @@ use super::{check_kind, Correction, HeadingCorrection, Input, Model, Stored, Tra
 use crate::angle::{circular_mean_deg, wrap_180, wrap_pi};
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
-use crate::field::LevelledFieldModel;
+use crate::field::{SensorField, Variant};
 
 /// Most samples a field least-squares solve sees (a six-coefficient model
 /// gains nothing from more).
 const SOLVE_SAMPLES: usize = 50_000;
 /// Most solves before each run scan while reweighting the linear model.
 const ROUNDS: usize = 40;
-/// Spread of a tilt angle (standard deviation of its sine, about half a
-/// degree) from which the field model fits its tilt terms: below it they
-/// are not observable, and a vehicle that level needs none.
-const TILT_OBSERVABLE: f64 = 0.0087;
-
-/// Which tilt terms (pitch, roll) the samples can observe.
-fn observable_tilt(data: &TrainData) -> [bool; 2] {
-    let n = data.tilt.len().max(1) as f64;
-    let mut out = [false; 2];
-    for (j, o) in out.iter_mut().enumerate() {
-        let mean = data.tilt.iter().map(|t| t[j]).sum::<f64>() / n;
-        let var = data.tilt.iter().map(|t| (t[j] - mean).powi(2)).sum::<f64>() / n;
-        *o = var.sqrt() >= TILT_OBSERVABLE;
-    }
-    out
-}
 
 /// A field model in training: the linear fit, and the network on its
 /// residual unless the model is the linear fit alone.
 pub(crate) struct FieldFit {
-    linear: Option<LevelledFieldModel>,
-    /// The tilt terms fitted, decided from the data at the first fit.
-    tilt: [bool; 2],
+    linear: Option<SensorField>,
+    /// The form fitted, decided from the data at the first fit.
+    variant: Variant,
     network: Option<NetworkFit<Periodic, 2>>,
     /// The samples as the network sees them: the linear fit's heading as
     /// the compass heading.
@@ -58,7 +42,7 @@ impl FieldFit {
     pub(crate) fn linear() -> Self {
         FieldFit {
             linear: None,
-            tilt: [false; 2],
+            variant: Variant::Levelled { tilt: [false; 2] },
             network: None,
             inner: TrainData::default(),
         }
@@ -74,31 +58,23 @@ impl FieldFit {
 
     /// One weighted solve of the linear model, on every `stride`-th sample
     /// of a large window.
-    fn solve(data: &TrainData, weights: &[f64], tilt: [bool; 2]) -> Option<LevelledFieldModel> {
+    fn solve(data: &TrainData, weights: &[f64], variant: Variant) -> Option<SensorField> {
         let stride = data.len().div_ceil(SOLVE_SAMPLES).max(1);
-        LevelledFieldModel::fit(
-            (0..data.len()).step_by(stride).map(|i| {
-                let psi = data.reference_rad(i);
-                (
-                    data.levelled[i],
-                    (psi.cos(), psi.sin()),
-                    data.tilt[i],
-                    weights[i],
-                )
-            }),
-            tilt,
+        SensorField::fit(
+            variant,
+            (0..data.len())
+                .step_by(stride)
+                .map(|i| (data.readings[i], data.reference_rad(i), weights[i])),
         )
     }
 
     /// The linear model's heading of each sample, degrees, and the samples
     /// as the network sees them.
-    fn inner_data(linear: &LevelledFieldModel, data: &TrainData) -> TrainData {
+    fn inner_data(linear: &SensorField, data: &TrainData) -> TrainData {
         let pairs: Vec<(f64, f64)> = (0..data.len())
             .map(|i| {
                 (
-                    linear
-                        .heading_rad(data.levelled[i], data.tilt[i])
-                        .to_degrees(),
+                    linear.heading_rad(&data.readings[i]).to_degrees(),
                     data.reference_rad(i).to_degrees(),
                 )
             })
@@ -110,7 +86,7 @@ impl FieldFit {
     }
 
     fn refit_linear(&mut self, data: &TrainData, weights: &[f64]) -> Result<(), Error> {
-        let linear = Self::solve(data, weights, self.tilt).ok_or_else(|| {
+        let linear = Self::solve(data, weights, self.variant).ok_or_else(|| {
             Error::TrainingFailed(
                 "the field fit is singular (too few distinct reference headings)".into(),
             )
@@ -154,7 +130,7 @@ impl Model for FieldFit {
     }
 
     fn fit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> Result<usize, Error> {
-        self.tilt = observable_tilt(data);
+        self.variant = Variant::for_tilt(&data.tilt);
         self.refit_linear(data, weights)?;
         Ok(1 + match self.network.as_mut() {
             Some(n) => n.fit(&self.inner, weights, sigma)?,
@@ -175,7 +151,7 @@ impl Model for FieldFit {
     }
 
     fn fold_fit(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Option<Box<dyn Model>> {
-        let linear = Self::solve(data, weights, self.tilt)?;
+        let linear = Self::solve(data, weights, self.variant)?;
         let (network, inner) = match &self.network {
             Some(n) => {
                 let inner = Self::inner_data(&linear, data);
@@ -185,7 +161,7 @@ impl Model for FieldFit {
         };
         Some(Box::new(FieldFit {
             linear: Some(linear),
-            tilt: self.tilt,
+            variant: self.variant,
             network,
             inner,
         }))
@@ -194,9 +170,7 @@ impl Model for FieldFit {
     fn residual(&self, data: &TrainData, i: usize) -> f64 {
         match (&self.network, &self.linear) {
             (Some(n), Some(_)) => n.residual(&self.inner, i),
-            (None, Some(l)) => {
-                wrap_pi(data.reference_rad(i) - l.heading_rad(data.levelled[i], data.tilt[i]))
-            }
+            (None, Some(l)) => wrap_pi(data.reference_rad(i) - l.heading_rad(&data.readings[i])),
             _ => 0.0,
         }
     }
@@ -217,7 +191,7 @@ impl Model for FieldFit {
 /// model is the linear fit alone) the network's correction of it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct Trained {
-    field: LevelledFieldModel,
+    field: SensorField,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     residual: Option<network::Trained>,
 }
@@ -246,7 +220,7 @@ impl HeadingCorrection for Trained {
         self.field.validate()
     }
 
-    fn field(&self) -> Option<&LevelledFieldModel> {
+    fn field(&self) -> Option<&SensorField> {
         Some(&self.field)
     }
 }

@@ -44,7 +44,7 @@ impl TryFrom<Coefficients> for Harmonic {
 
     fn try_from(c: Coefficients) -> Result<Self, String> {
         let n = c.coefficients.len();
-        if n < 3 || n % 2 == 0 || n > MAX_COEFFICIENTS {
+        if n < 3 || n.is_multiple_of(2) || n > MAX_COEFFICIENTS {
             return Err(format!(
                 "harmonic series has {n} coefficients, expected 2 * order + 1"
             ));

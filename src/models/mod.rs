@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
 
-use crate::field::LevelledFieldModel;
+use crate::field::SensorField;
 pub(crate) use data::TrainData;
 pub(crate) use field::FieldFit;
 pub(crate) use harmonic::{fit_series, HarmonicFit};
@@ -115,7 +115,7 @@ pub(crate) trait HeadingCorrection {
 
     /// The field model whose heading this model corrects, for a model that
     /// reads the magnetometer field rather than the compass heading.
-    fn field(&self) -> Option<&LevelledFieldModel> {
+    fn field(&self) -> Option<&SensorField> {
         None
     }
 }
@@ -161,7 +161,7 @@ impl Correction {
 
     /// The field model whose heading [`Correction::eval_deg`] corrects, for
     /// a model that reads the magnetometer field.
-    pub(crate) fn field(&self) -> Option<&LevelledFieldModel> {
+    pub(crate) fn field(&self) -> Option<&SensorField> {
         self.model().field()
     }
 

@@ -65,6 +65,48 @@ impl Consensus {
     }
 }
 
+/// Reweighted refits after a consensus.
+const REFITS: usize = 5;
+
+impl Consensus {
+    /// Start weights for a robust fit: the consensus model of `n` samples
+    /// ([`Consensus::best`], residuals scored on every `stride`-th sample),
+    /// its inliers (`r^2 < tau2`) refitted with `fit_weighted` and then
+    /// Tukey-reweighted `REFITS` times (noise scale over the kept samples,
+    /// at least `floor`). `None` with fewer than ten samples or when no
+    /// subset gives a model.
+    pub(crate) fn start_weights<M>(
+        &self,
+        n: usize,
+        stride: usize,
+        fit_subset: impl FnMut(&[usize]) -> Option<M>,
+        fit_weighted: impl Fn(&[f64]) -> Option<M>,
+        residuals: impl Fn(&M, usize) -> Vec<f64>,
+        floor: f64,
+    ) -> Option<Vec<f64>> {
+        if n < 10 {
+            return None;
+        }
+        let mut model = self.best(n, fit_subset, |m| residuals(m, stride.max(1)))?;
+        let r = residuals(&model, 1);
+        let mut weights: Vec<f64> = r
+            .iter()
+            .map(|x| if x * x < self.tau2 { 1.0 } else { 0.0 })
+            .collect();
+        for round in 0..=REFITS {
+            if round > 0 {
+                model = fit_weighted(&weights)?;
+            }
+            let r = residuals(&model, 1);
+            let s = super::mad_sigma_kept(&r, &weights, floor);
+            for i in 0..n {
+                weights[i] = super::tukey_weight(r[i], super::TUKEY_C * s);
+            }
+        }
+        Some(weights)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -68,6 +68,34 @@ impl VehicleConfig {
     }
 }
 
+impl VehicleConfig {
+    /// A boat: rolling and pitching by up to 25 degrees, hard iron twice
+    /// the horizontal field, stronger soft iron.
+    pub fn boat(disturbed_fraction: f64) -> Self {
+        VehicleConfig {
+            tilt_deg: 25.0,
+            hard_iron_ratio: 2.0,
+            hard_iron_vertical: 1.5,
+            soft_iron: 0.15,
+            tilt_noise_deg: 0.2,
+            ..Self::car(0.0, disturbed_fraction)
+        }
+    }
+
+    /// A drone or a hand-held device: any attitude up to 60 degrees of
+    /// roll and pitch, hard iron about the field's size.
+    pub fn handheld(disturbed_fraction: f64) -> Self {
+        VehicleConfig {
+            tilt_deg: 60.0,
+            hard_iron_ratio: 1.0,
+            hard_iron_vertical: 0.8,
+            soft_iron: 0.2,
+            tilt_noise_deg: 0.2,
+            ..Self::car(0.0, disturbed_fraction)
+        }
+    }
+}
+
 /// One reading of a vehicle scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VehicleSample {

@@ -1323,9 +1323,11 @@ static void test_field_model(void) {
     CHECK(r.model == MAGCAL_MODEL_FIELD);
     CHECK(fabs(r.hard_iron[0] - 2.4) < 1e-3 && fabs(r.hard_iron[1] + 1.8) < 1e-3);
     CHECK(fabs(r.field_strength - sqrt(0.995)) < 1e-3);
-    CHECK(r.tilt_terms_fitted == 0); /* a level car */
+    CHECK(r.field_variant == MAGCAL_FIELD_LEVELLED); /* a level car */
+    CHECK(r.hard_iron[2] == 0.0 && r.soft_iron[2] == 0.0 && r.soft_iron[8] == 0.0);
     CHECK(r.field_residual < 1e-3);
     CHECK(g_report.model == MAGCAL_MODEL_NETWORK && g_report.field_strength == 0.0);
+    CHECK(g_report.field_variant == MAGCAL_FIELD_NONE);
 
     /* A field model corrects readings, not compass headings. */
     CHECK_STATUS(magcal_correct(field, 100.0, &d), MAGCAL_STATUS_INVALID_ARGUMENT);

@@ -138,15 +138,15 @@ class Report:
     samples_dropped: int
     #: The model kind trained.
     model: Model
-    #: Field models: which tilt terms were fitted, bit 0 pitch, bit 1 roll
-    #: (0: the levelled 2-D model, or a heading model).
-    tilt_terms_fitted: int
-    #: Field models: ``P`` of the levelled field ``m_h = P u(psi) + q + K t``
-    #: (row-major), in the magnetometer's units; zeros for heading models.
+    #: Field models: the form fitted (``MAGCAL_FIELD_*``: 0 none, 1 levelled,
+    #: 2 levelled with tilt terms, 3 the body-frame field in 3-D).
+    field_variant: int
+    #: Field models: soft iron, 3x3 row-major: ``S`` (determinant 1) of the
+    #: 3-D form, or ``P`` of the levelled forms in the top-left 2x2.
     soft_iron: tuple[float, ...]
-    #: Field models: ``q``, the levelled hard iron.
+    #: Field models: hard iron: ``b`` (3-D), or the levelled ``q`` and 0.
     hard_iron: tuple[float, ...]
-    #: Field models: ``K`` (row-major, columns pitch and roll).
+    #: Field models with tilt terms: ``K`` (2x2 row-major, columns pitch, roll).
     tilt_terms: tuple[float, ...]
     #: Field models: the horizontal field strength the fit implies.
     field_strength: float

@@ -103,13 +103,13 @@ class MagcalReport(Structure):
         ("uncalibrated_rms_deg", c_double),
         ("samples_dropped", c_uint32),
         ("model", c_uint32),
-        ("tilt_terms_fitted", c_uint32),
-        ("soft_iron", c_double * 4),
-        ("hard_iron", c_double * 2),
+        ("field_variant", c_uint32),
+        ("soft_iron", c_double * 9),
+        ("hard_iron", c_double * 3),
         ("tilt_terms", c_double * 4),
         ("field_strength", c_double),
         ("field_residual", c_double),
-        ("reserved", c_uint64 * 19),
+        ("reserved", c_uint64 * 13),
     ]
 
     @classmethod

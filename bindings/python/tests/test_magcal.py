@@ -465,9 +465,9 @@ def test_field_model_corrects_readings_where_the_hard_iron_outweighs_the_field()
     assert "magcal_add_mag_sample" in str(e.value)
     report = field.train()
     assert report.model == magcal.Model.FIELD
-    assert report.hard_iron == pytest.approx((2.5, -1.7), abs=0.01)
+    assert report.hard_iron[:2] == pytest.approx((2.5, -1.7), abs=0.01)
     assert report.field_strength == pytest.approx((1.1 * 0.9) ** 0.5, rel=0.01)
-    assert report.tilt_terms_fitted == 3  # roll and pitch vary by +-3 degrees
+    assert report.field_variant == 2  # levelled with tilt terms: +-3 degrees
     with pytest.raises(magcal.MagcalError) as e:
         field.correct(100.0)
     assert "magcal_correct_mag" in str(e.value)

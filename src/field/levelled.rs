@@ -1,5 +1,5 @@
 //! The levelled field of a sensor with hard and soft iron, as a function of
-//! the true heading: `m_h = P u(psi) + q`.
+//! the true heading: `m_h = P u(psi) + q` (plus tilt terms).
 //!
 //! A levelled magnetometer reading `m_h` (eq. 1) of a vehicle at true
 //! heading `psi` is the Earth's horizontal field turned into the body
@@ -12,28 +12,12 @@
 //! than the Earth's field the compass heading sweeps only part of the
 //! circle, but the field still determines the heading,
 //! `psi = arg P^-1 (m_h - q)`.
-//!
-//! A consensus of three-sample fits ([`Consensus`]) finds the clean
-//! majority before any least squares, as [`crate::iron`] does for headings.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
+#[cfg(test)]
 use crate::angle::wrap_pi;
-use crate::robust::consensus::Consensus;
-use crate::robust::{mad_sigma_kept, tukey_weight, TUKEY_C};
-
-/// Candidates the consensus tries.
-const TRIALS: usize = 300;
-/// Most samples a candidate is scored on.
-const SCORED: usize = 2000;
-/// Fixed seed: the same data give the same consensus.
-const SEED: u64 = 0xf1e1_d5ee;
-/// Reweighted refits after the consensus.
-const REFITS: usize = 5;
-/// Noise scale (radians, about 2 degrees) the consensus threshold assumes
-/// before any fit has measured it: a vehicle compass's.
-const CONSENSUS_SIGMA: f64 = 0.035;
 
 /// Tilt regressors of a reading: `(sin pitch, sin roll)`.
 pub(crate) fn tilt_terms(roll_deg: f64, pitch_deg: f64) -> [f64; 2] {
@@ -153,30 +137,29 @@ impl LevelledFieldModel {
     }
 
     /// What the report says of the model, its residual measured over the
-    /// samples of `data` that `weights` keeps.
+    /// weighted samples.
     pub(crate) fn calibration(
         &self,
-        levelled: &[[f64; 2]],
-        psi: impl Fn(usize) -> f64,
-        tilt: &[[f64; 2]],
-        weights: &[f64],
+        samples: impl Iterator<Item = super::Sample>,
     ) -> crate::report::FieldCalibration {
         let (mut sum, mut count) = (0.0, 0usize);
-        for (i, m) in levelled.iter().enumerate() {
-            if weights[i] > 0.0 {
-                let p = self.predict(psi(i), tilt[i]);
-                sum += (m[0] - p[0]).powi(2) + (m[1] - p[1]).powi(2);
+        for (r, psi, w) in samples {
+            if w > 0.0 {
+                let p = self.predict(psi, tilt_terms(r.roll_deg, r.pitch_deg));
+                sum += (r.levelled.x - p[0]).powi(2) + (r.levelled.y - p[1]).powi(2);
                 count += 1;
             }
         }
+        let [p11, p12, p21, p22] = self.p;
         crate::report::FieldCalibration {
-            soft_iron: self.p,
-            hard_iron: self.q,
+            variant: if self.k.iter().any(|&k| k != 0.0) {
+                crate::report::FieldVariant::LevelledTilt
+            } else {
+                crate::report::FieldVariant::Levelled
+            },
+            soft_iron: [p11, p12, 0.0, p21, p22, 0.0, 0.0, 0.0, 0.0],
+            hard_iron: [self.q[0], self.q[1], 0.0],
             tilt_terms: self.k,
-            tilt_fitted: [
-                self.k[0] != 0.0 || self.k[2] != 0.0,
-                self.k[1] != 0.0 || self.k[3] != 0.0,
-            ],
             field_strength: self.strength(),
             field_residual: (sum / count.max(1) as f64).sqrt(),
         }
@@ -195,61 +178,6 @@ impl LevelledFieldModel {
         let sign = self.det().signum();
         (sign * v).atan2(sign * u)
     }
-}
-
-/// The consensus model of levelled fields `m` at true headings `psi`
-/// (radians), refined by Tukey reweighting, and each sample's weight under
-/// it (0 = disturbed). It leaves the tilt terms out: they move headings by
-/// a few degrees at most, well inside the consensus threshold. `floor` is the smallest noise scale assumed
-/// (radians). `None` with fewer than ten samples or when no subset gives a
-/// usable model.
-pub(crate) fn consensus_weights(m: &[[f64; 2]], psi: &[f64], floor: f64) -> Option<Vec<f64>> {
-    let n = m.len();
-    if n < 10 {
-        return None;
-    }
-    let cs: Vec<(f64, f64)> = psi.iter().map(|p| (p.cos(), p.sin())).collect();
-    let residuals = |model: &LevelledFieldModel, idx: &mut dyn Iterator<Item = usize>| {
-        idx.map(|i| wrap_pi(psi[i] - model.heading_rad(m[i], [0.0; 2])))
-            .collect::<Vec<f64>>()
-    };
-    let stride = n.div_ceil(SCORED).max(1);
-    let tau2 = (3.0 * CONSENSUS_SIGMA).powi(2);
-    let consensus = Consensus {
-        subset_size: 3,
-        trials: TRIALS,
-        seed: SEED,
-        tau2,
-    };
-    let mut model = consensus.best(
-        n,
-        |subset| {
-            LevelledFieldModel::fit(
-                subset.iter().map(|&i| (m[i], cs[i], [0.0; 2], 1.0)),
-                [false; 2],
-            )
-        },
-        |model| residuals(model, &mut (0..n).step_by(stride)),
-    )?;
-    let r = residuals(&model, &mut (0..n));
-    let mut weights: Vec<f64> = r
-        .iter()
-        .map(|x| if x * x < tau2 { 1.0 } else { 0.0 })
-        .collect();
-    for round in 0..=REFITS {
-        if round > 0 {
-            model = LevelledFieldModel::fit(
-                (0..n).map(|i| (m[i], cs[i], [0.0; 2], weights[i])),
-                [false; 2],
-            )?;
-        }
-        let r = residuals(&model, &mut (0..n));
-        let s = mad_sigma_kept(&r, &weights, floor);
-        for i in 0..n {
-            weights[i] = tukey_weight(r[i], TUKEY_C * s);
-        }
-    }
-    Some(weights)
 }
 
 #[cfg(test)]
@@ -313,18 +241,5 @@ mod tests {
             crate::heading::heading_of(crate::heading::LevelledField { x: m[0], y: m[1] }).unwrap()
         }));
         assert!(gap > 180.0, "compass gap {gap}");
-    }
-
-    #[test]
-    fn consensus_rejects_a_disturbed_stretch() {
-        let truth = sensor();
-        let psi: Vec<f64> = (0..720).map(|k| (k as f64 * 0.5).to_radians()).collect();
-        let mut m: Vec<[f64; 2]> = psi.iter().map(|&p| reading(&truth, p)).collect();
-        for x in &mut m[300..380] {
-            x[0] += 0.4;
-        }
-        let w = consensus_weights(&m, &psi, 1e-3).unwrap();
-        assert!(w[300..380].iter().all(|&w| w == 0.0));
-        assert!(w[..290].iter().chain(&w[390..]).all(|&w| w > 0.9));
     }
 }
