@@ -452,6 +452,41 @@ fn magnetometer_log_trains_and_corrects_accurately() {
 
 /// The default window holds the whole file, even beyond the library's
 /// default of 10000 samples; --max-samples keeps only the newest.
+/// A car whose hard iron outweighs the Earth's field: `--model field`
+/// trains on the magnetometer columns and `correct` calibrates each
+/// reading's field; the default heading model is refused, naming the
+/// field model.
+#[test]
+fn a_field_model_trains_and_corrects_from_the_magnetometer_columns() {
+    let dir = fresh_dir("csv_tool", "field");
+    let s = magcal::sim::vehicle_draw(&magcal::sim::VehicleConfig::car(3.0, 0.0), 31);
+    let write = |name: &str, rows: &[magcal::sim::VehicleSample]| {
+        let mut text = String::from("mx,my,mz,roll_deg,pitch_deg,reference_deg\n");
+        for x in rows {
+            let [mx, my, mz] = x.mag;
+            writeln!(
+                text,
+                "{mx:.9},{my:.9},{mz:.9},{:.9},{:.9},{:.9}",
+                x.roll_deg, x.pitch_deg, x.reference_deg
+            )
+            .unwrap();
+        }
+        fs::write(dir.join(name), text).unwrap();
+    };
+    write("car.csv", &s.training);
+    write("car-test.csv", &s.test);
+    let refused = run_fails(&dir, &["train", "car.csv", "heading.json"], 1);
+    assert!(refused.contains("MAGCAL_MODEL_FIELD"), "{refused}");
+    run_ok(&dir, &["train", "car.csv", "car.json", "--model", "field"]);
+    let out = run_ok(&dir, &["correct", "car.json", "car-test.csv"]);
+    let csv = parse_csv(&String::from_utf8_lossy(&out.stdout));
+    assert_eq!(csv.rows.len(), 720);
+    let err = rms(csv.rows.iter().map(|r| r[3]));
+    assert!(err < 0.4, "field model through the CSV tool: {err} deg RMS");
+    let bad = run_fails(&dir, &["train", "car.csv", "x.json", "--model", "magic"], 64);
+    assert!(bad.contains("unknown model"), "{bad}");
+}
+
 #[test]
 fn whole_file_is_used_by_default() {
     let dir = fresh_dir("csv_tool", "window");

@@ -29,7 +29,8 @@
  *       train:   2 columns  compass_deg,reference_deg
  *                6 columns  mx,my,mz,roll_deg,pitch_deg,reference_deg
  *       correct: 1 column   compass_deg
- *                5 columns  mx,my,mz,roll_deg,pitch_deg
+ *                5 columns  mx,my,mz,roll_deg,pitch_deg (corrected with
+ *                           magcal_correct_mag: a field model needs them)
  *                either one plus a last column reference_deg
  *     mx, my, mz are the magnetometer's body-frame field (x forward, y right,
  *     z down; any unit); the compass heading is computed from them with
@@ -82,13 +83,17 @@ enum {
 
 static const char *const USAGE =
     "usage:\n"
-    "  magcal_csv train <samples.csv> <model.json> [--hidden N] [--max-samples N] [--seed N]\n"
+    "  magcal_csv train <samples.csv> <model.json> [--model NAME] [--hidden N] [--max-samples N]\n"
+    "                  [--seed N]\n"
     "  magcal_csv correct <model.json> <input.csv> [<output.csv>]\n"
     "\n"
     "samples.csv: compass_deg,reference_deg\n"
     "         or  mx,my,mz,roll_deg,pitch_deg,reference_deg\n"
     "input.csv:   compass_deg  or  mx,my,mz,roll_deg,pitch_deg\n"
     "             optionally followed by reference_deg\n"
+    "--model: network (default), harmonic, paper_network, field (the magnetometer\n"
+    "         field itself: for hard iron stronger than the Earth's field; needs the\n"
+    "         mx,my,mz columns), hard_soft_iron.\n"
     "Optional header line, '#' comments and blank lines are skipped; \"-\" is stdin.\n"
     "Exit status: 0 ok, 1 library or file error, 2 malformed data, 64 usage.\n";
 
@@ -423,7 +428,27 @@ static int cmd_train(int argc, char **argv) {
 
     for (i = 0; i < argc; i++) {
         const char *a = argv[i];
-        if (strcmp(a, "--hidden") == 0 || strcmp(a, "--max-samples") == 0 ||
+        if (strcmp(a, "--model") == 0) {
+            static const char *const names[] = {"network", "harmonic", "paper_network", "field",
+                                                "hard_soft_iron"};
+            static const uint32_t codes[] = {MAGCAL_MODEL_NETWORK, MAGCAL_MODEL_HARMONIC,
+                                             MAGCAL_MODEL_PAPER_NETWORK, MAGCAL_MODEL_FIELD,
+                                             MAGCAL_MODEL_HARD_SOFT_IRON};
+            size_t k, found = sizeof names / sizeof names[0];
+            if (i + 1 >= argc) {
+                return usage_error("%s needs a value", a);
+            }
+            for (k = 0; k < sizeof names / sizeof names[0]; k++) {
+                if (strcmp(argv[i + 1], names[k]) == 0) {
+                    found = k;
+                }
+            }
+            if (found == sizeof names / sizeof names[0]) {
+                return usage_error("%s: unknown model \"%s\"", a, argv[i + 1]);
+            }
+            config.model = codes[found];
+            i++;
+        } else if (strcmp(a, "--hidden") == 0 || strcmp(a, "--max-samples") == 0 ||
             strcmp(a, "--seed") == 0) {
             uint64_t v;
             int is_seed = strcmp(a, "--seed") == 0;
@@ -576,15 +601,20 @@ static int cmd_correct(int argc, char **argv) {
             compass[r] = v[0];
         } else {
             status = magcal_compass_heading(v[0], v[1], v[2], v[3], v[4], &compass[r]);
+            if (status == MAGCAL_STATUS_OK) {
+                /* The reading itself, so that a field model calibrates the
+                 * field (a heading model corrects its compass heading). */
+                status = magcal_correct_mag(cal, v[0], v[1], v[2], v[3], v[4], &truth[r]);
+            }
             if (status != MAGCAL_STATUS_OK) {
                 fprintf(stderr, "%s:%lu: %s: %s\n", t.name, t.lines[r],
                         magcal_status_string(status), magcal_last_error_message());
-                rc = EXIT_DATA;
+                rc = status == MAGCAL_STATUS_INVALID_ARGUMENT ? EXIT_DATA : EXIT_LIBRARY;
                 goto done;
             }
         }
     }
-    if (t.rows > 0) {
+    if (t.rows > 0 && t.cols <= 2) {
         status = magcal_correct_batch(cal, compass, truth, t.rows);
         if (status != MAGCAL_STATUS_OK) {
             rc = library_error("magcal_correct_batch", status);
