@@ -98,6 +98,50 @@ fn main() {
         median(batch) * 1e9
     );
 
+    // The field model on a simulated car (hard iron 3x the field, 3 deg of
+    // tilt): training 960 readings, and correct_mag one reading a call.
+    let car = magcal::sim::vehicle_draw(&magcal::sim::VehicleConfig::car(3.0, 0.125), 7);
+    let mut field = Calibrator::new(Config {
+        model: magcal::ModelKind::Field,
+        ..Config::default()
+    })
+    .unwrap();
+    for x in &car.training {
+        field
+            .add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+            .unwrap();
+    }
+    let times: Vec<f64> = (0..11)
+        .map(|_| {
+            let t = Instant::now();
+            black_box(field.train().unwrap());
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    println!(
+        "\nfield model, train 960 car readings: {:>7.2} ms",
+        median(times) * 1e3
+    );
+    let per_reading: Vec<f64> = (0..15)
+        .map(|_| {
+            let t = Instant::now();
+            let mut acc = 0.0;
+            for _ in 0..20 {
+                for x in &car.test {
+                    acc += field
+                        .correct_mag(black_box(x.mag), x.roll_deg, x.pitch_deg)
+                        .unwrap();
+                }
+            }
+            black_box(acc);
+            t.elapsed().as_secs_f64() / (20 * car.test.len()) as f64
+        })
+        .collect();
+    println!(
+        "field model, correct_mag, one reading a call: {:>5.1} ns per reading",
+        median(per_reading) * 1e9
+    );
+
     let sample = std::mem::size_of::<magcal::Sample>();
     let config = magcal::Config::default();
     println!(

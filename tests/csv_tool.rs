@@ -483,7 +483,11 @@ fn a_field_model_trains_and_corrects_from_the_magnetometer_columns() {
     assert_eq!(csv.rows.len(), 720);
     let err = rms(csv.rows.iter().map(|r| r[3]));
     assert!(err < 0.4, "field model through the CSV tool: {err} deg RMS");
-    let bad = run_fails(&dir, &["train", "car.csv", "x.json", "--model", "magic"], 64);
+    let bad = run_fails(
+        &dir,
+        &["train", "car.csv", "x.json", "--model", "magic"],
+        64,
+    );
     assert!(bad.contains("unknown model"), "{bad}");
 }
 
