@@ -630,6 +630,43 @@ void test_mag_samples() {
     }
     CHECK(raw_worst > 1.0);
     CHECK(worst < 0.5);
+    // correct_mag of a heading model is correct() of the reading's compass heading.
+    {
+        double pitch = 0.0, roll = 0.0;
+        reading(123.0, m, pitch, roll);
+        CHECK(cal.correct_mag(m[0], m[1], m[2], roll, pitch) ==
+              cal.correct(magcal::compass_heading(m[0], m[1], m[2], roll, pitch)));
+    }
+
+    // A hard iron three times the horizontal field: heading models are
+    // refused, the field model calibrates the readings.
+    MagcalConfig config = magcal::default_config();
+    config.model = MAGCAL_MODEL_FIELD;
+    magcal::Calibrator heading_model, field_model(config);
+    for (int i = 0; i < 720; i++) {
+        const double truth = 0.5 * i;
+        body_field(field, truth, 0.0, 0.0, m);
+        m[0] += 55.0;
+        m[1] -= 30.0;
+        heading_model.add_mag_sample(m[0], m[1], m[2], 0.0, 0.0, truth);
+        field_model.add_mag_sample(m[0], m[1], m[2], 0.0, 0.0, truth);
+    }
+    EXPECT_ERROR(MAGCAL_STATUS_INSUFFICIENT_DATA, heading_model.train());
+    const MagcalReport fr = field_model.train();
+    CHECK(fr.model == MAGCAL_MODEL_FIELD && fr.field_variant == MAGCAL_FIELD_LEVELLED);
+    CHECK(std::fabs(fr.hard_iron[0] - 55.0) < 1e-6 && std::fabs(fr.hard_iron[1] + 30.0) < 1e-6);
+    EXPECT_ERROR(MAGCAL_STATUS_INVALID_ARGUMENT, field_model.correct(10.0));
+    worst = 0.0;
+    for (int i = 0; i < 72; i++) {
+        const double truth = 5.0 * i + 0.25;
+        body_field(field, truth, 0.0, 0.0, m);
+        m[0] += 55.0;
+        m[1] -= 30.0;
+        worst = std::fmax(worst,
+                          std::fabs(wrap_180(field_model.correct_mag(m[0], m[1], m[2], 0.0, 0.0) -
+                                             truth)));
+    }
+    CHECK(worst < 0.05);
 }
 
 void test_file_round_trip(const magcal::Calibrator &trained, const MagcalReport &r) {
