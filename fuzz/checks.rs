@@ -89,21 +89,19 @@ fn message() -> String {
         .into_owned()
 }
 
+/// A report as `MAGCAL_REPORT_INIT` makes it, its numbers set to 7 so
+/// that a write shows.
 fn empty_report() -> MagcalReport {
-    MagcalReport {
-        struct_size: std::mem::size_of::<MagcalReport>(),
-        samples_used: 7,
-        samples_rejected: 7,
-        iterations: 7,
-        train_rms_deg: 7.0,
-        max_gap_deg: 7.0,
-        noise_deg: 7.0,
-        offset_deg: 7.0,
-        cv_rms_deg: 7.0,
-        uncalibrated_rms_deg: 7.0,
-        samples_dropped: 7,
-        reserved: [0; 32],
-    }
+    // SAFETY: MagcalReport is plain integers, floats and arrays of them
+    // (repr(C)): all-zero bytes are a valid value.
+    let mut r: MagcalReport = unsafe { std::mem::zeroed() };
+    r.struct_size = std::mem::size_of::<MagcalReport>();
+    r.samples_used = 7;
+    r.samples_rejected = 7;
+    r.train_rms_deg = 7.0;
+    r.offset_deg = 7.0;
+    r.cv_rms_deg = 7.0;
+    r
 }
 
 /// Most handles a sequence keeps.

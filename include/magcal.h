@@ -37,7 +37,13 @@
  * header's sizeof(MagcalReport) and zeroes the rest. Every field is listed,
  * so that it compiles warning-free under -Wextra in C89 to C++17 (the C
  * tests compile it so and fail when it drifts from the struct). */
-#define MAGCAL_REPORT_INIT { sizeof(MagcalReport), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, { 0 } }
+#define MAGCAL_REPORT_INIT \
+    { sizeof(MagcalReport), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, \
+      { 0.0 }, { 0.0 }, { 0.0 }, 0.0, 0.0, { 0 } }
+
+#ifdef __cplusplus
+extern "C" {
+#endif /* __cplusplus */
 
 
 /**
@@ -63,6 +69,40 @@
  * 0/360 included. For comparison, not for use.
  */
 #define MAGCAL_MODEL_PAPER_NETWORK 2
+
+/**
+ * Hard and soft iron fitted to the levelled magnetometer field against
+ * the reference heading, then the default network on what that fit leaves
+ * over. Needs samples from `magcal_add_mag_sample`; corrects readings with
+ * `magcal_correct_mag`. Works where the hard iron is stronger than the
+ * Earth's field.
+ */
+#define MAGCAL_MODEL_FIELD 3
+
+/**
+ * The field model's hard and soft iron alone, without the network.
+ */
+#define MAGCAL_MODEL_HARD_SOFT_IRON 4
+
+/**
+ * `MagcalReport.field_variant` of a heading model.
+ */
+#define MAGCAL_FIELD_NONE 0
+
+/**
+ * The levelled field of a vehicle that stays level.
+ */
+#define MAGCAL_FIELD_LEVELLED 1
+
+/**
+ * The levelled field with tilt terms: a vehicle tilting by a few degrees.
+ */
+#define MAGCAL_FIELD_LEVELLED_TILT 2
+
+/**
+ * The body-frame field in 3-D: attitudes that vary widely.
+ */
+#define MAGCAL_FIELD_BODY 3
 
 /**
  * An opaque calibrator: samples, configuration and the trained model.
@@ -115,8 +155,9 @@ typedef struct MagcalConfig {
    */
   uint32_t robust;
   /**
-   * The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`
-   * or `MAGCAL_MODEL_PAPER_NETWORK`. Other values are invalid.
+   * The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`,
+   * `MAGCAL_MODEL_PAPER_NETWORK`, `MAGCAL_MODEL_FIELD` or
+   * `MAGCAL_MODEL_HARD_SOFT_IRON`. Other values are invalid.
    */
   uint32_t model;
   /**
@@ -191,9 +232,44 @@ typedef struct MagcalReport {
    */
   uint32_t samples_dropped;
   /**
+   * The model kind trained (`MAGCAL_MODEL_*`).
+   */
+  uint32_t model;
+  /**
+   * Field models: the form fitted, from how much the samples' attitude
+   * varied (`MAGCAL_FIELD_*`); `MAGCAL_FIELD_NONE` for heading models.
+   */
+  uint32_t field_variant;
+  /**
+   * Field models: soft iron, 3x3 row-major. `MAGCAL_FIELD_BODY`: `S` of
+   * `m = S R^T n + b`, normalised to determinant 1. Levelled forms: `P`
+   * of `m_h = P u(psi) + q + K t` (soft iron and scale factors, with
+   * declination and the mounting yaw folded in) in the top-left 2x2.
+   */
+  double soft_iron[9];
+  /**
+   * Field models: hard iron, magnetometer units. `MAGCAL_FIELD_BODY`:
+   * `b`, 3-D; levelled forms: `q`, the levelled hard iron, and 0.
+   */
+  double hard_iron[3];
+  /**
+   * `MAGCAL_FIELD_LEVELLED_TILT`: `K`, 2x2 row-major, columns pitch and
+   * roll (`t = (sin pitch, sin roll)`): how tilt moves the levelled field.
+   */
+  double tilt_terms[4];
+  /**
+   * Field models: the horizontal field strength the fit implies.
+   */
+  double field_strength;
+  /**
+   * Field models: RMS distance of the kept samples' levelled field from
+   * the model, magnetometer units.
+   */
+  double field_residual;
+  /**
    * Space for fields of later versions; this version writes zeros.
    */
-  uint64_t reserved[32];
+  uint64_t reserved[13];
 } MagcalReport;
 
 /**
@@ -245,10 +321,6 @@ typedef struct MagcalReport {
  * An internal error (a Rust panic) was caught at the boundary.
  */
 #define MAGCAL_STATUS_PANIC 9
-
-#ifdef __cplusplus
-extern "C" {
-#endif // __cplusplus
 
 /**
  * The default configuration: 12 hidden neurons, the default seed, a window
@@ -414,6 +486,53 @@ MagcalStatus magcal_correct_batch(const struct MagcalCalibrator *cal,
                                   size_t n);
 
 /**
+ * Corrects one raw magnetometer reading (body frame: x forward, y right,
+ * z down; the unit of the training samples) with its roll and pitch in
+ * degrees into a true heading in [0, 360). Works for every model: a
+ * heading model corrects the reading's compass heading (as
+ * `magcal_compass_heading` computes it), a field model
+ * (`MAGCAL_MODEL_FIELD`) calibrates the field itself. Safe to call from
+ * many threads at once on the same handle.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch
+ * outside [-90, 90], a zero horizontal field for a heading model),
+ * `NOT_TRAINED`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `true_heading_deg` NULL or writable.
+ */
+MagcalStatus magcal_correct_mag(const struct MagcalCalibrator *cal,
+                                double mx,
+                                double my,
+                                double mz,
+                                double roll_deg,
+                                double pitch_deg,
+                                double *true_heading_deg);
+
+/**
+ * `magcal_correct_mag` for `n` readings given as arrays: reading `i` is
+ * `(mx[i], my[i], mz[i])` with `roll_deg[i]` and `pitch_deg[i]`; its true
+ * heading goes to `true_deg[i]`. Nothing is written unless every reading
+ * can be corrected; the message names the first that cannot. With
+ * `n == 0` every pointer may be NULL.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT`, `NOT_TRAINED`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; each input NULL or `n` readable
+ * doubles; `true_deg` NULL or `n` writable doubles (it may be one of the
+ * input arrays).
+ */
+MagcalStatus magcal_correct_mag_batch(const struct MagcalCalibrator *cal,
+                                      const double *mx,
+                                      const double *my,
+                                      const double *mz,
+                                      const double *roll_deg,
+                                      const double *pitch_deg,
+                                      double *true_deg,
+                                      size_t n);
+
+/**
  * Saves the trained model to `path` (UTF-8). The file is written beside
  * the target under an unpredictable temporary name, created exclusively,
  * synced and renamed over it (the directory synced too), so an existing
@@ -559,7 +678,7 @@ const char *magcal_last_error_message(void);
 const char *magcal_status_string(MagcalStatus status);
 
 #ifdef __cplusplus
-}  // extern "C"
-#endif  // __cplusplus
+}  /* extern "C" */
+#endif /* __cplusplus */
 
 #endif  /* MAGCAL_H */

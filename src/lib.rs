@@ -37,7 +37,9 @@ mod config;
 mod coverage;
 mod cross_validation;
 mod error;
+#[cfg(feature = "capi")]
 pub mod ffi;
+mod field;
 mod gates;
 mod heading;
 mod iron;
@@ -58,8 +60,8 @@ pub use config::{Config, ModelKind, DEFAULT_SEED};
 pub use error::Error;
 pub use heading::{compass_heading, heading_of, level, LevelledField};
 pub use models::Correction;
-pub use report::TrainReport;
-pub use samples::Sample;
+pub use report::{FieldCalibration, FieldVariant, TrainReport};
+pub use samples::{FieldReading, Sample};
 pub use trained::TrainedModel;
 
 /// This library's version, `MAJOR.MINOR.PATCH`.

@@ -67,6 +67,13 @@ pub(crate) const MAX_MODEL_BYTES: usize = 1 << 20;
 struct Probe {
     format: Option<serde_json::Value>,
     version: Option<serde_json::Value>,
+    report: Option<ReportProbe>,
+}
+
+/// Whether the report names its model kind (0.1 files do not).
+#[derive(Deserialize)]
+struct ReportProbe {
+    model: Option<serde::de::IgnoredAny>,
 }
 
 impl ModelFile {
@@ -100,8 +107,19 @@ impl ModelFile {
             }
             None => return Err(Error::Format("model has no format version".into())),
         }
-        let file: ModelFile = serde_json::from_slice(bytes)
+        // Reports of 0.1 files do not name their model kind: it is the
+        // config's.
+        let names_kind = probe.report.is_some_and(|r| r.model.is_some());
+        let mut file: ModelFile = serde_json::from_slice(bytes)
             .map_err(|e| Error::Format(format!("corrupt model: {e}")))?;
+        if !names_kind {
+            file.report.model = file.config.model;
+        }
+        if file.report.model != file.config.model {
+            return Err(Error::Format(
+                "the report's model kind differs from its config's".into(),
+            ));
+        }
         file.validate()?;
         Ok(file)
     }

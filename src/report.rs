@@ -2,6 +2,47 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::ModelKind;
+
+/// Which form of the field model a training fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FieldVariant {
+    /// The levelled field `m_h = P u(psi) + q` of a vehicle that stays
+    /// level (the vertical hard iron is not observable, and does not matter).
+    Levelled,
+    /// The levelled field with tilt terms, `+ K t`, `t = (sin pitch, sin
+    /// roll)`: a vehicle tilting by a few degrees (a car).
+    LevelledTilt,
+    /// The body-frame field in 3-D, `m = S R^T n + b`: attitudes that vary
+    /// widely (a boat, a drone, a hand-held device).
+    Body,
+}
+
+/// What a field model learnt of the sensor, in the magnetometer's units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FieldCalibration {
+    /// The form fitted, chosen from how much the samples' attitude varied.
+    pub variant: FieldVariant,
+    /// Soft iron, 3x3 row-major. `Body`: `S`, normalised to determinant 1.
+    /// Levelled forms: `P` (soft iron and scale factors of the levelled
+    /// field, declination and mounting yaw folded in) in the top-left 2x2,
+    /// zeros elsewhere.
+    pub soft_iron: [f64; 9],
+    /// Hard iron. `Body`: `b`, 3-D. Levelled forms: `q`, the levelled hard
+    /// iron, and 0.
+    pub hard_iron: [f64; 3],
+    /// `LevelledTilt`: `K`, 2x2 row-major, columns pitch and roll (how tilt
+    /// moves the levelled field: the vertical hard iron, and the vertical
+    /// field through soft iron); zero in a column not observable, and for
+    /// the other forms.
+    pub tilt_terms: [f64; 4],
+    /// The Earth field's horizontal strength the fit implies.
+    pub field_strength: f64,
+    /// RMS distance of the kept samples' field from the model.
+    pub field_residual: f64,
+}
+
 /// Summary of a successful training.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainReport {
@@ -36,6 +77,17 @@ pub struct TrainReport {
     /// successful training: data that training never saw.
     #[serde(default)]
     pub samples_dropped: u32,
+    /// The model kind trained.
+    #[serde(default = "default_kind")]
+    pub model: ModelKind,
+    /// What a field model learnt of the sensor (field models only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub field: Option<FieldCalibration>,
+}
+
+/// The model kind of a report written before reports named it (0.1).
+fn default_kind() -> ModelKind {
+    ModelKind::Network
 }
 
 impl TrainReport {
@@ -79,6 +131,21 @@ impl TrainReport {
         if self.samples_rejected > self.samples_used {
             return Err("report rejects more samples than it used".into());
         }
+        if let Some(f) = &self.field {
+            let numbers = f.soft_iron.iter().chain(&f.hard_iron).chain(&f.tilt_terms);
+            if !numbers
+                .chain([&f.field_strength, &f.field_residual])
+                .all(|x| x.is_finite())
+            {
+                return Err("report's field calibration is not finite".into());
+            }
+            if f.field_strength <= 0.0 || f.field_residual < 0.0 {
+                return Err(
+                    "report's field calibration has a field strength <= 0 or a negative residual"
+                        .into(),
+                );
+            }
+        }
         Ok(())
     }
 }
@@ -106,6 +173,8 @@ mod tests {
             cv_rms_deg: 1.75,
             uncalibrated_rms_deg: 20.3,
             samples_dropped: 0,
+            model: ModelKind::Network,
+            field: None,
         }
     }
 

@@ -182,6 +182,20 @@ fn train_paper_model(dir: &Path, seed: u64, model: &str) -> magcal::sim::Scenari
     ] {
         assert!(report_value(&stdout, name).is_finite(), "{stdout}");
     }
+    // The two figures that say whether to trust the calibration: the
+    // cross-validated error is a fraction of the uncalibrated compass's
+    // (several degrees on the paper's sensors).
+    let cv = report_value(&stdout, "CV RMS");
+    let uncalibrated = report_value(&stdout, "uncalibrated RMS");
+    assert!(
+        stdout.contains("(cv_rms_deg:") && stdout.contains("(uncalibrated_rms_deg:"),
+        "{stdout}"
+    );
+    assert!(
+        cv > 0.0 && cv < 0.5 * uncalibrated,
+        "cv {cv}, uncalibrated {uncalibrated}\n{stdout}"
+    );
+    assert!(uncalibrated > 2.0, "{stdout}");
     let text = fs::read_to_string(dir.join(model)).expect("the model was saved");
     assert!(text.contains("\"magcal-model\""), "{text}");
     scenario
@@ -438,6 +452,45 @@ fn magnetometer_log_trains_and_corrects_accurately() {
 
 /// The default window holds the whole file, even beyond the library's
 /// default of 10000 samples; --max-samples keeps only the newest.
+/// A car whose hard iron outweighs the Earth's field: `--model field`
+/// trains on the magnetometer columns and `correct` calibrates each
+/// reading's field; the default heading model is refused, naming the
+/// field model.
+#[test]
+fn a_field_model_trains_and_corrects_from_the_magnetometer_columns() {
+    let dir = fresh_dir("csv_tool", "field");
+    let s = magcal::sim::vehicle_draw(&magcal::sim::VehicleConfig::car(3.0, 0.0), 31);
+    let write = |name: &str, rows: &[magcal::sim::VehicleSample]| {
+        let mut text = String::from("mx,my,mz,roll_deg,pitch_deg,reference_deg\n");
+        for x in rows {
+            let [mx, my, mz] = x.mag;
+            writeln!(
+                text,
+                "{mx:.9},{my:.9},{mz:.9},{:.9},{:.9},{:.9}",
+                x.roll_deg, x.pitch_deg, x.reference_deg
+            )
+            .unwrap();
+        }
+        fs::write(dir.join(name), text).unwrap();
+    };
+    write("car.csv", &s.training);
+    write("car-test.csv", &s.test);
+    let refused = run_fails(&dir, &["train", "car.csv", "heading.json"], 1);
+    assert!(refused.contains("MAGCAL_MODEL_FIELD"), "{refused}");
+    run_ok(&dir, &["train", "car.csv", "car.json", "--model", "field"]);
+    let out = run_ok(&dir, &["correct", "car.json", "car-test.csv"]);
+    let csv = parse_csv(&String::from_utf8_lossy(&out.stdout));
+    assert_eq!(csv.rows.len(), 720);
+    let err = rms(csv.rows.iter().map(|r| r[3]));
+    assert!(err < 0.4, "field model through the CSV tool: {err} deg RMS");
+    let bad = run_fails(
+        &dir,
+        &["train", "car.csv", "x.json", "--model", "magic"],
+        64,
+    );
+    assert!(bad.contains("unknown model"), "{bad}");
+}
+
 #[test]
 fn whole_file_is_used_by_default() {
     let dir = fresh_dir("csv_tool", "window");

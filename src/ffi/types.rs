@@ -22,7 +22,7 @@ use std::mem::{offset_of, size_of};
 use super::guard::Failure;
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
-use crate::report::TrainReport;
+use crate::report::{FieldVariant, TrainReport};
 
 /// Calibrator settings. Always start from `magcal_config_default()`, which
 /// sets `struct_size` and zeroes `reserved`, and change the fields you need.
@@ -50,8 +50,9 @@ pub struct MagcalConfig {
     /// 1: robust loss that rejects disturbed samples (default); 0: plain
     /// least squares as in the paper. Other values are invalid.
     pub robust: u32,
-    /// The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`
-    /// or `MAGCAL_MODEL_PAPER_NETWORK`. Other values are invalid.
+    /// The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`,
+    /// `MAGCAL_MODEL_PAPER_NETWORK`, `MAGCAL_MODEL_FIELD` or
+    /// `MAGCAL_MODEL_HARD_SOFT_IRON`. Other values are invalid.
     pub model: u32,
     /// Order of the harmonic model, 1..=32 (default 4).
     pub harmonic_order: u32,
@@ -70,11 +71,31 @@ pub const MAGCAL_MODEL_HARMONIC: u32 = 1;
 /// 0/360 included. For comparison, not for use.
 pub const MAGCAL_MODEL_PAPER_NETWORK: u32 = 2;
 
+/// Hard and soft iron fitted to the levelled magnetometer field against
+/// the reference heading, then the default network on what that fit leaves
+/// over. Needs samples from `magcal_add_mag_sample`; corrects readings with
+/// `magcal_correct_mag`. Works where the hard iron is stronger than the
+/// Earth's field.
+pub const MAGCAL_MODEL_FIELD: u32 = 3;
+/// The field model's hard and soft iron alone, without the network.
+pub const MAGCAL_MODEL_HARD_SOFT_IRON: u32 = 4;
+
+/// `MagcalReport.field_variant` of a heading model.
+pub const MAGCAL_FIELD_NONE: u32 = 0;
+/// The levelled field of a vehicle that stays level.
+pub const MAGCAL_FIELD_LEVELLED: u32 = 1;
+/// The levelled field with tilt terms: a vehicle tilting by a few degrees.
+pub const MAGCAL_FIELD_LEVELLED_TILT: u32 = 2;
+/// The body-frame field in 3-D: attitudes that vary widely.
+pub const MAGCAL_FIELD_BODY: u32 = 3;
+
 /// The C code of each model kind.
-const MODEL_CODES: [(ModelKind, u32); 3] = [
+const MODEL_CODES: [(ModelKind, u32); 5] = [
     (ModelKind::Network, MAGCAL_MODEL_NETWORK),
     (ModelKind::Harmonic, MAGCAL_MODEL_HARMONIC),
     (ModelKind::PaperNetwork, MAGCAL_MODEL_PAPER_NETWORK),
+    (ModelKind::Field, MAGCAL_MODEL_FIELD),
+    (ModelKind::HardSoftIron, MAGCAL_MODEL_HARD_SOFT_IRON),
 ];
 
 /// The smallest `struct_size` any version accepts: the fields of 0.2.0,
@@ -82,6 +103,9 @@ const MODEL_CODES: [(ModelKind, u32); 3] = [
 const CONFIG_MIN_SIZE: usize = offset_of!(MagcalConfig, reserved);
 /// The smallest report any version fills: the fields of 0.2.0.
 const REPORT_MIN_SIZE: usize = offset_of!(MagcalReport, reserved);
+// New fields take reserved space: the struct's size never changes.
+const _: () = assert!(size_of::<MagcalReport>() == 336);
+const _: () = assert!(size_of::<MagcalConfig>() == 200);
 /// A `struct_size` beyond this is taken for an uninitialised field.
 const MAX_STRUCT_SIZE: usize = 4096;
 
@@ -97,10 +121,7 @@ impl From<&Config> for MagcalConfig {
             weight_decay: c.weight_decay,
             max_gap_deg: c.max_gap_deg,
             robust: c.robust as u32,
-            model: MODEL_CODES
-                .iter()
-                .find(|(k, _)| *k == c.model)
-                .map_or(MAGCAL_MODEL_NETWORK, |(_, code)| *code),
+            model: model_code(c.model),
             harmonic_order: c.harmonic_order,
             reserved: [0; 16],
         }
@@ -128,7 +149,11 @@ impl TryFrom<&MagcalConfig> for Config {
             .find(|(_, code)| *code == c.model)
             .map(|(k, _)| *k)
             .ok_or_else(|| {
-                Error::InvalidArgument(format!("model must be 0, 1 or 2, got {}", c.model))
+                Error::InvalidArgument(format!(
+                    "model must be one of the MAGCAL_MODEL_* codes 0..={}, got {}",
+                    MODEL_CODES.len() - 1,
+                    c.model
+                ))
             })?;
         let config = Config {
             hidden_neurons: c.hidden_neurons,
@@ -145,6 +170,13 @@ impl TryFrom<&MagcalConfig> for Config {
         config.validate()?;
         Ok(config)
     }
+}
+
+fn model_code(kind: ModelKind) -> u32 {
+    MODEL_CODES
+        .iter()
+        .find(|(k, _)| *k == kind)
+        .map_or(MAGCAL_MODEL_NETWORK, |(_, code)| *code)
 }
 
 fn unknown_fields(what: &str) -> Error {
@@ -241,8 +273,29 @@ pub struct MagcalReport {
     /// Samples the full window dropped (oldest first) since the previous
     /// successful training: data that training never saw.
     pub samples_dropped: u32,
+    /// The model kind trained (`MAGCAL_MODEL_*`).
+    pub model: u32,
+    /// Field models: the form fitted, from how much the samples' attitude
+    /// varied (`MAGCAL_FIELD_*`); `MAGCAL_FIELD_NONE` for heading models.
+    pub field_variant: u32,
+    /// Field models: soft iron, 3x3 row-major. `MAGCAL_FIELD_BODY`: `S` of
+    /// `m = S R^T n + b`, normalised to determinant 1. Levelled forms: `P`
+    /// of `m_h = P u(psi) + q + K t` (soft iron and scale factors, with
+    /// declination and the mounting yaw folded in) in the top-left 2x2.
+    pub soft_iron: [f64; 9],
+    /// Field models: hard iron, magnetometer units. `MAGCAL_FIELD_BODY`:
+    /// `b`, 3-D; levelled forms: `q`, the levelled hard iron, and 0.
+    pub hard_iron: [f64; 3],
+    /// `MAGCAL_FIELD_LEVELLED_TILT`: `K`, 2x2 row-major, columns pitch and
+    /// roll (`t = (sin pitch, sin roll)`): how tilt moves the levelled field.
+    pub tilt_terms: [f64; 4],
+    /// Field models: the horizontal field strength the fit implies.
+    pub field_strength: f64,
+    /// Field models: RMS distance of the kept samples' levelled field from
+    /// the model, magnetometer units.
+    pub field_residual: f64,
     /// Space for fields of later versions; this version writes zeros.
-    pub reserved: [u64; 32],
+    pub reserved: [u64; 13],
 }
 
 impl From<&TrainReport> for MagcalReport {
@@ -259,7 +312,18 @@ impl From<&TrainReport> for MagcalReport {
             cv_rms_deg: r.cv_rms_deg,
             uncalibrated_rms_deg: r.uncalibrated_rms_deg,
             samples_dropped: r.samples_dropped,
-            reserved: [0; 32],
+            model: model_code(r.model),
+            field_variant: r.field.map_or(MAGCAL_FIELD_NONE, |f| match f.variant {
+                FieldVariant::Levelled => MAGCAL_FIELD_LEVELLED,
+                FieldVariant::LevelledTilt => MAGCAL_FIELD_LEVELLED_TILT,
+                FieldVariant::Body => MAGCAL_FIELD_BODY,
+            }),
+            soft_iron: r.field.map_or([0.0; 9], |f| f.soft_iron),
+            hard_iron: r.field.map_or([0.0; 3], |f| f.hard_iron),
+            tilt_terms: r.field.map_or([0.0; 4], |f| f.tilt_terms),
+            field_strength: r.field.map_or(0.0, |f| f.field_strength),
+            field_residual: r.field.map_or(0.0, |f| f.field_residual),
+            reserved: [0; 13],
         }
     }
 }

@@ -24,9 +24,9 @@ from array import array
 import numpy as np
 import pytest
 
-import magcal
-from magcal import _ffi
-from magcal._pep440 import pep440
+import magcal_nn as magcal
+from magcal_nn import _ffi
+from magcal_nn._pep440 import pep440
 
 REPO = pathlib.Path(__file__).resolve().parents[3]
 HEADER = REPO / "include" / "magcal.h"
@@ -85,7 +85,7 @@ def test_version_matches_library_cargo_and_metadata():
         cargo = re.search(r'(?ms)^\[package\].*?^version\s*=\s*"([^"]+)"', text).group(1)
         assert magcal.__version__ == cargo
     # The package metadata is built from Cargo.toml: same version.
-    assert importlib.metadata.version("magcal") == pep440(magcal.__version__)
+    assert importlib.metadata.version("magcal-nn") == pep440(magcal.__version__)
 
 
 def test_pep440_conversion():
@@ -103,7 +103,7 @@ def test_library_ships_inside_the_package():
     assert _ffi.LIBRARY_PATH.parent == package_dir / "_lib"
     assert _ffi.LIBRARY_PATH.is_file()
     # Not loaded from the source tree: the test runs against the install.
-    assert package_dir != REPO / "bindings" / "python" / "magcal"
+    assert package_dir != REPO / "bindings" / "python" / "magcal_nn"
 
 
 def _header_functions():
@@ -290,7 +290,7 @@ def test_import_without_numpy(tmp_path):
     script = """
 import sys
 sys.modules["numpy"] = None  # import numpy now raises ImportError
-import math, magcal
+import math, magcal_nn as magcal
 assert magcal._np is None
 psi = [i * 0.5 for i in range(720)]
 def compass(p):
@@ -440,6 +440,54 @@ def test_add_mag_sample_with_tilt():
         with pytest.raises(magcal.MagcalError):
             cal.add_mag_sample(0, 0, 1, 0, 0, 0)  # no horizontal field
         assert len(cal) == 720
+
+
+def test_field_model_corrects_readings_where_the_hard_iron_outweighs_the_field():
+    """Hard iron three times the horizontal field: the compass heading does
+    not sweep the circle, heading models are refused, the field model
+    calibrates the readings themselves."""
+    rng = np.random.default_rng(3)
+
+    def reading(psi_deg, roll, pitch):
+        psi = math.radians(psi_deg)
+        return _tilt((1.1 * math.cos(psi) + 2.5, -0.9 * math.sin(psi) - 1.7, 2.0), roll, pitch)
+
+    heading = magcal.Calibrator()
+    field = magcal.Calibrator(model="field")
+    for psi in np.arange(0, 720, 0.75):
+        roll, pitch = rng.uniform(-3, 3, 2)
+        mx, my, mz = reading(psi, roll, pitch)
+        for cal in (heading, field):
+            cal.add_mag_sample(mx, my, mz, roll, pitch, psi % 360)
+    with pytest.raises(magcal.MagcalError) as e:
+        heading.train()
+    assert e.value.status == magcal.STATUS_INSUFFICIENT_DATA
+    assert "magcal_add_mag_sample" in str(e.value)
+    report = field.train()
+    assert report.model == magcal.Model.FIELD
+    assert report.hard_iron[:2] == pytest.approx((2.5, -1.7), abs=0.01)
+    assert report.field_strength == pytest.approx((1.1 * 0.9) ** 0.5, rel=0.01)
+    assert report.field_variant == 2  # levelled with tilt terms: +-3 degrees
+    with pytest.raises(magcal.MagcalError) as e:
+        field.correct(100.0)
+    assert "magcal_correct_mag" in str(e.value)
+    truth = rng.uniform(0, 360, 300)
+    tilts = rng.uniform(-3, 3, (300, 2))
+    m = np.array([reading(t, r, p) for t, (r, p) in zip(truth, tilts)])
+    batch = field.correct_mag(m[:, 0], m[:, 1], m[:, 2], tilts[:, 0], tilts[:, 1])
+    assert isinstance(batch, np.ndarray) and batch.shape == (300,)
+    assert np.abs(angle_error(batch, truth)).max() < 0.2
+    one = field.correct_mag(*m[5], *tilts[5])
+    assert isinstance(one, float) and one == batch[5]
+    with pytest.raises(ValueError):
+        field.correct_mag(m[:, 0], m[:5, 1], m[:, 2], tilts[:, 0], tilts[:, 1])
+    bad = tilts[:, 1].copy()
+    bad[9] = np.nan
+    with pytest.raises(magcal.MagcalError) as e:
+        field.correct_mag(m[:, 0], m[:, 1], m[:, 2], tilts[:, 0], bad)
+    assert "reading 9" in str(e.value)
+    heading.close()
+    field.close()
 
 
 def _level_field(psi_deg):
@@ -740,7 +788,7 @@ def test_with_and_len():
         cal.add_sample(10, 20)
         cal.add_sample(370, -340)  # wrapped: any finite degrees
         assert len(cal) == 2
-        assert repr(cal) == "<magcal.Calibrator 2 samples, untrained>"
+        assert repr(cal) == "<magcal_nn.Calibrator 2 samples, untrained>"
     assert cal.closed
     # The block's exception propagates and the calibrator is closed.
     with pytest.raises(ZeroDivisionError):
