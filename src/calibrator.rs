@@ -179,13 +179,15 @@ impl Calibrator {
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees. A
-    /// field model ([`ModelKind::Field`](crate::ModelKind::Field)) needs
-    /// the magnetometer reading: use [`Calibrator::correct_mag`].
+    /// field model ([`ModelKind::Field`](crate::ModelKind::Field)) corrects
+    /// a compass heading only where it determines the true heading (a level
+    /// sensor whose hard iron is weaker than the Earth's field); elsewhere
+    /// it needs the reading: [`Calibrator::correct_mag`].
     #[inline]
     pub fn correct(&self, compass_heading_deg: f64) -> Result<f64, Error> {
-        let model = self.heading_model()?;
+        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
         check_finite("compass_heading_deg", compass_heading_deg)?;
-        Ok(model.correct(compass_heading_deg))
+        model.correct(compass_heading_deg)
     }
 
     /// True heading in `[0, 360)` for a raw body-frame magnetometer reading
@@ -199,26 +201,11 @@ impl Calibrator {
         model.correct_mag(mag, roll_deg, pitch_deg)
     }
 
-    /// The model in use, if it corrects compass headings.
-    #[inline]
-    fn heading_model(&self) -> Result<&TrainedModel, Error> {
-        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
-        if model.reads_field() {
-            return Err(Error::InvalidArgument(
-                "this calibration is a field model: it corrects magnetometer readings, not \
-                 compass headings (a compass heading does not determine the true heading \
-                 where the hard iron outweighs the Earth's field); call correct_mag \
-                 (magcal_correct_mag) with the reading and its tilt"
-                    .into(),
-            ));
-        }
-        Ok(model)
-    }
-
     /// Corrects `compass_deg` into `true_deg` (same length). Nothing is
     /// written unless every input is finite.
     pub fn correct_batch(&self, compass_deg: &[f64], true_deg: &mut [f64]) -> Result<(), Error> {
-        let model = self.heading_model()?;
+        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let table = model.compass_table()?;
         if compass_deg.len() != true_deg.len() {
             return Err(Error::InvalidArgument(format!(
                 "input has {} headings but output has room for {}",
@@ -233,7 +220,7 @@ impl Calibrator {
             )));
         }
         for (out, &c) in true_deg.iter_mut().zip(compass_deg) {
-            *out = model.correct(c);
+            *out = table.eval(c);
         }
         Ok(())
     }

@@ -255,7 +255,11 @@ fn report(
         samples_rejected: (window.len() - kept.len()) as u32,
         iterations: fit.iterations.min(u32::MAX as usize) as u32,
         train_rms_deg: rms_over_kept(&|s| {
-            wrap_180(s.reference_deg - trained.correct(s.compass_deg))
+            let corrected = match (trained.reads_field(), s.field) {
+                (true, Some(f)) => trained.correct_mag(f.mag, f.roll_deg, f.pitch_deg),
+                _ => trained.correct(s.compass_deg),
+            };
+            wrap_180(s.reference_deg - corrected.unwrap_or(f64::NAN))
         }),
         max_gap_deg,
         noise_deg,
@@ -311,7 +315,7 @@ mod tests {
         for (model, tol_deg) in [(ModelKind::Network, 0.1), (ModelKind::Harmonic, 1e-6)] {
             let t = train(&w, &config(model)).unwrap();
             for s in w.iter() {
-                let err = wrap_180(t.model.correct(s.compass_deg) - s.reference_deg);
+                let err = wrap_180(t.model.correct(s.compass_deg).unwrap() - s.reference_deg);
                 assert!(
                     err.abs() < tol_deg,
                     "{model:?}: {err} deg at {}",
@@ -343,7 +347,7 @@ mod tests {
             ..config(ModelKind::PaperNetwork)
         };
         let t = train(&w, &c).unwrap();
-        let err = |x_deg: f64| wrap_180(t.model.correct(x_deg) - x_deg - 40.0).abs();
+        let err = |x_deg: f64| wrap_180(t.model.correct(x_deg).unwrap() - x_deg - 40.0).abs();
         assert!(
             err(100.0) < 2.0,
             "far from the seam it fits: {}",
@@ -377,7 +381,7 @@ mod tests {
             assert_eq!(t.report.samples_rejected, 15, "{model:?}");
             let x: f64 = 207.0 * 360.0 / 480.0;
             let want = x + f(x.to_radians()).to_degrees();
-            let err = wrap_180(t.model.correct(x) - want);
+            let err = wrap_180(t.model.correct(x).unwrap() - want);
             assert!(err.abs() < 0.3, "{model:?}: {err} deg");
         }
     }

@@ -11,14 +11,62 @@
 //! deterministically from the weights, so a loaded model corrects
 //! bit-identically to the saved one.
 
-use crate::angle::wrap_360;
+use crate::angle::{wrap_180, wrap_360};
+use crate::error::Error;
 use crate::field::SensorField;
-use crate::heading::{heading_of, level};
+use crate::heading::{heading_of, level, LevelledField};
 use crate::models::Correction;
 use crate::samples::FieldReading;
 
 /// Nodes of the correction table round the circle.
 const TABLE_NODES: usize = 2048;
+/// Points at which a field model's compass-heading table samples the
+/// model round the circle before it is tabulated at the nodes.
+const COMPASS_SAMPLES: usize = 16 * TABLE_NODES;
+
+/// A correction `true - x` tabulated with its slope at `TABLE_NODES + 1`
+/// headings `x`, evaluated by cubic Hermite interpolation.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Table {
+    /// Correction in degrees at each node `j * 360 / N`, `j = 0..=N`.
+    values: Vec<f64>,
+    /// Slope of the correction in degrees per node step, same layout.
+    slopes: Vec<f64>,
+}
+
+impl Table {
+    /// Tabulates `f(x) = (correction, slope in degrees per degree)`.
+    fn new(f: impl Fn(f64) -> (f64, f64)) -> Self {
+        let step_deg = 360.0 / TABLE_NODES as f64;
+        let (values, slopes) = (0..=TABLE_NODES)
+            .map(|j| {
+                let (y, dy) = f(j as f64 * step_deg);
+                (y, dy * step_deg)
+            })
+            .unzip();
+        Table { values, slopes }
+    }
+
+    /// True heading in `[0, 360)` for `x` degrees (finite).
+    #[inline]
+    pub(crate) fn eval(&self, x_deg: f64) -> f64 {
+        let x = fast_wrap_360(x_deg);
+        let t = x * (TABLE_NODES as f64 / 360.0);
+        let i = (t as usize).min(TABLE_NODES - 1);
+        let u = t - i as f64;
+        let (y0, y1) = (self.values[i], self.values[i + 1]);
+        let (m0, m1) = (self.slopes[i], self.slopes[i + 1]);
+        // Cubic Hermite basis on [0, 1].
+        let u2 = u * u;
+        let u3 = u2 * u;
+        let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
+        let h10 = u3 - 2.0 * u2 + u;
+        let h01 = -2.0 * u3 + 3.0 * u2;
+        let h11 = u3 - u2;
+        let correction = h00 * y0 + h10 * m0 + h01 * y1 + h11 * m1;
+        fast_wrap_360(x + correction)
+    }
+}
 
 /// The calibration that `correct` applies.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,27 +74,25 @@ pub struct TrainedModel {
     correction: Correction,
     /// The field model of a model that reads the field.
     field: Option<SensorField>,
-    /// Correction in degrees at each node `j * 360 / N`, `j = 0..=N`.
-    values: Vec<f64>,
-    /// Slope of the correction in degrees per node step, same layout.
-    slopes: Vec<f64>,
+    /// The correction of the model's input heading: the compass heading for
+    /// a heading model, the field model's own heading for a field model.
+    table: Table,
+    /// A field model's correction of the compass heading, where the compass
+    /// heading determines the true heading (see [`compass_table`]).
+    compass: Option<Table>,
 }
 
 impl TrainedModel {
     /// Tabulates a trained correction.
     pub(crate) fn new(correction: Correction) -> Self {
-        let step_deg = 360.0 / TABLE_NODES as f64;
-        let (values, slopes) = (0..=TABLE_NODES)
-            .map(|j| {
-                let (y, dy) = correction.eval_deg(j as f64 * step_deg);
-                (y, dy * step_deg)
-            })
-            .unzip();
+        let table = Table::new(|x| correction.eval_deg(x));
+        let field = correction.field().copied();
+        let compass = field.and_then(|f| compass_table(&f, &table));
         TrainedModel {
-            field: correction.field().copied(),
+            field,
             correction,
-            values,
-            slopes,
+            table,
+            compass,
         }
     }
 
@@ -55,7 +101,8 @@ impl TrainedModel {
         &self.correction
     }
 
-    /// The correction `true - compass` in degrees, straight from the model.
+    /// The correction `true - x` in degrees straight from the model, `x`
+    /// its input heading (the compass heading of a heading model).
     pub fn correction_exact_deg(&self, compass_deg: f64) -> f64 {
         self.correction.eval_deg(wrap_360(compass_deg)).0
     }
@@ -73,12 +120,7 @@ impl TrainedModel {
     /// non-finite numbers, a pitch outside `[-90, 90]`, and (heading models
     /// only) a zero horizontal field.
     #[inline]
-    pub fn correct_mag(
-        &self,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> Result<f64, crate::Error> {
+    pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
         let levelled = level(mag, roll_deg, pitch_deg)?;
         match &self.field {
             Some(f) => {
@@ -88,34 +130,90 @@ impl TrainedModel {
                     pitch_deg,
                     levelled,
                 };
-                Ok(self.correct(f.heading_rad(&reading).to_degrees()))
+                Ok(self.table.eval(f.heading_rad(&reading).to_degrees()))
             }
-            None => Ok(self.correct(heading_of(levelled)?)),
+            None => Ok(self.table.eval(heading_of(levelled)?)),
         }
     }
 
-    /// True heading in `[0, 360)` for a compass heading in degrees (finite).
-    /// For a field model ([`TrainedModel::reads_field`]) the input is the
-    /// heading its hard and soft iron give, not the compass heading: use
-    /// [`TrainedModel::correct_mag`].
+    /// True heading in `[0, 360)` for a compass heading in degrees
+    /// (finite). A field model corrects a compass heading only where it
+    /// determines the true heading: a level sensor whose hard iron is
+    /// weaker than the Earth's field (the levelled field's locus encloses
+    /// its origin once); otherwise this fails naming `correct_mag`.
     #[inline]
-    pub fn correct(&self, compass_deg: f64) -> f64 {
-        let x = fast_wrap_360(compass_deg);
-        let t = x * (TABLE_NODES as f64 / 360.0);
-        let i = (t as usize).min(TABLE_NODES - 1);
-        let u = t - i as f64;
-        let (y0, y1) = (self.values[i], self.values[i + 1]);
-        let (m0, m1) = (self.slopes[i], self.slopes[i + 1]);
-        // Cubic Hermite basis on [0, 1].
-        let u2 = u * u;
-        let u3 = u2 * u;
-        let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
-        let h10 = u3 - 2.0 * u2 + u;
-        let h01 = -2.0 * u3 + 3.0 * u2;
-        let h11 = u3 - u2;
-        let correction = h00 * y0 + h10 * m0 + h01 * y1 + h11 * m1;
-        fast_wrap_360(x + correction)
+    pub fn correct(&self, compass_deg: f64) -> Result<f64, Error> {
+        Ok(self.compass_table()?.eval(compass_deg))
     }
+
+    /// The table that corrects compass headings.
+    #[inline]
+    pub(crate) fn compass_table(&self) -> Result<&Table, Error> {
+        match (&self.field, &self.compass) {
+            (None, _) => Ok(&self.table),
+            (Some(_), Some(t)) => Ok(t),
+            (Some(_), None) => Err(Error::InvalidArgument(
+                "this calibration is a field model whose compass heading does not determine \
+                 the true heading (the hard iron outweighs the Earth's field, or the fit is \
+                 3-D): call correct_mag (magcal_correct_mag) with the magnetometer reading \
+                 and its tilt"
+                    .into(),
+            )),
+        }
+    }
+}
+
+/// A levelled field model's correction as a function of the compass
+/// heading of a level sensor, where that heading determines the true one:
+/// the model's levelled field round the circle must turn once, always
+/// forward, about the origin. Sampled at `COMPASS_SAMPLES` true headings,
+/// inverted, and tabulated like any correction (with `field_table`, the
+/// correction of the field model's heading). `None` where the hard iron
+/// outweighs the field or for the 3-D form, which needs the attitude.
+fn compass_table(field: &SensorField, field_table: &Table) -> Option<Table> {
+    let SensorField::Levelled(model) = field else {
+        return None;
+    };
+    let step = 360.0 / COMPASS_SAMPLES as f64;
+    // (unwrapped compass heading, true heading) round the circle.
+    let mut points = Vec::with_capacity(COMPASS_SAMPLES + 1);
+    let mut unwrapped = 0.0;
+    let mut previous = None;
+    for k in 0..=COMPASS_SAMPLES {
+        let psi = k as f64 * step;
+        let m = model.predict(psi.to_radians(), [0.0; 2]);
+        let compass = heading_of(LevelledField { x: m[0], y: m[1] }).ok()?;
+        match previous {
+            None => unwrapped = compass,
+            Some(p) => {
+                let d = wrap_180(compass - p);
+                if d <= 0.0 {
+                    return None; // the compass turns back: not invertible
+                }
+                unwrapped += d;
+            }
+        }
+        previous = Some(compass);
+        let true_deg = field_table.eval(psi);
+        points.push((unwrapped, psi + wrap_180(true_deg - psi)));
+    }
+    let start = points[0].0;
+    if (points[COMPASS_SAMPLES].0 - start - 360.0).abs() > 1e-6 {
+        return None;
+    }
+    // The correction true - compass at compass heading c, by linear
+    // interpolation between the samples, and its slope.
+    let at = |c: f64| -> (f64, f64) {
+        let c = start + (c - start).rem_euclid(360.0);
+        let k = points
+            .partition_point(|p| p.0 <= c)
+            .clamp(1, COMPASS_SAMPLES);
+        let ((c0, t0), (c1, t1)) = (points[k - 1], points[k]);
+        let u = (c - c0) / (c1 - c0);
+        let true_deg = t0 + u * (t1 - t0);
+        (wrap_180(true_deg - c), (t1 - t0) / (c1 - c0) - 1.0)
+    };
+    Some(Table::new(at))
 }
 
 /// [`wrap_360`] without the division for the usual inputs within one turn.
@@ -162,7 +260,7 @@ mod tests {
         for k in 0..100_000 {
             let h = k as f64 * 0.0036 - 2.0;
             let want = wrap_360(h + m.correction_exact_deg(h));
-            let got = m.correct(h);
+            let got = m.correct(h).unwrap();
             assert!((0.0..360.0).contains(&got));
             worst = worst.max(wrap_180(got - want).abs());
         }

@@ -198,3 +198,38 @@ fn a_field_model_needs_every_sample_to_carry_its_field() {
     let compass = magcal::compass_heading(x.mag, x.roll_deg, x.pitch_deg).unwrap();
     assert_eq!(via_mag, heading.correct(compass).unwrap());
 }
+
+#[test]
+fn a_field_model_corrects_compass_headings_where_they_determine_the_true_heading() {
+    // Hard iron half the field, level: the compass heading turns once with
+    // the vehicle, so a program that corrects compass headings keeps
+    // working with a field model.
+    let cfg = VehicleConfig {
+        hard_iron_ratio: 0.5,
+        ..VehicleConfig::car(0.0, 0.0)
+    };
+    let s = vehicle_draw(&cfg, 9);
+    let cal = trained(&s, ModelKind::Field).unwrap();
+    let (mut se_heading, mut se_mag) = (0.0, 0.0);
+    for x in &s.test {
+        let compass = magcal::compass_heading(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+        se_heading += wrap_180(cal.correct(compass).unwrap() - x.true_deg).powi(2);
+        se_mag +=
+            wrap_180(cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap() - x.true_deg).powi(2);
+    }
+    let n = s.test.len() as f64;
+    let (via_heading, via_mag) = ((se_heading / n).sqrt(), (se_mag / n).sqrt());
+    // The compass heading goes through the fitted locus, the reading
+    // through its own field: they differ by the fit's small misfit.
+    assert!(
+        via_heading < 0.2,
+        "through the compass heading: {via_heading} deg RMS"
+    );
+    assert!(
+        (via_heading - via_mag).abs() < 0.05,
+        "{via_heading} against {via_mag} through the reading"
+    );
+    let mut out = vec![0.0; 2];
+    cal.correct_batch(&[10.0, 200.0], &mut out).unwrap();
+    assert_eq!(out[0], cal.correct(10.0).unwrap());
+}
