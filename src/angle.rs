@@ -42,7 +42,8 @@ pub fn circular_mean_deg(angles_deg: impl IntoIterator<Item = f64>) -> Option<f6
         s += sa;
         c += ca;
     }
-    if s.hypot(c) < 1e-9 {
+    // Not hypot: it would raise the glibc the library needs to 2.35.
+    if (s * s + c * c).sqrt() < 1e-9 {
         None
     } else {
         Some(wrap_360(s.atan2(c).to_degrees()))

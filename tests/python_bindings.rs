@@ -84,7 +84,7 @@ fn venv_python() -> PathBuf {
     let python = venv.join("bin").join("python");
     let healthy = venv.join(READY_STAMP).is_file()
         && Command::new(&python)
-            .args(["-c", "import numpy, pytest, mypy, build"])
+            .args(["-c", "import numpy, pytest, mypy, build, auditwheel"])
             .output()
             .is_ok_and(|o| o.status.success());
     if healthy {
@@ -105,14 +105,23 @@ fn venv_python() -> PathBuf {
     );
     run(
         Command::new(&python).args([
-            "-m", "pip", "install", "--quiet", "numpy", "pytest", "mypy", "build",
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "numpy",
+            "pytest",
+            "mypy",
+            "build",
+            "auditwheel",
+            "patchelf",
         ]),
-        "pip could not install numpy, pytest, mypy and build into the test venv \
-         (is PyPI reachable?)",
+        "pip could not install numpy, pytest, mypy, build, auditwheel and patchelf into \
+         the test venv (is PyPI reachable?)",
     );
     fs::write(
         venv.join(READY_STAMP),
-        "numpy, pytest, mypy and build installed\n",
+        "numpy, pytest, mypy, build, auditwheel and patchelf installed\n",
     )
     .unwrap();
     python
@@ -187,8 +196,9 @@ fn check_sdist(python: &Path, sdist: &Path) {
 }
 
 /// The wheel: the library inside the package, stripped; the licences in
-/// its metadata; tagged for any Python 3 on this platform.
-fn check_wheel(python: &Path, wheel: &Path, scratch: &Path) {
+/// its metadata; tagged for any Python 3 on this platform. Returns the
+/// newest glibc symbol version the library needs, `(2, minor)`.
+fn check_wheel(python: &Path, wheel: &Path, scratch: &Path) -> (u32, u32) {
     let name = wheel.file_name().unwrap().to_string_lossy().into_owned();
     let out = run(
         Command::new(python).args([
@@ -252,6 +262,42 @@ fn check_wheel(python: &Path, wheel: &Path, scratch: &Path) {
                 .collect::<Vec<_>>()
         });
     println!("wheel {name}: the library needs glibc {newest:?}");
+    let newest = newest.expect("the library references glibc");
+    let mut parts = newest.split('.').map(|p| p.parse::<u32>().unwrap_or(0));
+    (parts.next().unwrap_or(2), parts.next().unwrap_or(0))
+}
+
+/// `auditwheel repair`: the uploadable wheel, tagged with the lowest
+/// manylinux policy the library's glibc references allow (what PyPI takes
+/// for Linux). Returns its path.
+fn repair_wheel(python: &Path, wheel: &Path, glibc: (u32, u32), out: &Path) -> PathBuf {
+    let bin = python.parent().unwrap();
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    run(
+        Command::new(python)
+            .args(["-m", "auditwheel", "repair", "-w"])
+            .arg(out)
+            .arg(wheel)
+            .env("PATH", path), // patchelf from the venv
+        "auditwheel repair",
+    );
+    let repaired = the_file(out, ".whl");
+    let name = repaired.file_name().unwrap().to_string_lossy().into_owned();
+    let version = env!("CARGO_PKG_VERSION");
+    let arch = std::env::consts::ARCH;
+    assert_eq!(
+        name,
+        format!(
+            "magcal_nn-{version}-py3-none-manylinux_{}_{}_{arch}.whl",
+            glibc.0, glibc.1
+        ),
+        "the repaired wheel's tag"
+    );
+    repaired
 }
 
 #[test]
@@ -278,7 +324,12 @@ fn python_package_builds_installs_and_its_tests_pass() {
     let sdist = the_file(&dist, ".tar.gz");
     let wheel = the_file(&dist, ".whl");
     check_sdist(&python, &sdist);
-    check_wheel(&python, &wheel, &dist);
+    let glibc = check_wheel(&python, &wheel, &dist);
+    // Stays as the std of the Rust toolchain needs (pthread_key_create,
+    // stat64): 2.34 with the toolchain here; no hypot@2.35.
+    assert!(glibc <= (2, 34), "the library needs glibc {glibc:?}");
+    let wheelhouse = dist.join("wheelhouse");
+    let wheel = repair_wheel(&python, &wheel, glibc, &wheelhouse);
 
     let install = run(
         Command::new(&python)

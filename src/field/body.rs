@@ -108,7 +108,7 @@ impl BodyFieldModel {
         if !(self.det().abs() > 1e-9 * norm.powi(3) && norm > 0.0) {
             return Err("3-D field model's soft-iron matrix is singular".into());
         }
-        if self.n[0].hypot(self.n[1]) <= 1e-9 * norm {
+        if (self.n[0] * self.n[0] + self.n[1] * self.n[1]).sqrt() <= 1e-9 * norm {
             return Err("3-D field model has no horizontal field".into());
         }
         Ok(())
@@ -178,7 +178,8 @@ impl BodyFieldModel {
     /// The Earth field's horizontal strength a sensor with soft iron of
     /// determinant 1 would read, in the readings' unit.
     pub(crate) fn strength(&self) -> f64 {
-        (self.n[0].hypot(self.n[1]) * self.scale / self.det().cbrt()).abs()
+        ((self.n[0] * self.n[0] + self.n[1] * self.n[1]).sqrt() * self.scale / self.det().cbrt())
+            .abs()
     }
 
     /// RMS distance of the weighted readings from the model, in the
