@@ -48,3 +48,35 @@ fn broad_example_names_a_missing_directory() {
         show(&out)
     );
 }
+
+/// `cargo run --example real OUT_DIR`: the field model on the shipped real
+/// recordings, side by side with heading-only calibration, and its figure.
+#[test]
+fn real_example_compares_the_models_on_the_shipped_recordings() {
+    let out_dir = std::env::temp_dir().join(format!("magcal-real-example-{}", std::process::id()));
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let out = Command::new(cargo)
+        .args(["run", "--quiet", "--example", "real", "--manifest-path"])
+        .arg(manifest_dir().join("Cargo.toml"))
+        .arg("--")
+        .arg(&out_dir)
+        .current_dir(std::env::temp_dir())
+        .output()
+        .expect("cannot run cargo");
+    assert!(out.status.success(), "{}", show(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let car = stdout
+        .lines()
+        .find(|l| l.starts_with("car circles"))
+        .unwrap_or_else(|| panic!("no car row\n{stdout}"));
+    assert!(car.contains("refused: hard iron"), "{car}");
+    let field_plus_net: f64 = car.split_whitespace().last().unwrap().parse().unwrap();
+    assert!(field_plus_net < 2.8, "{car}");
+    let figure = out_dir.join("real_car_heading_error.svg");
+    assert!(
+        std::fs::metadata(&figure).is_ok_and(|m| m.len() > 1000),
+        "{}",
+        figure.display()
+    );
+    let _ = std::fs::remove_dir_all(&out_dir);
+}
