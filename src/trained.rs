@@ -169,11 +169,17 @@ impl TrainedModel {
 /// forward, about the origin. Sampled at `COMPASS_SAMPLES` true headings,
 /// inverted, and tabulated like any correction (with `field_table`, the
 /// correction of the field model's heading). `None` where the hard iron
-/// outweighs the field or for the 3-D form, which needs the attitude.
+/// outweighs the field, and for the forms that need the tilt (tilt terms,
+/// 3-D).
 fn compass_table(field: &SensorField, field_table: &Table) -> Option<Table> {
+    // With tilt terms the compass heading of a tilted reading does not
+    // determine the true heading (the terms need the tilt), nor in 3-D.
     let SensorField::Levelled(model) = field else {
         return None;
     };
+    if model.k.iter().any(|&k| k != 0.0) {
+        return None;
+    }
     let step = 360.0 / COMPASS_SAMPLES as f64;
     // (unwrapped compass heading, true heading) round the circle.
     let mut points = Vec::with_capacity(COMPASS_SAMPLES + 1);
