@@ -102,16 +102,49 @@ fn test_shutdown(link: Link) {
 /// Skipped, saying so, where valgrind is not installed.
 #[test]
 fn c_calls_during_shutdown_under_valgrind() {
+    let Some(output) = under_valgrind("tests/c/test_shutdown.c", "test_shutdown", None) else {
+        return;
+    };
+    assert_all_passed(&output);
+}
+
+/// The C workflow example (train, correct, save, load, compare) under
+/// valgrind's memcheck, as `c_calls_during_shutdown_under_valgrind`. (The
+/// full API test takes minutes under valgrind; the fuzz targets run the
+/// same calls under AddressSanitizer.)
+#[test]
+fn workflow_example_under_valgrind() {
+    let Some(output) = under_valgrind(
+        "examples/c/workflow.c",
+        "workflow",
+        Some("magcal_model.json"),
+    ) else {
+        return;
+    };
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("identical corrections"),
+        "{}",
+        show(&output)
+    );
+}
+
+/// Builds `source` against the shared library and runs it under valgrind
+/// (`--error-exitcode`, full leak check, `tests/c/valgrind.supp`), its
+/// argument a scratch directory or `file` in it; fails on any report.
+/// `None`, saying so, where valgrind is not installed.
+fn under_valgrind(source: &str, name: &str, file: Option<&str>) -> Option<std::process::Output> {
     use std::process::Command;
     if Command::new("valgrind").arg("--version").output().is_err() {
         eprintln!("SKIPPED: valgrind is not installed (apt-get install valgrind)");
-        return;
+        return None;
     }
-    let base = fresh_dir("c_programs", "test_shutdown-valgrind");
+    let base = fresh_dir("c_programs", &format!("{name}-valgrind"));
     let (build_dir, run_dir) = (base.join("build"), base.join("run"));
     fs::create_dir_all(&build_dir).unwrap();
     fs::create_dir_all(&run_dir).unwrap();
-    let exe = build("tests/c/test_shutdown.c", Link::Shared, &build_dir);
+    let exe = build(source, Link::Shared, &build_dir);
+    let arg = file.map_or(run_dir.clone(), |f| run_dir.join(f));
     let supp = manifest_dir().join("tests/c/valgrind.supp");
     let output = Command::new("valgrind")
         .args([
@@ -123,7 +156,7 @@ fn c_calls_during_shutdown_under_valgrind() {
         ])
         .arg(format!("--suppressions={}", supp.display()))
         .arg(&exe)
-        .arg(&run_dir)
+        .arg(&arg)
         .current_dir(&run_dir)
         .env_remove("LD_LIBRARY_PATH")
         .output()
@@ -133,7 +166,7 @@ fn c_calls_during_shutdown_under_valgrind() {
         "valgrind reports\n{}",
         show(&output)
     );
-    assert_all_passed(&output);
+    Some(output)
 }
 
 #[test]
