@@ -5,7 +5,9 @@
 //! linked against the library cargo just built (once as `libmagcal.so`,
 //! found through an rpath, once statically with `libmagcal.a`), and run.
 //! The header on its own must also compile cleanly as C89, C99, C11 and
-//! C++17.
+//! C++17. `tests/c/test_api.c` also runs under AddressSanitizer and
+//! UndefinedBehaviorSanitizer, and the workflow example and the shutdown
+//! program under valgrind.
 //!
 //! Linux only: the link lines (rpath, the system libraries of Rust's std)
 //! are those of Linux.
@@ -127,6 +129,51 @@ fn workflow_example_under_valgrind() {
         "{}",
         show(&output)
     );
+}
+
+/// The C API test program built with AddressSanitizer and
+/// UndefinedBehaviorSanitizer (the C side instrumented, the library's heap
+/// checked through the sanitizer's malloc): no report, and every check
+/// passes. The fuzz targets run the library itself under ASan.
+#[test]
+fn c_api_tests_under_address_sanitizer() {
+    let base = fresh_dir("c_programs", "test_api-asan");
+    let (build_dir, run_dir) = (base.join("build"), base.join("run"));
+    fs::create_dir_all(&build_dir).unwrap();
+    fs::create_dir_all(&run_dir).unwrap();
+    let root = manifest_dir();
+    let exe = build_dir.join("test_api-asan");
+    let mut cmd = compiler(false, &build_dir);
+    cmd.args(C_FLAGS)
+        .args([
+            "-fsanitize=address,undefined",
+            "-fno-sanitize-recover=all",
+            "-fno-omit-frame-pointer",
+        ])
+        .arg("-I")
+        .arg(root.join("include"))
+        .arg(root.join("tests/c/test_api.c"))
+        .arg("-o")
+        .arg(&exe);
+    link_shared(&mut cmd);
+    run_compiler(cmd, "tests/c/test_api.c (ASan)");
+    let output = std::process::Command::new(&exe)
+        .arg(&run_dir)
+        .current_dir(&run_dir)
+        .env_remove("LD_LIBRARY_PATH")
+        .env(
+            "ASAN_OPTIONS",
+            "detect_leaks=1:abort_on_error=0:exitcode=99",
+        )
+        .env("UBSAN_OPTIONS", "print_stacktrace=1:halt_on_error=1")
+        .output()
+        .expect("run the ASan build");
+    assert!(
+        output.status.success(),
+        "sanitizer reports\n{}",
+        show(&output)
+    );
+    assert_all_passed(&output);
 }
 
 /// Builds `source` against the shared library and runs it under valgrind
