@@ -51,12 +51,44 @@ pub fn level(mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<LevelledFie
             "pitch_deg must be within [-90, 90], got {pitch_deg}"
         )));
     }
-    let (sin_phi, cos_phi) = roll_deg.to_radians().sin_cos();
-    let (sin_theta, cos_theta) = pitch_deg.to_radians().sin_cos();
-    Ok(LevelledField {
-        x: mx * cos_theta + my * sin_theta * sin_phi + mz * cos_phi * sin_theta,
-        y: my * cos_phi - mz * sin_phi,
-    })
+    Ok(Tilt::new(roll_deg, pitch_deg).level(mag))
+}
+
+/// The sines and cosines of a tilt, taken once for eq. (1) and whatever
+/// else needs them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Tilt {
+    pub(crate) sin_roll: f64,
+    pub(crate) cos_roll: f64,
+    pub(crate) sin_pitch: f64,
+    pub(crate) cos_pitch: f64,
+}
+
+impl Tilt {
+    /// The tilt of `roll_deg` and `pitch_deg`.
+    #[inline]
+    pub(crate) fn new(roll_deg: f64, pitch_deg: f64) -> Self {
+        let (sin_roll, cos_roll) = roll_deg.to_radians().sin_cos();
+        let (sin_pitch, cos_pitch) = pitch_deg.to_radians().sin_cos();
+        Tilt {
+            sin_roll,
+            cos_roll,
+            sin_pitch,
+            cos_pitch,
+        }
+    }
+
+    /// Eq. (1): a body-frame vector rotated back to the horizontal plane.
+    #[inline]
+    pub(crate) fn level(&self, v: [f64; 3]) -> LevelledField {
+        let [mx, my, mz] = v;
+        let (sin_phi, cos_phi) = (self.sin_roll, self.cos_roll);
+        let (sin_theta, cos_theta) = (self.sin_pitch, self.cos_pitch);
+        LevelledField {
+            x: mx * cos_theta + my * sin_theta * sin_phi + mz * cos_phi * sin_theta,
+            y: my * cos_phi - mz * sin_phi,
+        }
+    }
 }
 
 /// Heading of a levelled field in `[0, 360)` degrees (eq. 2).

@@ -14,9 +14,8 @@
 use crate::angle::{wrap_180, wrap_360};
 use crate::error::Error;
 use crate::field::SensorField;
-use crate::heading::{heading_of, level, LevelledField};
+use crate::heading::{heading_of, level, LevelledField, Tilt};
 use crate::models::Correction;
-use crate::samples::FieldReading;
 
 /// Nodes of the correction table round the circle.
 const TABLE_NODES: usize = 2048;
@@ -185,27 +184,30 @@ impl TrainedModel {
     /// only) a zero horizontal field.
     #[inline]
     pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
-        let levelled = level(mag, roll_deg, pitch_deg)?;
-        match &self.field {
-            Some(f) => {
-                let reading = FieldReading {
-                    mag,
-                    roll_deg,
-                    pitch_deg,
-                    levelled,
-                };
-                // A guard, not arithmetic: an extreme reading (finite, but
-                // near f64::MAX) can overflow the field model's products.
-                let heading = f.heading_rad(&reading).to_degrees();
-                if !heading.is_finite() {
-                    return Err(crate::Error::InvalidArgument(
-                        "the reading gives no finite heading through the field model".into(),
-                    ));
-                }
-                Ok(self.table.eval(heading))
-            }
-            None => Ok(self.table.eval(heading_of(levelled)?)),
+        let Some(f) = &self.field else {
+            return Ok(self
+                .table
+                .eval(heading_of(level(mag, roll_deg, pitch_deg)?)?));
+        };
+        let valid = mag.iter().all(|x| x.is_finite())
+            && roll_deg.is_finite()
+            && (-90.0..=90.0).contains(&pitch_deg);
+        if !valid {
+            // level() says what is wrong.
+            level(mag, roll_deg, pitch_deg)?;
         }
+        // The tilt's sines and cosines once, for the levelling and the
+        // field model.
+        let tilt = Tilt::new(roll_deg, pitch_deg);
+        let heading = f.heading_of(mag, tilt.level(mag), &tilt).to_degrees();
+        // A guard, not arithmetic: an extreme reading (finite, but near
+        // f64::MAX) can overflow the field model's products.
+        if !heading.is_finite() {
+            return Err(Error::InvalidArgument(
+                "the reading gives no finite heading through the field model".into(),
+            ));
+        }
+        Ok(self.table.eval(heading))
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees

@@ -15,6 +15,7 @@
 use nalgebra::{SMatrix, SVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
+use crate::heading::{LevelledField, Tilt};
 use crate::samples::FieldReading;
 
 /// Unknowns: `W` row-major (9), `c` (3), `n` (3).
@@ -124,20 +125,19 @@ impl BodyFieldModel {
     /// `W m - c`, levelled with the reading's tilt, against the field's own
     /// declination in the model.
     #[inline]
-    pub(crate) fn heading_rad(&self, r: &FieldReading) -> f64 {
-        let m = r.mag.map(|x| x / self.scale);
+    pub(crate) fn heading_rad(&self, mag: [f64; 3], tilt: &Tilt) -> f64 {
+        let m = mag.map(|x| x / self.scale);
         let w = &self.w;
         let v = [
             w[0] * m[0] + w[1] * m[1] + w[2] * m[2] - self.c[0],
             w[3] * m[0] + w[4] * m[1] + w[5] * m[2] - self.c[1],
             w[6] * m[0] + w[7] * m[1] + w[8] * m[2] - self.c[2],
         ];
-        let (sp, cp) = r.pitch_deg.to_radians().sin_cos();
-        let (sr, cr) = r.roll_deg.to_radians().sin_cos();
-        // Eq. (1) on the calibrated field.
-        let x = v[0] * cp + v[1] * sp * sr + v[2] * cr * sp;
-        let y = v[1] * cr - v[2] * sr;
-        (-y).atan2(x) + self.n[1].atan2(self.n[0])
+        // Eq. (1) on the calibrated field: its compass heading is
+        // arg(x - i y); the true heading adds the declination arg(nN + i nE).
+        let LevelledField { x, y } = tilt.level(v);
+        let (n_n, n_e) = (self.n[0], self.n[1]);
+        (x * n_e - y * n_n).atan2(x * n_n + y * n_e)
     }
 
     /// Soft iron `S = W^-1`, row-major, normalised to `det S = 1`.

@@ -28,6 +28,7 @@ pub(crate) use body::BodyFieldModel;
 pub(crate) use levelled::{tilt_terms, LevelledFieldModel};
 
 use crate::angle::wrap_pi;
+use crate::heading::{LevelledField, Tilt};
 use crate::report::FieldCalibration;
 use crate::robust::consensus::Consensus;
 use crate::samples::FieldReading;
@@ -124,12 +125,18 @@ impl SensorField {
     /// The true heading (radians) of a reading.
     #[inline]
     pub(crate) fn heading_rad(&self, r: &FieldReading) -> f64 {
+        self.heading_of(r.mag, r.levelled, &Tilt::new(r.roll_deg, r.pitch_deg))
+    }
+
+    /// The true heading (radians) of the body-frame reading `mag`, whose
+    /// levelled field is `levelled` at `tilt`.
+    #[inline]
+    pub(crate) fn heading_of(&self, mag: [f64; 3], levelled: LevelledField, tilt: &Tilt) -> f64 {
         match self {
-            SensorField::Levelled(m) => m.heading_rad(
-                [r.levelled.x, r.levelled.y],
-                tilt_terms(r.roll_deg, r.pitch_deg),
-            ),
-            SensorField::Body(m) => m.heading_rad(r),
+            SensorField::Levelled(m) => {
+                m.heading_rad([levelled.x, levelled.y], [tilt.sin_pitch, tilt.sin_roll])
+            }
+            SensorField::Body(m) => m.heading_rad(mag, tilt),
         }
     }
 
