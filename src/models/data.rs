@@ -25,13 +25,11 @@ pub(crate) struct TrainData {
     pub(crate) sector: Vec<usize>,
     /// Each sample's coverage balance factor ([`coverage::balance`]).
     pub(crate) balance: Vec<f64>,
-    /// The levelled magnetometer field of each sample, when every sample
-    /// has one (added with `add_mag_sample`); empty otherwise.
-    pub(crate) levelled: Vec<[f64; 2]>,
-    /// The tilt terms of each sample with a field ([`crate::field::tilt_terms`]).
-    pub(crate) tilt: Vec<[f64; 2]>,
-    /// The raw readings behind `levelled`.
+    /// The magnetometer reading of each sample, when every sample has one
+    /// (added with `add_mag_sample`); empty otherwise.
     pub(crate) readings: Vec<FieldReading>,
+    /// The tilt terms of each reading ([`crate::field::tilt_terms`]).
+    pub(crate) tilt: Vec<[f64; 2]>,
 }
 
 impl TrainData {
@@ -43,7 +41,6 @@ impl TrainData {
         );
         let readings: Option<Vec<FieldReading>> = window.iter().map(|s| s.field).collect();
         for r in readings.unwrap_or_default() {
-            data.levelled.push([r.levelled.x, r.levelled.y]);
             data.tilt
                 .push(crate::field::tilt_terms(r.roll_deg, r.pitch_deg));
             data.readings.push(r);
