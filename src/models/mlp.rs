@@ -51,9 +51,17 @@ impl<const D: usize> Mlp<D> {
         Ok(Mlp { hidden, theta })
     }
 
-    /// Number of hidden neurons.
-    pub(crate) fn hidden(&self) -> usize {
-        self.hidden
+    /// Checks that the network has the configuration's hidden neurons;
+    /// used when a model is loaded.
+    pub(crate) fn check_hidden(&self, config: &crate::config::Config) -> Result<(), String> {
+        if self.hidden == config.hidden_neurons as usize {
+            Ok(())
+        } else {
+            Err(format!(
+                "network has {} hidden neurons but its config says {}",
+                self.hidden, config.hidden_neurons
+            ))
+        }
     }
 
     /// Block `b` of the layout: `0..D` input weights, `D` biases, `D + 1`

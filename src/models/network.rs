@@ -86,14 +86,7 @@ impl Trained {
     /// Checks the offset and that the network has the configuration's size.
     pub(crate) fn check_size(&self, config: &Config) -> Result<(), String> {
         check_offset(self.offset_deg)?;
-        let h = self.network.0.hidden();
-        if h != config.hidden_neurons as usize {
-            return Err(format!(
-                "network has {h} hidden neurons but its config says {}",
-                config.hidden_neurons
-            ));
-        }
-        Ok(())
+        self.network.0.check_hidden(config)
     }
 }
 

@@ -76,14 +76,7 @@ impl HeadingCorrection for Trained {
 
     fn check(&self, config: &Config) -> Result<(), String> {
         check_kind(config, ModelKind::PaperNetwork)?;
-        let h = self.network.0.hidden();
-        if h != config.hidden_neurons as usize {
-            return Err(format!(
-                "network has {h} hidden neurons but its config says {}",
-                config.hidden_neurons
-            ));
-        }
-        Ok(())
+        self.network.0.check_hidden(config)
     }
 }
 
