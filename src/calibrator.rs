@@ -68,7 +68,7 @@ impl Calibrator {
         check_finite("reference_heading_deg", reference_heading_deg)?;
         self.window.push(Sample {
             compass_deg: wrap_360(compass_heading_deg),
-            reference_deg: wrap_360(reference_heading_deg),
+            reference_deg: Some(wrap_360(reference_heading_deg)),
             field: None,
             rejected: false,
         });
@@ -111,7 +111,45 @@ impl Calibrator {
         let compass = heading_of(field)?;
         self.window.push(Sample {
             compass_deg: compass,
-            reference_deg: wrap_360(reference_heading_deg),
+            reference_deg: Some(wrap_360(reference_heading_deg)),
+            field: Some(FieldReading {
+                mag,
+                roll_deg,
+                pitch_deg,
+                levelled: field,
+            }),
+            rejected: false,
+        });
+        Ok(())
+    }
+
+    /// Adds a raw body-frame magnetometer reading with its tilt and no
+    /// reference heading (before GNSS is available, or while it is lost).
+    ///
+    /// What training does with such readings: a field model
+    /// ([`ModelKind::Field`](crate::ModelKind::Field), or the default
+    /// [`ModelKind::Auto`](crate::ModelKind::Auto)) whose referenced samples
+    /// cannot calibrate on their own (too few, or a gap in their headings)
+    /// fits the hard and soft iron to the shape all the readings trace (an
+    /// ellipse of the levelled field for a vehicle that stays near level,
+    /// an ellipsoid where the attitude varies), and the referenced samples,
+    /// if any, fix the one offset between magnetic and true heading; with
+    /// none the calibration gives magnetic heading
+    /// ([`FieldCalibration::reference_free`](crate::FieldCalibration::reference_free)).
+    /// Once the referenced samples calibrate on their own, training fits
+    /// against the reference heading alone (far better conditioned) and
+    /// leaves these readings out. Heading models never use them.
+    pub fn add_field_sample(
+        &mut self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Result<(), Error> {
+        let field = level(mag, roll_deg, pitch_deg)?;
+        let compass = heading_of(field)?;
+        self.window.push(Sample {
+            compass_deg: compass,
+            reference_deg: None,
             field: Some(FieldReading {
                 mag,
                 roll_deg,
@@ -156,7 +194,7 @@ impl Calibrator {
     /// Sample count per 10-degree bin of reference heading (bin 0 is
     /// `[0, 10)`), to show which headings are still missing.
     pub fn coverage(&self) -> [u32; coverage::BIN_COUNT] {
-        coverage::histogram(self.window.iter().map(|s| s.reference_deg))
+        coverage::histogram(self.window.iter().filter_map(|s| s.reference_deg))
     }
 
     /// Trains on the samples in the window: checks coverage, finds the
@@ -180,9 +218,11 @@ impl Calibrator {
 
     /// True heading in `[0, 360)` for a compass heading in degrees. A
     /// field model ([`ModelKind::Field`](crate::ModelKind::Field)) corrects
-    /// a compass heading only where it determines the true heading (a level
-    /// sensor whose hard iron is weaker than the Earth's field); elsewhere
-    /// it needs the reading: [`Calibrator::correct_mag`].
+    /// a compass heading only where it determines the true heading (a hard
+    /// iron weaker than the Earth's field; for a sensor that tilts, the
+    /// compass heading cannot carry the tilt's effect on the hard iron, and
+    /// [`Calibrator::correct_mag`] is the more accurate); elsewhere it
+    /// needs the reading: [`Calibrator::correct_mag`].
     #[inline]
     pub fn correct(&self, compass_heading_deg: f64) -> Result<f64, Error> {
         let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;

@@ -8,8 +8,15 @@ use crate::error::Error;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ModelKind {
-    /// The default: a logsig network on `(cos h, sin h)`, robust and
-    /// regularised.
+    /// The default: the samples choose. A window whose referenced samples
+    /// all carry the magnetometer field
+    /// ([`add_mag_sample`](crate::Calibrator::add_mag_sample),
+    /// [`add_field_sample`](crate::Calibrator::add_field_sample)) trains
+    /// [`ModelKind::Field`]; any other trains [`ModelKind::Network`]. The
+    /// report says which.
+    Auto,
+    /// A logsig network on `(cos h, sin h)`, robust and regularised: the
+    /// paper's method, improved.
     Network,
     /// A harmonic (Fourier) series of order `harmonic_order`: the classical
     /// deviation card. Order 2 without the robust loss is Bowditch's
@@ -80,7 +87,7 @@ impl Default for Config {
             weight_decay: 1.0,
             max_gap_deg: 45.0,
             robust: true,
-            model: ModelKind::Network,
+            model: ModelKind::Auto,
             harmonic_order: 4,
         }
     }
@@ -130,6 +137,22 @@ impl Config {
             ));
         }
         Ok(())
+    }
+
+    /// The model kind a training on `window` fits: `model`, with
+    /// [`ModelKind::Auto`] resolved by the samples.
+    pub(crate) fn kind_for(&self, window: &crate::samples::SampleWindow) -> ModelKind {
+        match self.model {
+            ModelKind::Auto => {
+                // Samples without a reference always carry the field.
+                if window.len() > 0 && window.iter().all(|s| s.field.is_some()) {
+                    ModelKind::Field
+                } else {
+                    ModelKind::Network
+                }
+            }
+            kind => kind,
+        }
     }
 
     /// Fewest samples a training accepts: one per free parameter of the

@@ -88,6 +88,36 @@ pub(crate) fn winding(samples: impl IntoIterator<Item = (f64, f64)>) -> i64 {
     (total / 360.0).round() as i64
 }
 
+/// The fraction of the 10-degree sectors of the circle that `headings_deg`
+/// fall in, 0 to 1.
+pub(crate) fn circle_fraction(headings_deg: impl IntoIterator<Item = f64>) -> f64 {
+    let bins = histogram(headings_deg);
+    bins.iter().filter(|&&b| b > 0).count() as f64 / BIN_COUNT as f64
+}
+
+/// Bands of equal area the sphere is cut into by [`sphere_fraction`]
+/// (equal steps of the z component), and sectors per band.
+const SPHERE_BANDS: usize = 6;
+const SPHERE_SECTORS: usize = 12;
+
+/// The fraction of 72 equal-area cells of the sphere (6 bands of equal
+/// height, 12 sectors each) that the directions of `vectors` fall in, 0 to
+/// 1; zero vectors count nowhere.
+pub(crate) fn sphere_fraction(vectors: impl IntoIterator<Item = [f64; 3]>) -> f64 {
+    let mut seen = [false; SPHERE_BANDS * SPHERE_SECTORS];
+    for [x, y, z] in vectors {
+        let norm = (x * x + y * y + z * z).sqrt();
+        if !(norm > 0.0 && norm.is_finite()) {
+            continue;
+        }
+        let band = (((z / norm + 1.0) / 2.0 * SPHERE_BANDS as f64) as usize).min(SPHERE_BANDS - 1);
+        let turn = y.atan2(x).rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU;
+        let sector = ((turn * SPHERE_SECTORS as f64) as usize).min(SPHERE_SECTORS - 1);
+        seen[band * SPHERE_SECTORS + sector] = true;
+    }
+    seen.iter().filter(|&&s| s).count() as f64 / seen.len() as f64
+}
+
 /// Most a sample's weight is raised to even out heading coverage. Lowering
 /// the dense sectors' weight matters most; raising the sparse ones' much
 /// further lets their noise through (at 8, the rectangles of
@@ -120,6 +150,22 @@ pub(crate) fn balance(sector: &[usize]) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn circle_and_sphere_fractions_count_covered_cells() {
+        assert_eq!(circle_fraction([5.0, 6.0, 185.0]), 2.0 / 36.0);
+        assert_eq!(circle_fraction((0..360).map(f64::from)), 1.0);
+        assert_eq!(sphere_fraction([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]), 1.0 / 72.0);
+        assert_eq!(sphere_fraction([[0.0; 3]]), 0.0);
+        // A fine spiral over the whole sphere covers every cell.
+        let all = (0..20_000).map(|k| {
+            let z = -1.0 + 2.0 * (k as f64 + 0.5) / 20_000.0;
+            let a = k as f64 * 2.399_963;
+            let r = (1.0 - z * z).sqrt();
+            [r * a.cos(), r * a.sin(), z]
+        });
+        assert_eq!(sphere_fraction(all), 1.0);
+    }
 
     #[test]
     fn gaps_include_the_seam() {

@@ -29,7 +29,7 @@ pub(crate) fn coverage(
 ) -> Result<f64, Error> {
     let n = window.len();
     let needed = model.min_samples();
-    let gap = coverage::largest_gap_deg(window.iter().map(|s| s.reference_deg));
+    let gap = coverage::largest_gap_deg(window.iter().map(|s| s.reference()));
     if n < needed {
         return Err(Error::InsufficientData(format!(
             "{n} samples, need at least {needed} for {} \
@@ -38,7 +38,7 @@ pub(crate) fn coverage(
         )));
     }
     if gap > config.max_gap_deg {
-        let bins = coverage::histogram(window.iter().map(|s| s.reference_deg));
+        let bins = coverage::histogram(window.iter().map(|s| s.reference()));
         return Err(Error::InsufficientData(format!(
             "the largest gap between reference headings is {gap:.1} deg, more than \
              max_gap_deg {:.1}; empty 10-degree bins: {}",
@@ -58,7 +58,7 @@ pub(crate) fn coverage(
         }
         return Ok(gap);
     }
-    match coverage::winding(window.iter().map(|s| (s.compass_deg, s.reference_deg))) {
+    match coverage::winding(window.iter().map(|s| (s.compass_deg, s.reference()))) {
         1 => Ok(gap),
         0 => {
             let span = 360.0 - coverage::largest_gap_deg(window.iter().map(|s| s.compass_deg));
@@ -92,7 +92,7 @@ pub(crate) fn kept(
         .iter()
         .zip(weights)
         .filter(|(_, &w)| w > 0.0)
-        .map(|(s, _)| s.reference_deg)
+        .map(|(s, _)| s.reference())
         .collect();
     let rejected = n - kept.len();
     if kept.len() < model.min_samples() || rejected * 2 > n {
@@ -125,7 +125,7 @@ pub(crate) fn quality(
         && cv_rms_deg > QUALITY_RATIO * noise_deg
         && cv_rms_deg - noise_deg > QUALITY_MARGIN_DEG
     {
-        let bins = coverage::histogram(window.iter().map(|s| s.reference_deg));
+        let bins = coverage::histogram(window.iter().map(|s| s.reference()));
         return Err(Error::InsufficientData(format!(
             "the calibration does not generalise: its cross-validated error is \
              {cv_rms_deg:.2} deg against a noise of {noise_deg:.2} deg, so the samples do not \
@@ -149,7 +149,7 @@ pub(crate) fn signature(
         return Ok(());
     }
     let rejected: Vec<bool> = weights.iter().map(|&w| w == 0.0).collect();
-    let reference: Vec<f64> = window.iter().map(|s| s.reference_deg).collect();
+    let reference: Vec<f64> = window.iter().map(|s| s.reference()).collect();
     match regime::recent_change(&rejected, &reference) {
         None => Ok(()),
         Some(c) => Err(Error::InsufficientData(format!(

@@ -53,6 +53,7 @@ mod samples;
 pub mod sim;
 mod solve;
 mod trained;
+mod unreferenced;
 
 pub use angle::{wrap_180, wrap_360};
 pub use calibrator::Calibrator;

@@ -37,6 +37,7 @@ use crate::robust::reweight::{self, Reweighted, SIGMA_FLOOR};
 use crate::robust::{local_residuals, local_spread, mad_sigma, tukey_weight, TUKEY_C};
 use crate::samples::SampleWindow;
 use crate::trained::TrainedModel;
+use crate::unreferenced;
 
 /// Order of the robust harmonic pre-fit. It is stiff on purpose: a 6th
 /// order follows disturbed stretches where they outnumber the clean samples
@@ -56,8 +57,47 @@ pub(crate) struct Trained {
     pub(crate) rejected: Vec<bool>,
 }
 
-/// Trains the model `config` asks for on the samples of `window`.
+/// Trains the model `config` asks for on the samples of `window`
+/// ([`ModelKind::Auto`](crate::ModelKind::Auto) resolved by them).
+///
+/// Samples without a reference heading take part only in a field model,
+/// and only where the referenced samples cannot calibrate it on their own
+/// (too few, or a gap in their headings): then the field's shape alone
+/// ([`unreferenced`]) calibrates, and the referenced samples fix its
+/// offset. Otherwise training uses the referenced samples, and the others
+/// are neither used nor marked rejected.
 pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, Error> {
+    let config = &Config {
+        model: config.kind_for(window),
+        ..config.clone()
+    };
+    let unreferenced = window.unreferenced();
+    if unreferenced == 0 {
+        return train_referenced(window, config);
+    }
+    let referenced = window.referenced();
+    let reads_field = models::for_config(config).input() == Input::Field;
+    if reads_field
+        && gates::coverage(&referenced, config, models::for_config(config).as_ref()).is_err()
+    {
+        return unreferenced::train(window, config);
+    }
+    if referenced.len() == 0 {
+        return Err(Error::InsufficientData(format!(
+            "the {unreferenced} samples carry no reference heading, and only a field model              (ModelKind::Field, MAGCAL_MODEL_FIELD, or the default) calibrates without one"
+        )));
+    }
+    let mut trained = train_referenced(&referenced, config)?;
+    let mut flags = trained.rejected.into_iter();
+    trained.rejected = window
+        .iter()
+        .map(|s| s.reference_deg.is_some() && flags.next().unwrap_or(false))
+        .collect();
+    Ok(trained)
+}
+
+/// [`train`] on a window whose samples all carry a reference heading.
+fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, Error> {
     let mut model = models::for_config(config);
     // 1. Coverage.
     let max_gap_deg = gates::coverage(window, config, model.as_ref())?;
@@ -120,7 +160,7 @@ fn mean_offset_deg(window: &SampleWindow) -> f64 {
     circular_mean_deg(
         window
             .iter()
-            .map(|s| wrap_180(s.reference_deg - s.compass_deg)),
+            .map(|s| wrap_180(s.reference() - s.compass_deg)),
     )
     .map(wrap_180)
     .unwrap_or(0.0)
@@ -259,13 +299,13 @@ fn report(
                 (true, Some(f)) => trained.correct_mag(f.mag, f.roll_deg, f.pitch_deg),
                 _ => trained.correct(s.compass_deg),
             };
-            wrap_180(s.reference_deg - corrected.unwrap_or(f64::NAN))
+            wrap_180(s.reference() - corrected.unwrap_or(f64::NAN))
         }),
         max_gap_deg,
         noise_deg,
         offset_deg: trained.correction().offset_deg(),
         cv_rms_deg,
-        uncalibrated_rms_deg: rms_over_kept(&|s| wrap_180(s.reference_deg - s.compass_deg)),
+        uncalibrated_rms_deg: rms_over_kept(&|s| wrap_180(s.reference() - s.compass_deg)),
         samples_dropped: window.dropped().min(u32::MAX as u64) as u32,
         model: crate::config::ModelKind::Network,
         field: None,
@@ -289,7 +329,7 @@ mod tests {
             let reference = x + f(x.to_radians()).to_degrees();
             w.push(Sample {
                 compass_deg: wrap_360(x + noise(i)),
-                reference_deg: wrap_360(reference),
+                reference_deg: Some(wrap_360(reference)),
                 field: None,
                 rejected: false,
             });
@@ -315,7 +355,7 @@ mod tests {
         for (model, tol_deg) in [(ModelKind::Network, 0.1), (ModelKind::Harmonic, 1e-6)] {
             let t = train(&w, &config(model)).unwrap();
             for s in w.iter() {
-                let err = wrap_180(t.model.correct(s.compass_deg).unwrap() - s.reference_deg);
+                let err = wrap_180(t.model.correct(s.compass_deg).unwrap() - s.reference());
                 assert!(
                     err.abs() < tol_deg,
                     "{model:?}: {err} deg at {}",

@@ -19,8 +19,14 @@ pub enum FieldVariant {
     Body,
 }
 
+impl Default for FieldVariant {
+    fn default() -> Self {
+        FieldVariant::Levelled
+    }
+}
+
 /// What a field model learnt of the sensor, in the magnetometer's units.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct FieldCalibration {
     /// The form fitted, chosen from how much the samples' attitude varied.
     pub variant: FieldVariant,
@@ -41,6 +47,23 @@ pub struct FieldCalibration {
     pub field_strength: f64,
     /// RMS distance of the kept samples' field from the model.
     pub field_residual: f64,
+    /// The heading error that residual amounts to, degrees (the angle it
+    /// subtends at the field's strength).
+    #[serde(default)]
+    pub field_residual_deg: f64,
+    /// How much of the circle (levelled forms: 10-degree sectors of
+    /// heading) or of the sphere (`Body`: 72 equal-area cells of the
+    /// calibrated field's direction in the sensor's axes) the kept samples
+    /// cover, 0 to 1. A level vehicle's readings cover a band of the
+    /// sphere at most, which is why it gets a levelled form.
+    #[serde(default)]
+    pub coverage: f64,
+    /// True when the hard and soft iron were fitted without a reference
+    /// heading (the shape of the readings alone): the model's heading is
+    /// then the magnetic heading, plus the one offset that referenced
+    /// samples, if any, fixed.
+    #[serde(default)]
+    pub reference_free: bool,
 }
 
 /// Summary of a successful training.
@@ -134,10 +157,22 @@ impl TrainReport {
         if let Some(f) = &self.field {
             let numbers = f.soft_iron.iter().chain(&f.hard_iron).chain(&f.tilt_terms);
             if !numbers
-                .chain([&f.field_strength, &f.field_residual])
+                .chain([
+                    &f.field_strength,
+                    &f.field_residual,
+                    &f.field_residual_deg,
+                    &f.coverage,
+                ])
                 .all(|x| x.is_finite())
             {
                 return Err("report's field calibration is not finite".into());
+            }
+            if !(0.0..=1.0).contains(&f.coverage) || !(0.0..=180.0).contains(&f.field_residual_deg)
+            {
+                return Err(
+                    "report's field coverage is not in [0, 1] or its residual not in [0, 180] deg"
+                        .into(),
+                );
             }
             if f.field_strength <= 0.0 || f.field_residual < 0.0 {
                 return Err(

@@ -13,14 +13,25 @@ use crate::heading::LevelledField;
 pub struct Sample {
     /// Compass heading, degrees in `[0, 360)`.
     pub compass_deg: f64,
-    /// Reference (true) heading, degrees in `[0, 360)`.
-    pub reference_deg: f64,
+    /// Reference (true) heading, degrees in `[0, 360)`; `None` for a
+    /// reading added without one
+    /// ([`add_field_sample`](crate::Calibrator::add_field_sample)).
+    pub reference_deg: Option<f64>,
     /// The magnetometer reading the compass heading came from, when the
     /// sample was added as one; the field models read it.
     pub field: Option<FieldReading>,
     /// Whether the last training that saw this sample rejected it as
     /// disturbed (false until then).
     pub rejected: bool,
+}
+
+impl Sample {
+    /// The reference heading, NaN for a sample without one: for the stages
+    /// that see only referenced samples ([`SampleWindow::referenced`]).
+    #[inline]
+    pub(crate) fn reference(&self) -> f64 {
+        self.reference_deg.unwrap_or(f64::NAN)
+    }
 }
 
 /// A raw magnetometer reading with its tilt, as `add_mag_sample` took it.
@@ -84,6 +95,29 @@ impl SampleWindow {
         self.samples.clear();
     }
 
+    /// Samples without a reference heading.
+    pub(crate) fn unreferenced(&self) -> usize {
+        self.samples
+            .iter()
+            .filter(|s| s.reference_deg.is_none())
+            .count()
+    }
+
+    /// The window of the samples that carry a reference heading, in order,
+    /// with the same capacity and dropped count.
+    pub(crate) fn referenced(&self) -> SampleWindow {
+        SampleWindow {
+            samples: self
+                .samples
+                .iter()
+                .filter(|s| s.reference_deg.is_some())
+                .copied()
+                .collect(),
+            capacity: self.capacity,
+            dropped: self.dropped,
+        }
+    }
+
     /// Oldest first, mutable (training marks rejected samples).
     pub fn iter_mut(&mut self) -> impl ExactSizeIterator<Item = &mut Sample> + '_ {
         self.samples.iter_mut()
@@ -105,7 +139,7 @@ mod tests {
         for i in 0..5 {
             w.push(Sample {
                 compass_deg: i as f64,
-                reference_deg: 0.0,
+                reference_deg: Some(0.0),
                 field: None,
                 rejected: false,
             });

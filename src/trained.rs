@@ -14,7 +14,7 @@
 use crate::angle::{wrap_180, wrap_360};
 use crate::error::Error;
 use crate::field::SensorField;
-use crate::heading::{heading_of, level, LevelledField, Tilt};
+use crate::heading::{heading_of, level, Tilt};
 use crate::models::Correction;
 
 /// Nodes of the correction table round the circle.
@@ -212,9 +212,12 @@ impl TrainedModel {
 
     /// True heading in `[0, 360)` for a compass heading in degrees
     /// (finite). A field model corrects a compass heading only where it
-    /// determines the true heading: a level sensor whose hard iron is
-    /// weaker than the Earth's field (the levelled field's locus encloses
-    /// its origin once); otherwise this fails naming `correct_mag`.
+    /// determines the true heading: where the hard iron is weaker than the
+    /// Earth's field, so that the level sensor's field turns once about
+    /// the origin with the vehicle (for a tilted reading the compass
+    /// heading cannot carry the tilt's effect on the hard iron: it errs as
+    /// a heading-only calibration would); otherwise this fails naming
+    /// `correct_mag`.
     #[inline]
     pub fn correct(&self, compass_deg: f64) -> Result<f64, Error> {
         Ok(self.compass_table()?.eval(compass_deg))
@@ -228,32 +231,26 @@ impl TrainedModel {
             (Some(_), Some(t)) => Ok(t),
             (Some(_), None) => Err(Error::InvalidArgument(
                 "this calibration is a field model whose compass heading does not determine \
-                 the true heading (the hard iron outweighs the Earth's field, or the fit is \
-                 3-D): call correct_mag (magcal_correct_mag) with the magnetometer reading \
-                 and its tilt"
+                 the true heading (the hard iron outweighs the Earth's field, so the compass \
+                 heading does not turn once with the vehicle): call correct_mag \
+                 (magcal_correct_mag) with the magnetometer reading and its tilt"
                     .into(),
             )),
         }
     }
 }
 
-/// A levelled field model's correction as a function of the compass
-/// heading of a level sensor, where that heading determines the true one:
-/// the model's levelled field round the circle must turn once, always
-/// forward, about the origin. Sampled at `COMPASS_SAMPLES` true headings,
-/// inverted, and tabulated like any correction (with `field_table`, the
-/// correction of the field model's heading). `None` where the hard iron
-/// outweighs the field, and for the forms that need the tilt (tilt terms,
-/// 3-D).
+/// A field model's correction as a function of the compass heading of a
+/// level sensor, where that heading determines the true one: the levelled
+/// field the model predicts for a level sensor round the circle must turn
+/// once, always forward, about the origin. Sampled at `COMPASS_SAMPLES`
+/// true headings, inverted, and tabulated like any correction (with
+/// `field_table`, the correction of the field model's heading). `None`
+/// where the hard iron outweighs the field. For a sensor that tilts, a
+/// compass heading alone cannot say how the tilt moved the hard iron's
+/// share: the table is right for level readings, and the tilted ones err
+/// as a heading-only calibration would (`correct_mag` has the tilt).
 fn compass_table(field: &SensorField, field_table: &Table) -> Option<Table> {
-    // With tilt terms the compass heading of a tilted reading does not
-    // determine the true heading (the terms need the tilt), nor in 3-D.
-    let SensorField::Levelled(model) = field else {
-        return None;
-    };
-    if model.k.iter().any(|&k| k != 0.0) {
-        return None;
-    }
     let step = 360.0 / COMPASS_SAMPLES as f64;
     // (unwrapped compass heading, true heading) round the circle.
     let mut points = Vec::with_capacity(COMPASS_SAMPLES + 1);
@@ -261,8 +258,7 @@ fn compass_table(field: &SensorField, field_table: &Table) -> Option<Table> {
     let mut previous = None;
     for k in 0..=COMPASS_SAMPLES {
         let psi = k as f64 * step;
-        let m = model.predict(psi.to_radians(), [0.0; 2]);
-        let compass = heading_of(LevelledField { x: m[0], y: m[1] }).ok()?;
+        let compass = heading_of(field.level_field(psi.to_radians())?).ok()?;
         match previous {
             None => unwrapped = compass,
             Some(p) => {

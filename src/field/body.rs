@@ -126,18 +126,38 @@ impl BodyFieldModel {
     /// declination in the model.
     #[inline]
     pub(crate) fn heading_rad(&self, mag: [f64; 3], tilt: &Tilt) -> f64 {
-        let m = mag.map(|x| x / self.scale);
-        let w = &self.w;
-        let v = [
-            w[0] * m[0] + w[1] * m[1] + w[2] * m[2] - self.c[0],
-            w[3] * m[0] + w[4] * m[1] + w[5] * m[2] - self.c[1],
-            w[6] * m[0] + w[7] * m[1] + w[8] * m[2] - self.c[2],
-        ];
+        let v = self.calibrated(mag);
         // Eq. (1) on the calibrated field: its compass heading is
         // arg(x - i y); the true heading adds the declination arg(nN + i nE).
         let LevelledField { x, y } = tilt.level(v);
         let (n_n, n_e) = (self.n[0], self.n[1]);
         (x * n_e - y * n_n).atan2(x * n_n + y * n_e)
+    }
+
+    /// The calibrated field `W m / scale - c` of a reading, in the sensor's
+    /// axes.
+    #[inline]
+    pub(crate) fn calibrated(&self, mag: [f64; 3]) -> [f64; 3] {
+        let m = mag.map(|x| x / self.scale);
+        let w = &self.w;
+        [
+            w[0] * m[0] + w[1] * m[1] + w[2] * m[2] - self.c[0],
+            w[3] * m[0] + w[4] * m[1] + w[5] * m[2] - self.c[1],
+            w[6] * m[0] + w[7] * m[1] + w[8] * m[2] - self.c[2],
+        ]
+    }
+
+    /// The reading the model predicts for a level sensor at true heading
+    /// `psi` (radians): `m = scale W^-1 (R^T n + c)`; `None` where `W` is
+    /// singular.
+    pub(crate) fn level_reading(&self, psi: f64) -> Option<[f64; 3]> {
+        let w = nalgebra::Matrix3::from_row_slice(&self.w).try_inverse()?;
+        let rt = earth_to_body(psi, 0.0, 0.0);
+        let v = nalgebra::Vector3::from_fn(|k, _| {
+            (0..3).map(|j| rt[k][j] * self.n[j]).sum::<f64>() + self.c[k]
+        });
+        let m = w * v * self.scale;
+        Some([m.x, m.y, m.z])
     }
 
     /// Soft iron `S = W^-1`, row-major, normalised to `det S = 1`.

@@ -162,6 +162,7 @@ impl LevelledFieldModel {
             tilt_terms: self.k,
             field_strength: self.strength(),
             field_residual: (sum / count.max(1) as f64).sqrt(),
+            ..Default::default()
         }
     }
 

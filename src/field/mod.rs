@@ -21,11 +21,13 @@
 
 mod body;
 mod levelled;
+mod shape;
 
 use serde::{Deserialize, Serialize};
 
 pub(crate) use body::BodyFieldModel;
 pub(crate) use levelled::{tilt_terms, LevelledFieldModel};
+pub(crate) use shape::{ShapeFit, ELLIPSE_MIN, ELLIPSOID_MIN};
 
 use crate::angle::wrap_pi;
 use crate::heading::{LevelledField, Tilt};
@@ -140,6 +142,18 @@ impl SensorField {
         }
     }
 
+    /// The levelled field the model predicts for a level sensor at true
+    /// heading `psi` (radians); `None` where the model cannot say.
+    pub(crate) fn level_field(&self, psi: f64) -> Option<LevelledField> {
+        match self {
+            SensorField::Levelled(m) => {
+                let [x, y] = m.predict(psi, [0.0; 2]);
+                Some(LevelledField { x, y })
+            }
+            SensorField::Body(m) => m.level_reading(psi).map(|[x, y, _]| LevelledField { x, y }),
+        }
+    }
+
     /// Checks a loaded model.
     pub(crate) fn validate(&self) -> Result<(), String> {
         match self {
@@ -154,17 +168,33 @@ impl SensorField {
         &self,
         samples: impl Iterator<Item = Sample> + Clone,
     ) -> FieldCalibration {
-        match self {
-            SensorField::Levelled(m) => m.calibration(samples),
+        let mut cal = match self {
+            SensorField::Levelled(m) => m.calibration(samples.clone()),
             SensorField::Body(m) => FieldCalibration {
                 variant: crate::report::FieldVariant::Body,
                 soft_iron: m.soft_iron(),
                 hard_iron: m.hard_iron(),
                 tilt_terms: [0.0; 4],
                 field_strength: m.strength(),
-                field_residual: m.residual(samples),
+                field_residual: m.residual(samples.clone()),
+                ..Default::default()
             },
-        }
+        };
+        cal.field_residual_deg = cal
+            .field_residual
+            .atan2(cal.field_strength)
+            .to_degrees()
+            .clamp(0.0, 180.0);
+        let kept = samples.filter(|(_, _, w)| *w > 0.0);
+        cal.coverage = match self {
+            SensorField::Levelled(_) => {
+                crate::coverage::circle_fraction(kept.map(|(_, psi, _)| psi.to_degrees()))
+            }
+            SensorField::Body(m) => {
+                crate::coverage::sphere_fraction(kept.map(|(r, _, _)| m.calibrated(r.mag)))
+            }
+        };
+        cal
     }
 }
 

@@ -36,7 +36,7 @@ impl TrainData {
     /// The samples, oldest first, corrections centred on `offset_deg`.
     pub(crate) fn new(window: &SampleWindow, offset_deg: f64) -> Self {
         let mut data = Self::from_headings(
-            window.iter().map(|s| (s.compass_deg, s.reference_deg)),
+            window.iter().map(|s| (s.compass_deg, s.reference())),
             offset_deg,
         );
         let readings: Option<Vec<FieldReading>> = window.iter().map(|s| s.field).collect();

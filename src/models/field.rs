@@ -196,6 +196,17 @@ pub(crate) struct Trained {
     residual: Option<network::Trained>,
 }
 
+impl Trained {
+    /// A field model of the linear fit alone, such as the reference-free
+    /// shape fit gives.
+    pub(crate) fn alone(field: SensorField) -> Correction {
+        Correction(Stored::Field(Trained {
+            field,
+            residual: None,
+        }))
+    }
+}
+
 impl HeadingCorrection for Trained {
     /// The correction of the linear fit's heading, `compass_deg` here.
     fn eval_deg(&self, compass_deg: f64) -> (f64, f64) {
@@ -215,7 +226,10 @@ impl HeadingCorrection for Trained {
                 check_kind(config, ModelKind::Field)?;
                 r.check_size(config)?;
             }
-            None => check_kind(config, ModelKind::HardSoftIron)?,
+            // The linear fit alone: what HardSoftIron trains, and what any
+            // field model trains without a reference heading.
+            None => check_kind(config, ModelKind::HardSoftIron)
+                .or_else(|_| check_kind(config, ModelKind::Field))?,
         }
         self.field.validate()
     }

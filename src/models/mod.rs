@@ -7,7 +7,7 @@
 //! place a file's `"kind"` tag does.
 
 mod data;
-mod field;
+pub(crate) mod field;
 mod harmonic;
 mod mlp;
 mod network;
@@ -91,7 +91,8 @@ pub(crate) fn for_config(config: &Config) -> Box<dyn Model> {
         seed: config.seed,
     };
     match config.model {
-        ModelKind::Network => Box::new(network::fit(networks)),
+        // Auto before the samples resolve it: the heading model's needs.
+        ModelKind::Network | ModelKind::Auto => Box::new(network::fit(networks)),
         ModelKind::Harmonic => Box::new(HarmonicFit::new(config.harmonic_order as usize)),
         ModelKind::PaperNetwork => Box::new(paper_network::fit(networks)),
         ModelKind::Field => Box::new(FieldFit::with_network(networks)),
@@ -173,7 +174,11 @@ impl Correction {
 
 /// Checks that a stored model's kind is the one its configuration names.
 fn check_kind(config: &Config, kind: ModelKind) -> Result<(), String> {
-    if config.model == kind {
+    let auto = matches!(
+        kind,
+        ModelKind::Network | ModelKind::Field | ModelKind::HardSoftIron
+    );
+    if config.model == kind || (config.model == ModelKind::Auto && auto) {
         Ok(())
     } else {
         Err("the model's kind differs from its config's".into())
