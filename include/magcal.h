@@ -39,7 +39,7 @@
  * tests compile it so and fail when it drifts from the struct). */
 #define MAGCAL_REPORT_INIT \
     { sizeof(MagcalReport), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, \
-      { 0.0 }, { 0.0 }, { 0.0 }, 0.0, 0.0, { 0 } }
+      { 0.0 }, { 0.0 }, { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0, 0, { 0 } }
 
 #ifdef __cplusplus
 extern "C" {
@@ -52,7 +52,8 @@ extern "C" {
 #define MAGCAL_COVERAGE_BINS 36
 
 /**
- * The default model: a robust, regularised logsig network on (cos h, sin h).
+ * A robust, regularised logsig network on (cos h, sin h): the paper's
+ * method, improved.
  */
 #define MAGCAL_MODEL_NETWORK 0
 
@@ -80,9 +81,19 @@ extern "C" {
 #define MAGCAL_MODEL_FIELD 3
 
 /**
- * The field model's hard and soft iron alone, without the network.
+ * The field model's hard and soft iron alone, without the network; also
+ * what a field model reports when it was fitted without reference
+ * headings (`magcal_add_field_sample`).
  */
 #define MAGCAL_MODEL_HARD_SOFT_IRON 4
+
+/**
+ * The default: the samples choose. A window whose samples all carry the
+ * magnetometer field (`magcal_add_mag_sample`, `magcal_add_field_sample`)
+ * trains `MAGCAL_MODEL_FIELD`; any other `MAGCAL_MODEL_NETWORK`. The
+ * report's `model` says which.
+ */
+#define MAGCAL_MODEL_AUTO 5
 
 /**
  * `MagcalReport.field_variant` of a heading model.
@@ -267,9 +278,31 @@ typedef struct MagcalReport {
    */
   double field_residual;
   /**
+   * Field models: the heading error that residual amounts to, degrees.
+   */
+  double field_residual_deg;
+  /**
+   * Field models: how much of the circle (levelled forms: 10-degree
+   * sectors of heading) or of the sphere (`MAGCAL_FIELD_BODY`: 72
+   * equal-area cells of the calibrated field's direction) the kept
+   * samples cover, 0 to 1.
+   */
+  double field_coverage;
+  /**
+   * Field models: 1 when the hard and soft iron were fitted without a
+   * reference heading (`magcal_add_field_sample`): the heading is then
+   * the magnetic heading plus the one offset that referenced samples, if
+   * any, fixed; 0 otherwise.
+   */
+  uint32_t field_reference_free;
+  /**
+   * Zero; keeps the reserved space 8-byte aligned.
+   */
+  uint32_t reserved_pad;
+  /**
    * Space for fields of later versions; this version writes zeros.
    */
-  uint64_t reserved[13];
+  uint64_t reserved[10];
 } MagcalReport;
 
 /**
@@ -406,6 +439,35 @@ MagcalStatus magcal_add_mag_sample(struct MagcalCalibrator *cal,
                                    double roll_deg,
                                    double pitch_deg,
                                    double reference_heading_deg);
+
+/**
+ * Adds a raw magnetometer reading (body frame: x forward, y right, z down;
+ * the unit of the other samples) with roll and pitch in degrees and no
+ * reference heading: before GNSS is available, or while it is lost.
+ *
+ * A field model (`MAGCAL_MODEL_FIELD` or the default `MAGCAL_MODEL_AUTO`)
+ * whose referenced samples cannot calibrate on their own (too few, or a
+ * gap in their headings) fits the hard and soft iron to the shape all the
+ * readings trace (an ellipse of the levelled field near level, an
+ * ellipsoid where the attitude varies); referenced samples, if any, fix
+ * the one offset to true heading, and without them the calibration gives
+ * magnetic heading (`MagcalReport.field_reference_free`). Once the
+ * referenced samples calibrate on their own, training fits against the
+ * reference alone and leaves these readings out. Heading models never use
+ * them.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch outside
+ * [-90, 90], zero horizontal field).
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle used by no other thread during the call.
+ */
+MagcalStatus magcal_add_field_sample(struct MagcalCalibrator *cal,
+                                     double mx,
+                                     double my,
+                                     double mz,
+                                     double roll_deg,
+                                     double pitch_deg);
 
 /**
  * Number of samples in the window; 0 for NULL.

@@ -208,6 +208,11 @@ public:
                                     double pitch_deg, double reference_deg) noexcept {
         return magcal_add_mag_sample(handle_, mx, my, mz, roll_deg, pitch_deg, reference_deg);
     }
+    /// add_field_sample() without exceptions (INVALID_ARGUMENT).
+    MagcalStatus try_add_field_sample(double mx, double my, double mz, double roll_deg,
+                                      double pitch_deg) noexcept {
+        return magcal_add_field_sample(handle_, mx, my, mz, roll_deg, pitch_deg);
+    }
     /// clear_samples() without exceptions.
     MagcalStatus try_clear_samples() noexcept { return magcal_clear_samples(handle_); }
     /// train() into `report` (INSUFFICIENT_DATA, TRAINING_FAILED).
@@ -309,6 +314,14 @@ public:
     void add_mag_sample(double mx, double my, double mz, double roll_deg, double pitch_deg,
                         double reference_deg) {
         detail::check(try_add_mag_sample(mx, my, mz, roll_deg, pitch_deg, reference_deg));
+    }
+
+    /// Adds a raw body-frame magnetometer reading with roll and pitch in
+    /// degrees and no reference heading (magcal_add_field_sample: the field
+    /// model calibrates from the readings' shape where the referenced
+    /// samples cannot). Throws Error (INVALID_ARGUMENT).
+    void add_field_sample(double mx, double my, double mz, double roll_deg, double pitch_deg) {
+        detail::check(try_add_field_sample(mx, my, mz, roll_deg, pitch_deg));
     }
 
     /// Drops every sample; a trained model stays in use.

@@ -219,8 +219,8 @@ impl Calibrator {
     /// True heading in `[0, 360)` for a compass heading in degrees. A
     /// field model ([`ModelKind::Field`](crate::ModelKind::Field)) corrects
     /// a compass heading only where it determines the true heading (a hard
-    /// iron weaker than the Earth's field; for a sensor that tilts, the
-    /// compass heading cannot carry the tilt's effect on the hard iron, and
+    /// iron weaker than the Earth's field; for a sensor that tilts, through
+    /// a heading network trained beside it, and
     /// [`Calibrator::correct_mag`] is the more accurate); elsewhere it
     /// needs the reading: [`Calibrator::correct_mag`].
     #[inline]

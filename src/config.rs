@@ -38,6 +38,21 @@ pub enum ModelKind {
     HardSoftIron,
 }
 
+impl ModelKind {
+    /// Whether a configuration of this kind can train a model of `kind`:
+    /// itself; for `Auto`, the kinds the samples choose between; for the
+    /// field models, the linear fit alone that reference-free training
+    /// gives (reported as `HardSoftIron`).
+    pub(crate) fn trains(self, kind: ModelKind) -> bool {
+        use ModelKind::*;
+        self == kind
+            || matches!(
+                (self, kind),
+                (Auto, Network | Field | HardSoftIron) | (Field, HardSoftIron)
+            )
+    }
+}
+
 /// How a [`Calibrator`](crate::Calibrator) samples, trains and refuses.
 ///
 /// Start from [`Config::default`] and change what you need; [`Config::validate`]

@@ -115,9 +115,9 @@ impl ModelFile {
         if !names_kind {
             file.report.model = file.config.model;
         }
-        if file.report.model != file.config.model {
+        if !file.config.model.trains(file.report.model) {
             return Err(Error::Format(
-                "the report's model kind differs from its config's".into(),
+                "the report's model kind is not one its config trains".into(),
             ));
         }
         file.validate()?;

@@ -19,13 +19,17 @@
 //!    settle ([`reweight::settle`]).
 //! 6. **Cross-validation** over heading sectors ([`cross_validation`]).
 //! 7. **Gates after the fit**: kept samples, quality, signature change.
-//! 8. **Report.**
+//! 8. **Compass headings** (field models that need the tilt): the heading
+//!    network trained on the same samples, for `correct`, where the compass
+//!    heading turns once with the vehicle.
+//! 9. **Report.**
 //!
 //! Everything is sequential and seeded: the same samples in the same order
 //! and the same configuration give a bit-identical model on one machine.
 
 use crate::angle::{circular_mean_deg, wrap_180};
-use crate::config::Config;
+use crate::config::{Config, ModelKind};
+use crate::coverage;
 use crate::cross_validation::cv_rms_deg;
 use crate::error::Error;
 use crate::field;
@@ -135,8 +139,22 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
     gates::kept(window, &fit.weights, config, model.as_ref())?;
     gates::quality(window, config, cv, noise_deg)?;
     gates::signature(window, &fit.weights, config)?;
-    // 8. Report.
-    let trained = TrainedModel::new(model.correction(data.offset_deg)?);
+    // 8. A field model whose form needs the tilt gets the heading network
+    // for compass headings, where they turn once with the vehicle.
+    let mut correction = model.correction(data.offset_deg)?;
+    if correction.field().is_some_and(|f| f.needs_tilt())
+        && coverage::winding(window.iter().map(|s| (s.compass_deg, s.reference()))) == 1
+    {
+        let heading = Config {
+            model: ModelKind::Network,
+            ..config.clone()
+        };
+        if let Ok(t) = train_referenced(window, &heading) {
+            correction = correction.with_compass(t.model.correction());
+        }
+    }
+    // 9. Report.
+    let trained = TrainedModel::new(correction);
     let field = trained.correction().field().map(|f| {
         f.calibration(
             (0..data.len()).map(|i| (data.readings[i], data.reference_rad(i), fit.weights[i])),

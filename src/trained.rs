@@ -132,7 +132,10 @@ impl TrainedModel {
     pub(crate) fn new(correction: Correction) -> Self {
         let table = Table::new(|x| correction.eval_deg(x));
         let field = correction.field().copied();
-        let compass = field.and_then(|f| compass_table(&f, &table));
+        let compass = match correction.compass_eval_deg() {
+            Some(network) => Some(Table::new(network)),
+            None => field.and_then(|f| compass_table(&f, &table)),
+        };
         TrainedModel {
             field,
             correction,
@@ -212,12 +215,12 @@ impl TrainedModel {
 
     /// True heading in `[0, 360)` for a compass heading in degrees
     /// (finite). A field model corrects a compass heading only where it
-    /// determines the true heading: where the hard iron is weaker than the
-    /// Earth's field, so that the level sensor's field turns once about
-    /// the origin with the vehicle (for a tilted reading the compass
-    /// heading cannot carry the tilt's effect on the hard iron: it errs as
-    /// a heading-only calibration would); otherwise this fails naming
-    /// `correct_mag`.
+    /// determines the true heading, the hard iron weaker than the Earth's
+    /// field: for a level fit through the field model itself, for a sensor
+    /// that tilts with the heading network trained beside it on the same
+    /// samples (what a heading-only calibration gives: a compass heading
+    /// cannot carry the tilt's effect on the hard iron, `correct_mag` can);
+    /// otherwise this fails naming `correct_mag`.
     #[inline]
     pub fn correct(&self, compass_deg: f64) -> Result<f64, Error> {
         Ok(self.compass_table()?.eval(compass_deg))
@@ -240,17 +243,20 @@ impl TrainedModel {
     }
 }
 
-/// A field model's correction as a function of the compass heading of a
-/// level sensor, where that heading determines the true one: the levelled
-/// field the model predicts for a level sensor round the circle must turn
-/// once, always forward, about the origin. Sampled at `COMPASS_SAMPLES`
-/// true headings, inverted, and tabulated like any correction (with
-/// `field_table`, the correction of the field model's heading). `None`
-/// where the hard iron outweighs the field. For a sensor that tilts, a
-/// compass heading alone cannot say how the tilt moved the hard iron's
-/// share: the table is right for level readings, and the tilted ones err
-/// as a heading-only calibration would (`correct_mag` has the tilt).
+/// A levelled field model's correction as a function of the compass
+/// heading of a level sensor, where that heading determines the true one:
+/// the model's levelled field round the circle must turn once, always
+/// forward, about the origin. Sampled at `COMPASS_SAMPLES` true headings,
+/// inverted, and tabulated like any correction (with `field_table`, the
+/// correction of the field model's heading). `None` where the hard iron
+/// outweighs the field, and for the forms that need the tilt (tilt terms,
+/// 3-D): a compass heading cannot say how the tilt moved the hard iron's
+/// share, and the pipeline trains a heading network for those
+/// ([`Correction::with_compass`]).
 fn compass_table(field: &SensorField, field_table: &Table) -> Option<Table> {
+    if field.needs_tilt() {
+        return None;
+    }
     let step = 360.0 / COMPASS_SAMPLES as f64;
     // (unwrapped compass heading, true heading) round the circle.
     let mut points = Vec::with_capacity(COMPASS_SAMPLES + 1);

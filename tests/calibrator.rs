@@ -69,11 +69,14 @@ fn add_samples_is_all_or_nothing() {
     let mut cal = Calibrator::new(Config::default()).unwrap();
     cal.add_samples(&[1.0, 2.0, 370.0], &[3.0, 4.0, -5.0])
         .unwrap();
-    let got: Vec<(f64, f64)> = cal
+    let got: Vec<(f64, Option<f64>)> = cal
         .samples()
         .map(|s| (s.compass_deg, s.reference_deg))
         .collect();
-    assert_eq!(got, vec![(1.0, 3.0), (2.0, 4.0), (10.0, 355.0)]);
+    assert_eq!(
+        got,
+        vec![(1.0, Some(3.0)), (2.0, Some(4.0)), (10.0, Some(355.0))]
+    );
     assert!(matches!(
         cal.add_samples(&[1.0, f64::NAN], &[1.0, 2.0]),
         Err(Error::InvalidArgument(_))
@@ -93,7 +96,7 @@ fn mag_samples_keep_their_levelled_field() {
         .unwrap();
     let s = cal.samples().next().unwrap();
     assert!((s.compass_deg - 90.0).abs() < 1e-12);
-    assert_eq!(s.reference_deg, 91.0);
+    assert_eq!(s.reference_deg, Some(91.0));
     let f = s.field.unwrap();
     assert_eq!(
         (f.mag, f.roll_deg, f.pitch_deg),

@@ -452,10 +452,11 @@ fn magnetometer_log_trains_and_corrects_accurately() {
 
 /// The default window holds the whole file, even beyond the library's
 /// default of 10000 samples; --max-samples keeps only the newest.
-/// A car whose hard iron outweighs the Earth's field: `--model field`
-/// trains on the magnetometer columns and `correct` calibrates each
-/// reading's field; the default heading model is refused, naming the
-/// field model.
+/// A car whose hard iron outweighs the Earth's field: the default (and
+/// `--model field`) trains the field model on the magnetometer columns and
+/// `correct` calibrates each reading's field; a heading model is refused,
+/// naming the field model. Without the reference column, the field model
+/// calibrates from the readings' shape to magnetic heading.
 #[test]
 fn a_field_model_trains_and_corrects_from_the_magnetometer_columns() {
     let dir = fresh_dir("csv_tool", "field");
@@ -475,14 +476,49 @@ fn a_field_model_trains_and_corrects_from_the_magnetometer_columns() {
     };
     write("car.csv", &s.training);
     write("car-test.csv", &s.test);
-    let refused = run_fails(&dir, &["train", "car.csv", "heading.json"], 1);
+    let refused = run_fails(
+        &dir,
+        &["train", "car.csv", "heading.json", "--model", "network"],
+        1,
+    );
     assert!(refused.contains("MAGCAL_MODEL_FIELD"), "{refused}");
+    let by_default = run_ok(&dir, &["train", "car.csv", "auto.json"]);
+    let stdout = String::from_utf8_lossy(&by_default.stdout);
+    assert!(stdout.contains("model:            field\n"), "{stdout}");
     run_ok(&dir, &["train", "car.csv", "car.json", "--model", "field"]);
     let out = run_ok(&dir, &["correct", "car.json", "car-test.csv"]);
     let csv = parse_csv(&String::from_utf8_lossy(&out.stdout));
     assert_eq!(csv.rows.len(), 720);
     let err = rms(csv.rows.iter().map(|r| r[3]));
     assert!(err < 0.4, "field model through the CSV tool: {err} deg RMS");
+
+    // Without a reference: a level car's readings alone, five columns.
+    let level = magcal::sim::vehicle_draw(&magcal::sim::VehicleConfig::car(0.0, 0.0), 32);
+    let mut text = String::from("mx,my,mz,roll_deg,pitch_deg\n");
+    for x in &level.training {
+        let [mx, my, mz] = x.mag;
+        writeln!(text, "{mx:.9},{my:.9},{mz:.9},{:.9},{:.9}", x.roll_deg, x.pitch_deg).unwrap();
+    }
+    fs::write(dir.join("free.csv"), text).unwrap();
+    write("free-test.csv", &level.test);
+    let out = run_ok(&dir, &["train", "free.csv", "free.json"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("hard_soft_iron (without reference"),
+        "{stdout}"
+    );
+    let out = run_ok(&dir, &["correct", "free.json", "free-test.csv"]);
+    let errors: Vec<f64> = parse_csv(&String::from_utf8_lossy(&out.stdout))
+        .rows
+        .iter()
+        .map(|r| r[3])
+        .collect();
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let spread = rms(errors.iter().map(|e| e - mean));
+    // Magnetic heading: off by the declination (14 deg) and the soft
+    // iron's rotation, a constant; around it, a fraction of a degree.
+    assert!(mean.abs() > 5.0, "no reference, yet offset {mean}");
+    assert!(spread < 0.3, "reference-free through the CSV tool: {spread} deg");
     let bad = run_fails(
         &dir,
         &["train", "car.csv", "x.json", "--model", "magic"],
@@ -593,8 +629,8 @@ fn malformed_training_lines_are_rejected_with_their_line_number() {
         (b"10,\n", 1, "field 2 is empty"),
         (b"10,20\n,20\n", 2, "field 1 is empty"),
         (b"a,b\n1,2\nc,d\n", 3, "field 1 (\"c\") is not a number"),
-        (b"1,2,3\n", 1, "expected 2 or 6 fields, got 3"),
-        (b"1\n", 1, "expected 2 or 6 fields, got 1"),
+        (b"1,2,3\n", 1, "expected 2, 5 or 6 fields, got 3"),
+        (b"1\n", 1, "expected 2, 5 or 6 fields, got 1"),
         (b"1,2\n1,2,3,4,5,6\n", 2, "expected 2 fields"),
         (
             b"a,b\r\n1,2\r\n3,x\r\n",

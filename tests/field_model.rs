@@ -233,3 +233,174 @@ fn a_field_model_corrects_compass_headings_where_they_determine_the_true_heading
     cal.correct_batch(&[10.0, 200.0], &mut out).unwrap();
     assert_eq!(out[0], cal.correct(10.0).unwrap());
 }
+
+/// A calibrator fed `s`'s training readings without their reference.
+fn trained_without_reference(s: &VehicleScenario) -> Result<Calibrator, Error> {
+    let mut cal = Calibrator::new(Config::default())?;
+    for x in &s.training {
+        cal.add_field_sample(x.mag, x.roll_deg, x.pitch_deg)?;
+    }
+    cal.train()?;
+    Ok(cal)
+}
+
+/// RMS error (degrees) over the noise-free test set after removing the
+/// mean error: a reference-free calibration gives magnetic heading, one
+/// constant offset (declination, mounting yaw) from the true heading.
+fn rms0_about_offset(cal: &Calibrator, s: &VehicleScenario) -> (f64, f64) {
+    let e: Vec<f64> = s
+        .test
+        .iter()
+        .map(|x| wrap_180(cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap() - x.true_deg))
+        .collect();
+    let mean = e.iter().sum::<f64>() / e.len() as f64;
+    let ms = e.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / e.len() as f64;
+    (ms.sqrt(), mean)
+}
+
+#[test]
+fn without_a_reference_the_readings_shape_calibrates_to_magnetic_heading() {
+    // (scenario, form, limit on every draw's RMS0 about its offset)
+    let cases = [
+        ("boat", VehicleConfig::boat(0.0), FieldVariant::Body, 1.0),
+        ("boat, disturbed", VehicleConfig::boat(0.125), FieldVariant::Body, 1.0),
+        ("handheld", VehicleConfig::handheld(0.0), FieldVariant::Body, 1.0),
+        (
+            "handheld, disturbed",
+            VehicleConfig::handheld(0.125),
+            FieldVariant::Body,
+            1.0,
+        ),
+        ("level car", VehicleConfig::car(0.0, 0.0), FieldVariant::Levelled, 0.3),
+        (
+            "level car, disturbed",
+            VehicleConfig::car(0.0, 0.125),
+            FieldVariant::Levelled,
+            0.3,
+        ),
+        // A car tilting by 3 degrees: through the tilt, the vertical field
+        // and the vertical hard iron leak into the levelled field, and
+        // without a reference the ellipse cannot tell that from noise. The
+        // reachable is about 1.5-2.2 deg (a referenced fit with tilt terms
+        // gets 0.2).
+        ("car, 3 deg tilt", VehicleConfig::car(3.0, 0.0), FieldVariant::Levelled, 2.6),
+    ];
+    for (name, cfg, variant, limit) in cases {
+        let mut scores = vec![];
+        for seed in 0..DRAWS {
+            let s = vehicle_draw(&cfg, 900 + seed);
+            let cal = trained_without_reference(&s).unwrap();
+            let report = cal.report().unwrap();
+            let field = report.field.unwrap();
+            assert!(field.reference_free, "{name}");
+            assert_eq!(field.variant, variant, "{name}");
+            assert_eq!(report.model, ModelKind::HardSoftIron, "{name}");
+            assert_eq!(report.offset_deg, 0.0, "{name}: no reference, no offset");
+            let (rms, offset) = rms0_about_offset(&cal, &s);
+            // Magnetic heading is the true heading less the declination
+            // (-14 deg), off by the soft iron's rotation, which no reading
+            // shows.
+            assert!((offset - 14.0).abs() < 8.0, "{name}: offset {offset}");
+            if cfg.disturbed_fraction > 0.0 {
+                assert!(report.samples_rejected > 0, "{name}: nothing rejected");
+            }
+            scores.push(rms);
+        }
+        let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+        let worst = scores.iter().copied().fold(0.0, f64::max);
+        println!("{name}, no reference: RMS0 about the offset mean {mean:.3}, worst {worst:.3}");
+        assert!(worst <= limit, "{name}: worst {worst:.3} > {limit}");
+    }
+}
+
+#[test]
+fn a_few_referenced_samples_fix_the_offset_of_a_reference_free_fit() {
+    let s = vehicle_draw(&VehicleConfig::boat(0.0), 21);
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for (i, x) in s.training.iter().enumerate() {
+        // GNSS for the first 40 readings only: 30 degrees of heading, too
+        // few to calibrate on their own.
+        if i < 40 {
+            cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+                .unwrap();
+        } else {
+            cal.add_field_sample(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+        }
+    }
+    let report = cal.train().unwrap();
+    assert!(report.field.unwrap().reference_free);
+    assert!((report.offset_deg + 14.0).abs() < 8.0, "{report:?}");
+    let (rms, mean) = rms0_about_offset(&cal, &s);
+    // The offset of 40 references from one stretch of heading is as good
+    // as the fit is there (its error wanders by a few tenths round the
+    // circle) plus their noise averaged (0.5 / sqrt(40) deg).
+    assert!(mean.abs() < 1.0, "offset left {mean}");
+    assert!(rms < 1.0, "{rms}");
+    // The referenced samples took no part in the shape: their error is
+    // out of sample.
+    assert!(report.cv_rms_deg > 0.0 && report.cv_rms_deg < 2.0, "{report:?}");
+}
+
+#[test]
+fn once_the_referenced_samples_calibrate_the_others_are_left_out() {
+    let s = vehicle_draw(&VehicleConfig::car(0.0, 0.0), 22);
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for x in &s.training {
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+            .unwrap();
+        cal.add_field_sample(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+    }
+    let report = cal.train().unwrap();
+    assert_eq!(report.model, ModelKind::Field);
+    assert!(!report.field.unwrap().reference_free);
+    assert_eq!(report.samples_used as usize, s.training.len());
+    assert!(rms0(&cal, &s) < 0.3);
+    // Unused samples are not marked rejected.
+    assert!(cal
+        .samples()
+        .filter(|x| x.reference_deg.is_none())
+        .all(|x| !x.rejected));
+
+    // A heading model has no use for readings without a reference.
+    let mut heading = Calibrator::new(Config {
+        model: ModelKind::Network,
+        ..Config::default()
+    })
+    .unwrap();
+    for x in &s.training {
+        heading.add_field_sample(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+    }
+    let err = heading.train().unwrap_err().to_string();
+    assert!(err.contains("no reference heading"), "{err}");
+}
+
+#[test]
+fn a_reference_free_model_round_trips_and_refuses_what_it_cannot_fit() {
+    let s = vehicle_draw(&VehicleConfig::handheld(0.0), 23);
+    let cal = trained_without_reference(&s).unwrap();
+    let again = Calibrator::from_bytes(&cal.to_bytes().unwrap()).unwrap();
+    assert_eq!(again.report(), cal.report());
+    for x in s.test.iter().step_by(7) {
+        assert_eq!(
+            again.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap(),
+            cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap()
+        );
+    }
+    // Half a turn of readings leaves a gap the shape cannot bridge.
+    let half = VehicleScenario {
+        training: s.training[..s.training.len() / 4].to_vec(),
+        test: vec![],
+    };
+    let err = trained_without_reference(&half).unwrap_err().to_string();
+    assert!(err.contains("full circle"), "{err}");
+    let few = VehicleScenario {
+        training: s.training[..10].to_vec(),
+        test: vec![],
+    };
+    let err = trained_without_reference(&few).unwrap_err().to_string();
+    assert!(
+        err.contains("10 field readings, need at least 20")
+            && err.contains("without reference headings"),
+        "{err}"
+    );
+}

@@ -28,6 +28,10 @@
  *   - The first data line fixes the number of columns for the whole file:
  *       train:   2 columns  compass_deg,reference_deg
  *                6 columns  mx,my,mz,roll_deg,pitch_deg,reference_deg
+ *                5 columns  mx,my,mz,roll_deg,pitch_deg: readings without a
+ *                           reference (magcal_add_field_sample): the field
+ *                           model calibrates from their shape alone, to
+ *                           magnetic heading
  *       correct: 1 column   compass_deg
  *                5 columns  mx,my,mz,roll_deg,pitch_deg (corrected with
  *                           magcal_correct_mag: a field model needs them)
@@ -89,13 +93,27 @@ static const char *const USAGE =
     "\n"
     "samples.csv: compass_deg,reference_deg\n"
     "         or  mx,my,mz,roll_deg,pitch_deg,reference_deg\n"
+    "         or  mx,my,mz,roll_deg,pitch_deg (no reference: magnetic heading)\n"
     "input.csv:   compass_deg  or  mx,my,mz,roll_deg,pitch_deg\n"
     "             optionally followed by reference_deg\n"
-    "--model: network (default), harmonic, paper_network, field (the magnetometer\n"
-    "         field itself: for hard iron stronger than the Earth's field; needs the\n"
-    "         mx,my,mz columns), hard_soft_iron.\n"
+    "--model: auto (default: field for mx,my,mz columns, else network), network,\n"
+    "         harmonic, paper_network, field (the magnetometer field itself: for hard\n"
+    "         iron stronger than the Earth's field; needs the mx,my,mz columns),\n"
+    "         hard_soft_iron.\n"
     "Optional header line, '#' comments and blank lines are skipped; \"-\" is stdin.\n"
     "Exit status: 0 ok, 1 library or file error, 2 malformed data, 64 usage.\n";
+
+/* The name of a MAGCAL_MODEL_* code, as --model takes it. */
+static const char *model_name(uint32_t model) {
+    switch (model) {
+    case MAGCAL_MODEL_NETWORK: return "network";
+    case MAGCAL_MODEL_HARMONIC: return "harmonic";
+    case MAGCAL_MODEL_PAPER_NETWORK: return "paper_network";
+    case MAGCAL_MODEL_FIELD: return "field";
+    case MAGCAL_MODEL_HARD_SOFT_IRON: return "hard_soft_iron";
+    default: return "unknown";
+    }
+}
 
 /* A parsed CSV file: `rows` records of `cols` numbers, with their line numbers. */
 typedef struct {
@@ -415,7 +433,7 @@ static int parse_unsigned(const char *s, uint64_t max, uint64_t *out) {
 }
 
 static int cmd_train(int argc, char **argv) {
-    static const int allowed[] = {2, 6};
+    static const int allowed[] = {2, 5, 6};
     const char *positional[2];
     int n_positional = 0, i, rc;
     int max_given = 0;
@@ -429,11 +447,11 @@ static int cmd_train(int argc, char **argv) {
     for (i = 0; i < argc; i++) {
         const char *a = argv[i];
         if (strcmp(a, "--model") == 0) {
-            static const char *const names[] = {"network", "harmonic", "paper_network", "field",
-                                                "hard_soft_iron"};
-            static const uint32_t codes[] = {MAGCAL_MODEL_NETWORK, MAGCAL_MODEL_HARMONIC,
-                                             MAGCAL_MODEL_PAPER_NETWORK, MAGCAL_MODEL_FIELD,
-                                             MAGCAL_MODEL_HARD_SOFT_IRON};
+            static const char *const names[] = {"auto",  "network",       "harmonic",
+                                                "paper_network", "field", "hard_soft_iron"};
+            static const uint32_t codes[] = {MAGCAL_MODEL_AUTO,         MAGCAL_MODEL_NETWORK,
+                                             MAGCAL_MODEL_HARMONIC,     MAGCAL_MODEL_PAPER_NETWORK,
+                                             MAGCAL_MODEL_FIELD,        MAGCAL_MODEL_HARD_SOFT_IRON};
             size_t k, found = sizeof names / sizeof names[0];
             if (i + 1 >= argc) {
                 return usage_error("%s needs a value", a);
@@ -479,7 +497,7 @@ static int cmd_train(int argc, char **argv) {
         return usage_error("%s", "train needs <samples.csv> and <model.json>");
     }
 
-    rc = read_table(positional[0], allowed, 2, &t);
+    rc = read_table(positional[0], allowed, 3, &t);
     if (rc != 0) {
         return rc;
     }
@@ -504,8 +522,9 @@ static int cmd_train(int argc, char **argv) {
     }
     for (r = 0; r < t.rows; r++) {
         const double *v = t.values + r * (size_t)t.cols;
-        status = t.cols == 2 ? magcal_add_sample(cal, v[0], v[1])
-                             : magcal_add_mag_sample(cal, v[0], v[1], v[2], v[3], v[4], v[5]);
+        status = t.cols == 2   ? magcal_add_sample(cal, v[0], v[1])
+                 : t.cols == 5 ? magcal_add_field_sample(cal, v[0], v[1], v[2], v[3], v[4])
+                               : magcal_add_mag_sample(cal, v[0], v[1], v[2], v[3], v[4], v[5]);
         if (status != MAGCAL_STATUS_OK) {
             /* The fields are finite, so this is a reading the library refuses. */
             fprintf(stderr, "%s:%lu: %s: %s\n", t.name, t.lines[r], magcal_status_string(status),
@@ -527,6 +546,9 @@ static int cmd_train(int argc, char **argv) {
     }
 
     printf("read %lu samples (%d columns) from %s\n", (unsigned long)t.rows, t.cols, t.name);
+    printf("model:            %s%s\n", model_name(report.model),
+           report.field_reference_free ? " (without reference: magnetic heading plus offset)"
+                                       : "");
     printf("samples used:     %u\n", report.samples_used);
     printf("samples rejected: %u\n", report.samples_rejected);
     printf("iterations:       %u\n", report.iterations);

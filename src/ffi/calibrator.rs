@@ -174,6 +174,44 @@ pub unsafe extern "C" fn magcal_add_mag_sample(
     })
 }
 
+/// Adds a raw magnetometer reading (body frame: x forward, y right, z down;
+/// the unit of the other samples) with roll and pitch in degrees and no
+/// reference heading: before GNSS is available, or while it is lost.
+///
+/// A field model (`MAGCAL_MODEL_FIELD` or the default `MAGCAL_MODEL_AUTO`)
+/// whose referenced samples cannot calibrate on their own (too few, or a
+/// gap in their headings) fits the hard and soft iron to the shape all the
+/// readings trace (an ellipse of the levelled field near level, an
+/// ellipsoid where the attitude varies); referenced samples, if any, fix
+/// the one offset to true heading, and without them the calibration gives
+/// magnetic heading (`MagcalReport.field_reference_free`). Once the
+/// referenced samples calibrate on their own, training fits against the
+/// reference alone and leaves these readings out. Heading models never use
+/// them.
+///
+/// Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch outside
+/// [-90, 90], zero horizontal field).
+///
+/// # Safety
+/// `cal` must be NULL or a live handle used by no other thread during the call.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_add_field_sample(
+    cal: *mut MagcalCalibrator,
+    mx: f64,
+    my: f64,
+    mz: f64,
+    roll_deg: f64,
+    pitch_deg: f64,
+) -> MagcalStatus {
+    guard(|| {
+        // SAFETY: the caller guarantees a live handle used by no other thread.
+        let cal = unsafe { as_mut(cal, "cal") }?;
+        cal.inner
+            .add_field_sample([mx, my, mz], roll_deg, pitch_deg)?;
+        Ok(())
+    })
+}
+
 /// Number of samples in the window; 0 for NULL.
 ///
 /// # Safety

@@ -60,7 +60,8 @@ pub struct MagcalConfig {
     pub reserved: [u64; 16],
 }
 
-/// The default model: a robust, regularised logsig network on (cos h, sin h).
+/// A robust, regularised logsig network on (cos h, sin h): the paper's
+/// method, improved.
 pub const MAGCAL_MODEL_NETWORK: u32 = 0;
 /// A harmonic series of order `harmonic_order`, the classical deviation
 /// card; order 2 with `robust = 0` is Bowditch's five-coefficient model.
@@ -77,8 +78,15 @@ pub const MAGCAL_MODEL_PAPER_NETWORK: u32 = 2;
 /// `magcal_correct_mag`. Works where the hard iron is stronger than the
 /// Earth's field.
 pub const MAGCAL_MODEL_FIELD: u32 = 3;
-/// The field model's hard and soft iron alone, without the network.
+/// The field model's hard and soft iron alone, without the network; also
+/// what a field model reports when it was fitted without reference
+/// headings (`magcal_add_field_sample`).
 pub const MAGCAL_MODEL_HARD_SOFT_IRON: u32 = 4;
+/// The default: the samples choose. A window whose samples all carry the
+/// magnetometer field (`magcal_add_mag_sample`, `magcal_add_field_sample`)
+/// trains `MAGCAL_MODEL_FIELD`; any other `MAGCAL_MODEL_NETWORK`. The
+/// report's `model` says which.
+pub const MAGCAL_MODEL_AUTO: u32 = 5;
 
 /// `MagcalReport.field_variant` of a heading model.
 pub const MAGCAL_FIELD_NONE: u32 = 0;
@@ -90,7 +98,8 @@ pub const MAGCAL_FIELD_LEVELLED_TILT: u32 = 2;
 pub const MAGCAL_FIELD_BODY: u32 = 3;
 
 /// The C code of each model kind.
-const MODEL_CODES: [(ModelKind, u32); 5] = [
+const MODEL_CODES: [(ModelKind, u32); 6] = [
+    (ModelKind::Auto, MAGCAL_MODEL_AUTO),
     (ModelKind::Network, MAGCAL_MODEL_NETWORK),
     (ModelKind::Harmonic, MAGCAL_MODEL_HARMONIC),
     (ModelKind::PaperNetwork, MAGCAL_MODEL_PAPER_NETWORK),
@@ -294,8 +303,22 @@ pub struct MagcalReport {
     /// Field models: RMS distance of the kept samples' levelled field from
     /// the model, magnetometer units.
     pub field_residual: f64,
+    /// Field models: the heading error that residual amounts to, degrees.
+    pub field_residual_deg: f64,
+    /// Field models: how much of the circle (levelled forms: 10-degree
+    /// sectors of heading) or of the sphere (`MAGCAL_FIELD_BODY`: 72
+    /// equal-area cells of the calibrated field's direction) the kept
+    /// samples cover, 0 to 1.
+    pub field_coverage: f64,
+    /// Field models: 1 when the hard and soft iron were fitted without a
+    /// reference heading (`magcal_add_field_sample`): the heading is then
+    /// the magnetic heading plus the one offset that referenced samples, if
+    /// any, fixed; 0 otherwise.
+    pub field_reference_free: u32,
+    /// Zero; keeps the reserved space 8-byte aligned.
+    pub reserved_pad: u32,
     /// Space for fields of later versions; this version writes zeros.
-    pub reserved: [u64; 13],
+    pub reserved: [u64; 10],
 }
 
 impl From<&TrainReport> for MagcalReport {
@@ -323,7 +346,11 @@ impl From<&TrainReport> for MagcalReport {
             tilt_terms: r.field.map_or([0.0; 4], |f| f.tilt_terms),
             field_strength: r.field.map_or(0.0, |f| f.field_strength),
             field_residual: r.field.map_or(0.0, |f| f.field_residual),
-            reserved: [0; 13],
+            field_residual_deg: r.field.map_or(0.0, |f| f.field_residual_deg),
+            field_coverage: r.field.map_or(0.0, |f| f.coverage),
+            field_reference_free: r.field.map_or(0, |f| u32::from(f.reference_free)),
+            reserved_pad: 0,
+            reserved: [0; 10],
         }
     }
 }
@@ -376,9 +403,12 @@ mod tests {
     #[test]
     fn every_model_kind_has_a_code_and_back() {
         for kind in [
+            ModelKind::Auto,
             ModelKind::Network,
             ModelKind::Harmonic,
             ModelKind::PaperNetwork,
+            ModelKind::Field,
+            ModelKind::HardSoftIron,
         ] {
             let c = Config {
                 model: kind,

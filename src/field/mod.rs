@@ -154,6 +154,15 @@ impl SensorField {
         }
     }
 
+    /// Whether the model's heading depends on the tilt beyond eq. (1): tilt
+    /// terms, or the 3-D form.
+    pub(crate) fn needs_tilt(&self) -> bool {
+        match self {
+            SensorField::Levelled(m) => m.k.iter().any(|&k| k != 0.0),
+            SensorField::Body(_) => true,
+        }
+    }
+
     /// Checks a loaded model.
     pub(crate) fn validate(&self) -> Result<(), String> {
         match self {

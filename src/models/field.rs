@@ -183,7 +183,11 @@ impl Model for FieldFit {
             Some(n) => Some(network::Trained::new(&n.network()?, self.inner.offset_deg)),
             None => None,
         };
-        Ok(Correction(Stored::Field(Trained { field, residual })))
+        Ok(Correction(Stored::Field(Trained {
+            field,
+            residual,
+            compass: None,
+        })))
     }
 }
 
@@ -194,6 +198,12 @@ pub(crate) struct Trained {
     field: SensorField,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     residual: Option<network::Trained>,
+    /// The default heading network trained on the same samples' compass
+    /// headings, for `correct` (compass heading in), where the field
+    /// model's form needs the tilt and the compass heading turns once with
+    /// the vehicle: what a heading-only calibration gives such a sensor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    compass: Option<network::Trained>,
 }
 
 impl Trained {
@@ -203,7 +213,13 @@ impl Trained {
         Correction(Stored::Field(Trained {
             field,
             residual: None,
+            compass: None,
         }))
+    }
+
+    /// Adds the heading network that corrects compass headings.
+    pub(crate) fn set_compass(&mut self, network: network::Trained) {
+        self.compass = Some(network);
     }
 }
 
@@ -228,13 +244,19 @@ impl HeadingCorrection for Trained {
             }
             // The linear fit alone: what HardSoftIron trains, and what any
             // field model trains without a reference heading.
-            None => check_kind(config, ModelKind::HardSoftIron)
-                .or_else(|_| check_kind(config, ModelKind::Field))?,
+            None => check_kind(config, ModelKind::HardSoftIron)?,
+        }
+        if let Some(c) = &self.compass {
+            c.check_size(config)?;
         }
         self.field.validate()
     }
 
     fn field(&self) -> Option<&SensorField> {
         Some(&self.field)
+    }
+
+    fn compass(&self) -> Option<&dyn HeadingCorrection> {
+        self.compass.as_ref().map(|c| c as &dyn HeadingCorrection)
     }
 }

@@ -119,6 +119,12 @@ pub(crate) trait HeadingCorrection {
     fn field(&self) -> Option<&SensorField> {
         None
     }
+
+    /// A field model's correction of the compass heading, where it keeps
+    /// one ([`Correction::with_compass`]).
+    fn compass(&self) -> Option<&dyn HeadingCorrection> {
+        None
+    }
 }
 
 /// The trained models, by the `"kind"` tag of the model file.
@@ -166,6 +172,21 @@ impl Correction {
         self.model().field()
     }
 
+    /// A field model's heading network for compass headings, if it keeps
+    /// one: its correction and slope at a compass heading.
+    pub(crate) fn compass_eval_deg(&self) -> Option<impl Fn(f64) -> (f64, f64) + '_> {
+        self.model().compass().map(|c| move |x| c.eval_deg(x))
+    }
+
+    /// A field model with `heading` (a trained default network on the same
+    /// samples) to correct compass headings; any other model unchanged.
+    pub(crate) fn with_compass(mut self, heading: &Correction) -> Correction {
+        if let (Stored::Field(f), Stored::Network(n)) = (&mut self.0, &heading.0) {
+            f.set_compass(n.clone());
+        }
+        self
+    }
+
     /// Checks a loaded model against its configuration.
     pub(crate) fn check(&self, config: &Config) -> Result<(), String> {
         self.model().check(config)
@@ -174,11 +195,7 @@ impl Correction {
 
 /// Checks that a stored model's kind is the one its configuration names.
 fn check_kind(config: &Config, kind: ModelKind) -> Result<(), String> {
-    let auto = matches!(
-        kind,
-        ModelKind::Network | ModelKind::Field | ModelKind::HardSoftIron
-    );
-    if config.model == kind || (config.model == ModelKind::Auto && auto) {
+    if config.model.trains(kind) {
         Ok(())
     } else {
         Err("the model's kind differs from its config's".into())

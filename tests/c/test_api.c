@@ -1299,26 +1299,75 @@ static void car_reading(double truth_deg, double *m) {
 
 static void test_field_model(void) {
     MagcalConfig c = magcal_config_default();
+    MagcalConfig hc = magcal_config_default();
     MagcalCalibrator *field = NULL;
     MagcalCalibrator *heading = NULL;
+    MagcalCalibrator *automatic = NULL;
+    MagcalCalibrator *free_cal = NULL;
     MagcalReport r = MAGCAL_REPORT_INIT;
+    MagcalReport ra = MAGCAL_REPORT_INIT;
     double mx[360], my[360], mz[360], roll[360], pitch[360], out[360];
     double m[3], d = -1.0, worst = 0.0;
     int i;
 
+    CHECK(c.model == MAGCAL_MODEL_AUTO); /* the default: the samples choose */
     c.model = MAGCAL_MODEL_FIELD;
+    hc.model = MAGCAL_MODEL_NETWORK;
     CHECK_STATUS(magcal_new(&c, &field), MAGCAL_STATUS_OK);
-    heading = new_or_die(NULL);
+    heading = new_or_die(&hc);
+    automatic = new_or_die(NULL);
+    free_cal = new_or_die(NULL);
     for (i = 0; i < 720; i++) {
         double truth = 0.5 * i;
         car_reading(truth, m);
         CHECK_STATUS(magcal_add_mag_sample(field, m[0], m[1], m[2], 0.0, 0.0, truth),
                      MAGCAL_STATUS_OK);
         magcal_add_mag_sample(heading, m[0], m[1], m[2], 0.0, 0.0, truth);
+        magcal_add_mag_sample(automatic, m[0], m[1], m[2], 0.0, 0.0, truth);
+        CHECK_STATUS(magcal_add_field_sample(free_cal, m[0], m[1], m[2], 0.0, 0.0),
+                     MAGCAL_STATUS_OK);
     }
     CHECK_STATUS(magcal_train(heading, NULL), MAGCAL_STATUS_INSUFFICIENT_DATA);
     CHECK_MESSAGE("magcal_add_mag_sample");
     CHECK_MESSAGE("MAGCAL_MODEL_FIELD");
+    /* The default trains the field model on field samples. */
+    CHECK_STATUS(magcal_train(automatic, &ra), MAGCAL_STATUS_OK);
+    CHECK(ra.model == MAGCAL_MODEL_FIELD && ra.field_reference_free == 0);
+    CHECK(ra.field_coverage == 1.0 && ra.field_residual_deg < 0.01);
+    /* Without a reference: the ellipse of the readings, magnetic heading. */
+    CHECK_STATUS(magcal_train(free_cal, &ra), MAGCAL_STATUS_OK);
+    CHECK(ra.model == MAGCAL_MODEL_HARD_SOFT_IRON && ra.field_reference_free == 1);
+    CHECK(fabs(ra.hard_iron[0] - 2.4) < 1e-3 && fabs(ra.hard_iron[1] + 1.8) < 1e-3);
+    CHECK(ra.offset_deg == 0.0);
+    {
+        /* One constant offset (declination and the soft iron's rotation)
+         * from the true heading, the same at every heading. */
+        double first = 0.0, spread = 0.0, h = -1.0;
+        for (i = 0; i < 360; i++) {
+            double e;
+            car_reading(i + 0.5, m);
+            CHECK_STATUS(magcal_correct_mag(free_cal, m[0], m[1], m[2], 0.0, 0.0, &h),
+                         MAGCAL_STATUS_OK);
+            e = wrap_180(h - (i + 0.5));
+            if (i == 0) {
+                first = e;
+            }
+            if (fabs(wrap_180(e - first)) > spread) {
+                spread = fabs(wrap_180(e - first));
+            }
+        }
+        CHECK(spread < 1e-6);
+        CHECK(fabs(first) > 5.0);
+    }
+    CHECK_STATUS(magcal_add_field_sample(free_cal, NAN, 0.0, 0.0, 0.0, 0.0),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("mx");
+    CHECK_STATUS(magcal_add_field_sample(free_cal, 1.0, 0.0, 0.0, 0.0, 91.0),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_STATUS(magcal_add_field_sample(NULL, 1.0, 0.0, 0.0, 0.0, 0.0),
+                 MAGCAL_STATUS_NULL_POINTER);
+    magcal_free(automatic);
+    magcal_free(free_cal);
     CHECK_STATUS(magcal_train(field, &r), MAGCAL_STATUS_OK);
     CHECK(r.samples_used == 720 && r.samples_rejected == 0);
     /* The report says what the field model learnt of the sensor. */

@@ -630,19 +630,46 @@ void test_mag_samples() {
     }
     CHECK(raw_worst > 1.0);
     CHECK(worst < 0.5);
+    // The default chose the field model (3-D: the attitude varies), and
+    // its correct_mag calibrates the reading itself.
+    CHECK(cal.report().model == MAGCAL_MODEL_FIELD);
+    CHECK(cal.report().field_variant == MAGCAL_FIELD_BODY);
+    {
+        double mag_worst = 0.0;
+        for (int i = 0; i < 72; i++) {
+            const double truth = 5.0 * i + 0.25;
+            double pitch = 0.0, roll = 0.0;
+            reading(truth, m, pitch, roll);
+            mag_worst = std::fmax(
+                mag_worst, std::fabs(wrap_180(cal.correct_mag(m[0], m[1], m[2], roll, pitch) - truth)));
+        }
+        CHECK(mag_worst < 0.1);
+    }
     // correct_mag of a heading model is correct() of the reading's compass heading.
     {
+        MagcalConfig network = magcal::default_config();
+        network.model = MAGCAL_MODEL_NETWORK;
+        magcal::Calibrator heading(network);
+        for (int i = 0; i < 720; i++) {
+            const double truth = 0.5 * i;
+            double pitch = 0.0, roll = 0.0;
+            reading(truth, m, pitch, roll);
+            heading.add_mag_sample(m[0], m[1], m[2], roll, pitch, truth);
+        }
+        CHECK(heading.train().model == MAGCAL_MODEL_NETWORK);
         double pitch = 0.0, roll = 0.0;
         reading(123.0, m, pitch, roll);
-        CHECK(cal.correct_mag(m[0], m[1], m[2], roll, pitch) ==
-              cal.correct(magcal::compass_heading(m[0], m[1], m[2], roll, pitch)));
+        CHECK(heading.correct_mag(m[0], m[1], m[2], roll, pitch) ==
+              heading.correct(magcal::compass_heading(m[0], m[1], m[2], roll, pitch)));
     }
 
     // A hard iron three times the horizontal field: heading models are
     // refused, the field model calibrates the readings.
     MagcalConfig config = magcal::default_config();
     config.model = MAGCAL_MODEL_FIELD;
-    magcal::Calibrator heading_model, field_model(config);
+    MagcalConfig network_config = magcal::default_config();
+    network_config.model = MAGCAL_MODEL_NETWORK;
+    magcal::Calibrator heading_model(network_config), field_model(config);
     for (int i = 0; i < 720; i++) {
         const double truth = 0.5 * i;
         body_field(field, truth, 0.0, 0.0, m);
@@ -667,6 +694,30 @@ void test_mag_samples() {
                                              truth)));
     }
     CHECK(worst < 0.05);
+
+    // The same readings without a reference: the ellipse alone finds the
+    // hard iron, and the heading is magnetic (one offset from the truth).
+    magcal::Calibrator free_model;
+    for (int i = 0; i < 720; i++) {
+        body_field(field, 0.5 * i, 0.0, 0.0, m);
+        free_model.add_field_sample(m[0] + 55.0, m[1] - 30.0, m[2], 0.0, 0.0);
+    }
+    EXPECT_ERROR(MAGCAL_STATUS_INVALID_ARGUMENT, free_model.add_field_sample(NAN, 0, 0, 0, 0));
+    const MagcalReport free_report = free_model.train();
+    CHECK(free_report.field_reference_free == 1);
+    CHECK(std::fabs(free_report.hard_iron[0] - 55.0) < 1e-6);
+    double first = 0.0, spread = 0.0;
+    for (int i = 0; i < 72; i++) {
+        const double truth = 5.0 * i + 0.25;
+        body_field(field, truth, 0.0, 0.0, m);
+        const double e =
+            wrap_180(free_model.correct_mag(m[0] + 55.0, m[1] - 30.0, m[2], 0.0, 0.0) - truth);
+        if (i == 0) {
+            first = e;
+        }
+        spread = std::fmax(spread, std::fabs(wrap_180(e - first)));
+    }
+    CHECK(spread < 1e-6);
 }
 
 void test_file_round_trip(const magcal::Calibrator &trained, const MagcalReport &r) {

@@ -102,6 +102,7 @@ MODEL_HARMONIC = Model.HARMONIC
 MODEL_PAPER_NETWORK = Model.PAPER_NETWORK
 MODEL_FIELD = Model.FIELD
 MODEL_HARD_SOFT_IRON = Model.HARD_SOFT_IRON
+MODEL_AUTO = Model.AUTO
 __all__ += ["STATUS_" + m.name for m in Status] + ["MODEL_" + m.name for m in Model]
 
 _MODEL_NAMES = {m.name.lower(): m for m in Model}
@@ -152,6 +153,15 @@ class Report:
     field_strength: float
     #: Field models: RMS distance of the kept samples' field from the model.
     field_residual: float
+    #: Field models: the heading error that residual amounts to, degrees.
+    field_residual_deg: float
+    #: Field models: how much of the circle (levelled forms) or sphere (3-D)
+    #: the kept samples cover, 0 to 1.
+    field_coverage: float
+    #: Field models: 1 when fitted without reference headings
+    #: (:meth:`Calibrator.add_field_sample`): magnetic heading plus the
+    #: offset that referenced samples, if any, fixed.
+    field_reference_free: int
 
     @classmethod
     def _from_c(cls, report: _Any) -> Report:
@@ -415,6 +425,29 @@ class Calibrator:
         ]
         with _Access(self, True) as h:
             _lib.magcal_add_mag_sample(h, *args)
+
+    def add_field_sample(
+        self, mx: float, my: float, mz: float, roll: float, pitch: float
+    ) -> None:
+        """Adds a raw magnetometer reading (body frame: x forward, y right,
+        z down) with roll and pitch in degrees and no reference heading.
+
+        A field model whose referenced samples cannot calibrate on their own
+        fits the hard and soft iron to the shape the readings trace, and
+        gives magnetic heading (plus the offset referenced samples fix);
+        see ``magcal_add_field_sample``."""
+        args = [
+            _real(v, n)
+            for v, n in (
+                (mx, "mx"),
+                (my, "my"),
+                (mz, "mz"),
+                (roll, "roll"),
+                (pitch, "pitch"),
+            )
+        ]
+        with _Access(self, True) as h:
+            _lib.magcal_add_field_sample(h, *args)
 
     def clear_samples(self) -> None:
         """Drops every sample; a trained model stays in use."""

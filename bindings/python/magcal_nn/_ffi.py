@@ -109,7 +109,11 @@ class MagcalReport(Structure):
         ("tilt_terms", c_double * 4),
         ("field_strength", c_double),
         ("field_residual", c_double),
-        ("reserved", c_uint64 * 13),
+        ("field_residual_deg", c_double),
+        ("field_coverage", c_double),
+        ("field_reference_free", c_uint32),
+        ("reserved_pad", c_uint32),
+        ("reserved", c_uint64 * 10),
     ]
 
     @classmethod
@@ -189,6 +193,10 @@ _SIGNATURES: "dict[str, tuple[object, list[object]]]" = {
     "magcal_add_mag_sample": (
         MagcalStatus,
         [CalPtr, c_double, c_double, c_double, c_double, c_double, c_double],
+    ),
+    "magcal_add_field_sample": (
+        MagcalStatus,
+        [CalPtr, c_double, c_double, c_double, c_double, c_double],
     ),
     "magcal_sample_count": (c_size_t, [CalPtr]),
     "magcal_clear_samples": (MagcalStatus, [CalPtr]),

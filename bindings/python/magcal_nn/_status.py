@@ -26,6 +26,7 @@ class Model(enum.IntEnum):
     PAPER_NETWORK = 2
     FIELD = 3
     HARD_SOFT_IRON = 4
+    AUTO = 5
 
 
 #: ``MAGCAL_COVERAGE_BINS``: bins of :meth:`magcal.Calibrator.coverage`.

@@ -190,7 +190,7 @@ def test_config_default_values_are_the_documented_ones():
     c = _ffi.lib.magcal_config_default()
     assert (c.hidden_neurons, c.max_samples, c.restarts, c.max_iterations) == (12, 10000, 3, 100)
     assert (c.weight_decay, c.max_gap_deg) == (1.0, 45.0)
-    assert (c.robust, c.model, c.harmonic_order) == (1, magcal.MODEL_NETWORK, 4)
+    assert (c.robust, c.model, c.harmonic_order) == (1, magcal.MODEL_AUTO, 4)
     assert c.struct_size == ctypes.sizeof(_ffi.MagcalConfig) and not any(c.reserved)
 
 
@@ -242,7 +242,8 @@ def test_report_fields(trained):
     names = [f.name for f in dataclasses.fields(magcal.Report)]
     c_names = [n for n, _ in _ffi.MagcalReport._fields_]
     assert c_names[0] == "struct_size" and c_names[-1] == "reserved"
-    assert names == c_names[1:-1]
+    # Every field but the size and the reserved space (and its padding).
+    assert names == [n for n in c_names[1:] if not n.startswith("reserved")]
     assert report.samples_used == 720
     assert report.samples_rejected == 0
     assert report.iterations > 0
@@ -452,7 +453,7 @@ def test_field_model_corrects_readings_where_the_hard_iron_outweighs_the_field()
         psi = math.radians(psi_deg)
         return _tilt((1.1 * math.cos(psi) + 2.5, -0.9 * math.sin(psi) - 1.7, 2.0), roll, pitch)
 
-    heading = magcal.Calibrator()
+    heading = magcal.Calibrator(model="network")
     field = magcal.Calibrator(model="field")
     for psi in np.arange(0, 720, 0.75):
         roll, pitch = rng.uniform(-3, 3, 2)
@@ -488,6 +489,36 @@ def test_field_model_corrects_readings_where_the_hard_iron_outweighs_the_field()
     assert "reading 9" in str(e.value)
     heading.close()
     field.close()
+
+
+def test_the_default_picks_the_field_model_and_field_samples_need_no_reference():
+    """Field samples train the field model by default; readings without a
+    reference calibrate to magnetic heading from their ellipse."""
+
+    def reading(psi_deg):
+        psi = math.radians(psi_deg)
+        return (1.1 * math.cos(psi) + 2.5, -0.9 * math.sin(psi) - 1.7, 2.0)
+
+    with magcal.Calibrator(model="auto") as auto, magcal.Calibrator() as free:
+        for psi in np.arange(0, 360, 0.5):
+            auto.add_mag_sample(*reading(psi), 0.0, 0.0, psi)
+            free.add_field_sample(*reading(psi), 0.0, 0.0)
+        assert auto.train().model == magcal.MODEL_FIELD
+        report = free.train()
+        assert report.model == magcal.MODEL_HARD_SOFT_IRON
+        assert report.field_reference_free == 1 and report.field_coverage == 1.0
+        assert report.hard_iron[:2] == pytest.approx((2.5, -1.7), abs=1e-6)
+        truth = np.arange(0.25, 360, 5.0)
+        m = np.array([reading(t) for t in truth])
+        zeros = np.zeros(len(truth))
+        err = angle_error(free.correct_mag(m[:, 0], m[:, 1], m[:, 2], zeros, zeros), truth)
+        # One constant offset from true heading: no reference fixed it.
+        assert np.ptp(err) < 1e-6
+        with pytest.raises(magcal.MagcalError) as e:
+            free.add_field_sample(math.nan, 0, 0, 0, 0)
+        assert e.value.status == magcal.STATUS_INVALID_ARGUMENT
+        with pytest.raises(TypeError):
+            free.add_field_sample("1", 0, 0, 0, 0)
 
 
 def _level_field(psi_deg):
@@ -556,7 +587,7 @@ def test_config_defaults_are_kept():
     compass, reference = training_set()
     with magcal.Calibrator() as a, magcal.Calibrator(
         hidden_neurons=12, max_samples=10000, restarts=3, max_iterations=100,
-        weight_decay=1.0, max_gap_deg=45.0, robust=True, model="network", harmonic_order=4,
+        weight_decay=1.0, max_gap_deg=45.0, robust=True, model="auto", harmonic_order=4,
     ) as b:
         for cal in (a, b):
             cal.add_samples(compass, reference)
