@@ -1,11 +1,27 @@
-//! The out-of-sample error estimate: cross-validation over heading sectors.
+//! The out-of-sample error estimate: cross-validation over heading sectors
+//! and over time.
 //!
-//! Each fold leaves out every fifth 10-degree sector of reference heading;
-//! the model is refitted without it ([`Model::fold_fit`]) and predicts the
-//! fold's kept samples. The errors are averaged per sector, so that every
-//! heading weighs alike: a car that drove mostly straight legs has most
-//! samples at four headings, and a per-sample RMS would hide how badly the
-//! sparse turns are predicted.
+//! **Sector folds**: each fold leaves out every fifth 10-degree sector of
+//! reference heading; the model is refitted without it
+//! ([`Model::fold_fit`]) and predicts the fold's kept samples. The errors
+//! are averaged per sector, so that every heading weighs alike: a car that
+//! drove mostly straight legs has most samples at four headings, and a
+//! per-sample RMS would hide how badly the sparse turns are predicted.
+//!
+//! **Time folds**: each fold leaves out one fifth of the window in time,
+//! and predicts those of its samples whose heading sector the other four
+//! fifths cover. Real errors are not independent from sample to sample: a
+//! reference that lags, a disturbance that comes and goes, a field that
+//! drifts. Sector folds keep a sample's neighbours in time in the training
+//! set whenever the vehicle came back to its heading, and on real drives
+//! they said 3.7 to 6.2 degrees where the next stretch of the drive scored
+//! 6 to 13. Where the window turned once in time order (every fifth is its
+//! own stretch of heading) no sample is covered and the sector folds
+//! alone give the estimate.
+//!
+//! The estimate is the larger of the two. The quality gate reads the sector
+//! folds' alone: it asks whether the samples pin the correction down
+//! between headings, which is what they measure.
 
 use crate::coverage::BIN_COUNT;
 use crate::models::{Model, TrainData};
@@ -15,9 +31,98 @@ const FOLDS: usize = 5;
 
 /// Cross-validated RMS error, degrees, of `model` fitted with robust
 /// `weights` (0 = rejected, not scored) and noise scale `sigma` (radians).
-pub(crate) fn cv_rms_deg(model: &dyn Model, data: &TrainData, weights: &[f64], sigma: f64) -> f64 {
-    let fold = |i: usize| data.sector[i] % FOLDS;
+pub(crate) fn cv_rms_deg(
+    model: &dyn Model,
+    data: &TrainData,
+    weights: &[f64],
+    sigma: f64,
+) -> CvEstimate {
+    let n = data.len();
+    let by_sector = folds_rms(model, data, weights, sigma, |i| data.sector[i] % FOLDS);
+    let (by_time, scored) =
+        time_folds_rms(model, data, weights, sigma, |i| i * FOLDS / n.max(1));
+    let kept = weights.iter().filter(|&&w| w > 0.0).count();
+    CvEstimate {
+        by_sector,
+        rms_deg: if scored * 2 >= kept {
+            by_sector.max(by_time)
+        } else {
+            by_sector
+        },
+    }
+}
+
+/// What cross-validation estimates, degrees.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CvEstimate {
+    /// The sector folds' estimate: how well the samples pin the correction
+    /// down between headings.
+    pub(crate) by_sector: f64,
+    /// The out-of-sample error estimate: the larger of the sector and the
+    /// time folds' (the time folds' where at least half the kept samples
+    /// could be scored).
+    pub(crate) rms_deg: f64,
+}
+
+/// The sector-averaged RMS error of every kept sample predicted by the
+/// model refitted without its fold.
+fn folds_rms(
+    model: &dyn Model,
+    data: &TrainData,
+    weights: &[f64],
+    sigma: f64,
+    fold: impl Fn(usize) -> usize,
+) -> f64 {
     let mut errors = SectorRms::default();
+    for_each_fold(model, data, weights, sigma, &fold, |_, refitted, held_out| {
+        for &i in held_out {
+            errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
+        }
+    });
+    errors.rms()
+}
+
+/// [`folds_rms`] over the held-out samples whose sector the rest of the
+/// window covers (at least [`COVERED`] kept samples); also returns how
+/// many were scored.
+fn time_folds_rms(
+    model: &dyn Model,
+    data: &TrainData,
+    weights: &[f64],
+    sigma: f64,
+    fold: impl Fn(usize) -> usize,
+) -> (f64, usize) {
+    let mut errors = SectorRms::default();
+    let mut scored = 0;
+    for_each_fold(model, data, weights, sigma, &fold, |k, refitted, held_out| {
+        let mut others = [0usize; BIN_COUNT];
+        for i in (0..data.len()).filter(|&i| fold(i) != k && weights[i] > 0.0) {
+            others[data.sector[i].min(BIN_COUNT - 1)] += 1;
+        }
+        for &i in held_out {
+            if others[data.sector[i].min(BIN_COUNT - 1)] >= COVERED {
+                errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
+                scored += 1;
+            }
+        }
+    });
+    (errors.rms(), scored)
+}
+
+/// Kept samples of a sector in the other folds for a held-out sample of it
+/// to be scored by the time folds.
+const COVERED: usize = 3;
+
+/// Refits `model` without each fold in turn and hands `score` the fold,
+/// the refitted model and the fold's kept samples.
+fn for_each_fold(
+    model: &dyn Model,
+    data: &TrainData,
+    weights: &[f64],
+    sigma: f64,
+    fold: &dyn Fn(usize) -> usize,
+    mut score: impl FnMut(usize, &dyn Model, &[usize]),
+) {
     for k in 0..FOLDS {
         let held_out: Vec<usize> = (0..data.len())
             .filter(|&i| fold(i) == k && weights[i] > 0.0)
@@ -31,11 +136,8 @@ pub(crate) fn cv_rms_deg(model: &dyn Model, data: &TrainData, weights: &[f64], s
         let Some(refitted) = model.fold_fit(data, &data.balanced(&without), sigma) else {
             continue;
         };
-        for &i in &held_out {
-            errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
-        }
+        score(k, refitted.as_ref(), &held_out);
     }
-    errors.rms()
 }
 
 /// Squared errors summed per 10-degree sector.

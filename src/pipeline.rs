@@ -17,7 +17,8 @@
 //! 5. **The model's fit** ([`Model::fit`]), then (robust only) Tukey
 //!    reweighting on its own residuals with run scans until the weights
 //!    settle ([`reweight::settle`]).
-//! 6. **Cross-validation** over heading sectors ([`cross_validation`]).
+//! 6. **Cross-validation** over heading sectors and over time
+//!    ([`cross_validation`]).
 //! 7. **Gates after the fit**: kept samples, quality, signature change.
 //! 8. **Compass headings** (field models that need the tilt): the heading
 //!    network trained on the same samples, for `correct`, where the compass
@@ -137,7 +138,7 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
     // 7. Gates after the fit.
     let noise_deg = fit.sigma.to_degrees();
     gates::kept(window, &fit.weights, config, model.as_ref())?;
-    gates::quality(window, config, cv, noise_deg)?;
+    gates::quality(window, config, cv.by_sector, noise_deg)?;
     gates::signature(window, &fit.weights, config)?;
     // 8. A field model whose form needs the tilt gets the heading network
     // for compass headings, where they turn once with the vehicle.
@@ -163,7 +164,7 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
     let report = TrainReport {
         model: config.model,
         field,
-        ..report(window, &fit, &trained, max_gap_deg, noise_deg, cv)
+        ..report(window, &fit, &trained, max_gap_deg, noise_deg, cv.rms_deg)
     };
     Ok(Trained {
         model: trained,

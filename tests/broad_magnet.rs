@@ -52,12 +52,20 @@ fn the_field_model_calibrates_a_magnet_fixed_to_the_board() {
     // of the horizontal field) hardly moves the compass, and its selected
     // stretch reaches past the magnet's removal: it must train, but is not
     // held to a figure.
-    for (name, limit) in [
-        ("32_disturbed_attached_magnet_1cm.csv", Some(14.0)),
-        ("33_disturbed_attached_magnet_2cm.csv", Some(8.0)),
-        ("34_disturbed_attached_magnet_3cm.csv", Some(6.0)),
-        ("35_disturbed_attached_magnet_4cm.csv", Some(6.0)),
-        ("36_disturbed_attached_magnet_5cm.csv", None),
+    //
+    // The cross-validated estimate (sector and time folds) is within 30 %
+    // of the held-out half on trials 33-35 (5.3, 5.6, 5.6 against 6.9,
+    // 4.8, 5.2). On trial 32 (4.1 against 12.7) every fifth of the first
+    // half is predicted well from the rest, yet the second half is not,
+    // though its attitudes and headings stay within the first half's
+    // ranges: what changed between the halves is not in the first half to
+    // see, and no estimate from it can tell.
+    for (name, limit, cv_honest) in [
+        ("32_disturbed_attached_magnet_1cm.csv", Some(14.0), false),
+        ("33_disturbed_attached_magnet_2cm.csv", Some(8.0), true),
+        ("34_disturbed_attached_magnet_3cm.csv", Some(6.0), true),
+        ("35_disturbed_attached_magnet_4cm.csv", Some(6.0), true),
+        ("36_disturbed_attached_magnet_5cm.csv", None, false),
     ] {
         let rows = magnet_on(name);
         let half = rows.len() / 2;
@@ -94,5 +102,12 @@ fn the_field_model_calibrates_a_magnet_fixed_to_the_board() {
             after * 3.0 < before,
             "{name}: {after:.2} against the compass's {before:.2}"
         );
+        if cv_honest {
+            assert!(
+                (report.cv_rms_deg - after).abs() <= 0.3 * after,
+                "{name}: cv {:.2} against {after:.2} held out",
+                report.cv_rms_deg
+            );
+        }
     }
 }
