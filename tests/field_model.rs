@@ -404,3 +404,23 @@ fn a_reference_free_model_round_trips_and_refuses_what_it_cannot_fit() {
         "{err}"
     );
 }
+
+#[test]
+fn the_network_learns_what_the_field_model_cannot_express() {
+    // The vehicle's own electrics add a field that follows the heading
+    // (second and third harmonics): hard and soft iron cannot express it,
+    // the network on the field model's heading learns it.
+    let cfg = VehicleConfig {
+        electrics: 0.05,
+        ..VehicleConfig::car(0.0, 0.0)
+    };
+    for seed in 0..3 {
+        let s = vehicle_draw(&cfg, 40 + seed);
+        let linear = trained(&s, ModelKind::HardSoftIron).unwrap();
+        let field = trained(&s, ModelKind::Field).unwrap();
+        let (l, f) = (rms0(&linear, &s), rms0(&field, &s));
+        println!("electrics: hard and soft iron {l:.3}, with the network {f:.3}");
+        assert!(l > 1.0, "the effect shows: {l}");
+        assert!(f < 0.3 * l && f < 0.4, "the network learns it: {f} vs {l}");
+    }
+}

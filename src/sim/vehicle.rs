@@ -42,6 +42,11 @@ pub struct VehicleConfig {
     pub segments: usize,
     /// Disturbance magnitudes are uniform in `[0, disturbance_max)`.
     pub disturbance_max: f64,
+    /// Amplitude of a field that follows the heading, in the body frame
+    /// (`[cos 2 psi, sin 3 psi, 0]` times this): the vehicle's own
+    /// electrics as they change with what it does, an effect no hard- and
+    /// soft-iron model expresses. Zero in the stock scenarios.
+    pub electrics: f64,
 }
 
 impl VehicleConfig {
@@ -64,6 +69,7 @@ impl VehicleConfig {
             disturbed_fraction,
             segments: 12,
             disturbance_max: 0.6,
+            electrics: 0.0,
         }
     }
 }
@@ -197,7 +203,13 @@ pub fn vehicle_draw(cfg: &VehicleConfig, seed: u64) -> VehicleScenario {
         let yaw = wrap_360(360.0 * cfg.turns * t);
         let roll = cfg.tilt_deg * (std::f64::consts::TAU * 7.0 * t + phases[0]).sin();
         let pitch = cfg.tilt_deg * (std::f64::consts::TAU * 5.0 * t + phases[1]).sin();
-        let mut mag = sensor.reading(yaw, roll, pitch, if disturbed { extra } else { [0.0; 3] });
+        let mut own = electrics(cfg, yaw);
+        if disturbed {
+            for (o, e) in own.iter_mut().zip(extra) {
+                *o += e;
+            }
+        }
+        let mut mag = sensor.reading(yaw, roll, pitch, own);
         for x in mag.iter_mut() {
             *x += cfg.noise_sd * rng.normal();
         }
@@ -216,7 +228,7 @@ pub fn vehicle_draw(cfg: &VehicleConfig, seed: u64) -> VehicleScenario {
             let roll = cfg.tilt_deg * rng.range(-1.0, 1.0);
             let pitch = cfg.tilt_deg * rng.range(-1.0, 1.0);
             VehicleSample {
-                mag: sensor.reading(yaw, roll, pitch, [0.0; 3]),
+                mag: sensor.reading(yaw, roll, pitch, electrics(cfg, yaw)),
                 roll_deg: roll,
                 pitch_deg: pitch,
                 reference_deg: yaw,
@@ -226,6 +238,16 @@ pub fn vehicle_draw(cfg: &VehicleConfig, seed: u64) -> VehicleScenario {
         })
         .collect();
     VehicleScenario { training, test }
+}
+
+/// The vehicle's own heading-dependent field ([`VehicleConfig::electrics`]).
+fn electrics(cfg: &VehicleConfig, yaw_deg: f64) -> [f64; 3] {
+    let psi = yaw_deg.to_radians();
+    [
+        cfg.electrics * (2.0 * psi).cos(),
+        cfg.electrics * (3.0 * psi).sin(),
+        0.0,
+    ]
 }
 
 #[cfg(test)]
