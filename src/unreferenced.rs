@@ -71,7 +71,8 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
         .iter()
         .map(|r| tilt_terms(r.roll_deg, r.pitch_deg))
         .collect();
-    let three_d = Variant::for_tilt(&tilt) == Variant::Body;
+    let variant = Variant::for_tilt(&tilt);
+    let three_d = variant == Variant::Body;
     let (shape, coefficients) = if three_d {
         ("an ellipsoid (the attitude varies in 3-D)", ELLIPSOID_MIN)
     } else {
@@ -118,11 +119,15 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
     };
     let (mut shape_fit, refits) = (settling.shape, settling.refits);
     let kept = || readings.iter().zip(weights.iter().copied());
-    let vertical = if three_d {
-        let vertical = shape_fit.refine_dip(kept());
-        shape_fit.refine_joint(kept(), vertical)
-    } else {
-        0.0
+    let vertical = match variant {
+        Variant::Body => {
+            let vertical = shape_fit.refine_dip(kept());
+            shape_fit.refine_joint(kept(), vertical)
+        }
+        Variant::Levelled { tilt } => {
+            shape_fit.refine_tilt(kept(), tilt);
+            0.0
+        }
     };
     let magnetic = shape_fit.field_model(0.0, vertical).ok_or_else(singular)?;
     let heading_deg: Vec<f64> = readings

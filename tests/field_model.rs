@@ -279,11 +279,22 @@ fn without_a_reference_the_readings_shape_calibrates_to_magnetic_heading() {
             0.3,
         ),
         // A car tilting by 3 degrees: through the tilt, the vertical field
-        // and the vertical hard iron leak into the levelled field, and
-        // without a reference the ellipse cannot tell that from noise. The
-        // reachable is about 1.5-2.2 deg (a referenced fit with tilt terms
-        // gets 0.2).
-        ("car, 3 deg tilt", VehicleConfig::car(3.0, 0.0), FieldVariant::Levelled, 2.6),
+        // and the vertical hard iron leak into the levelled field; an
+        // ellipse alone takes that for noise (1.5-2.2 deg RMS0), the tilt
+        // terms fitted with it remove it (0.20, worst 0.23; disturbed 0.29,
+        // worst 0.40).
+        (
+            "car, 3 deg tilt",
+            VehicleConfig::car(3.0, 0.0),
+            FieldVariant::LevelledTilt,
+            0.5,
+        ),
+        (
+            "car, 3 deg tilt, disturbed",
+            VehicleConfig::car(3.0, 0.125),
+            FieldVariant::LevelledTilt,
+            0.5,
+        ),
     ];
     for (name, cfg, variant, limit) in cases {
         let mut scores = vec![];

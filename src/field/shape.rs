@@ -22,7 +22,7 @@
 
 use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, SymmetricEigen, Vector2, Vector3};
 
-use super::{BodyFieldModel, LevelledFieldModel, SensorField};
+use super::{tilt_terms, BodyFieldModel, LevelledFieldModel, SensorField};
 use crate::samples::FieldReading;
 
 /// A fitted shape: the map `v = W (x - centre)` of a reading `x` onto the
@@ -35,6 +35,10 @@ pub(crate) enum ShapeFit {
         w: [f64; 4],
         /// The ellipse's centre, the levelled hard iron.
         centre: [f64; 2],
+        /// How the tilt moves the centre, 2x2 row-major, columns pitch and
+        /// roll (the levelled model's tilt terms; zero unless
+        /// [`ShapeFit::refine_tilt`] fitted them).
+        k: [f64; 4],
     },
     /// The body-frame field's ellipsoid: `x = mag`.
     Ellipsoid {
@@ -81,6 +85,7 @@ impl ShapeFit {
         Some(ShapeFit::Ellipse {
             w: [w[(0, 0)], w[(0, 1)], w[(1, 0)], w[(1, 1)]],
             centre: [centre.x, centre.y],
+            k: [0.0; 4],
         })
     }
 
@@ -137,8 +142,10 @@ impl ShapeFit {
     #[inline]
     pub(crate) fn unit(&self, r: &FieldReading) -> [f64; 3] {
         match self {
-            ShapeFit::Ellipse { w, centre } => {
-                let (dx, dy) = (r.levelled.x - centre[0], r.levelled.y - centre[1]);
+            ShapeFit::Ellipse { w, centre, k } => {
+                let t = tilt_terms(r.roll_deg, r.pitch_deg);
+                let dx = r.levelled.x - centre[0] - k[0] * t[0] - k[1] * t[1];
+                let dy = r.levelled.y - centre[1] - k[2] * t[0] - k[3] * t[1];
                 [w[0] * dx + w[1] * dy, w[2] * dx + w[3] * dy, 0.0]
             }
             ShapeFit::Ellipsoid { w, centre } => {
@@ -317,6 +324,115 @@ impl ShapeFit {
         vertical
     }
 
+    /// 2-D only: fits the tilt terms (the columns `tilt` selects) with the
+    /// ellipse, by Gauss-Newton on `|W (m - c - K t)| = 1`. A car tilting
+    /// by a few degrees moves its levelled field by the vertical field and
+    /// the vertical hard iron times the tilt's sine, which an ellipse alone
+    /// takes for noise (about 2 degrees on a car with 3 degrees of tilt);
+    /// the magnitude sees the radial part of that shift at each heading,
+    /// so round the circle it fixes `K`.
+    pub(crate) fn refine_tilt<'a>(
+        &mut self,
+        readings: impl Iterator<Item = (&'a FieldReading, f64)> + Clone,
+        tilt: [bool; 2],
+    ) {
+        let ShapeFit::Ellipse { .. } = self else {
+            return;
+        };
+        if !tilt.iter().any(|&t| t) {
+            return;
+        }
+        // Unknowns: W (4, row-major), centre (2), K (4, row-major).
+        let cost = |shape: &ShapeFit| -> f64 {
+            readings
+                .clone()
+                .filter(|(_, weight)| *weight > 0.0)
+                .map(|(r, weight)| weight * shape.residual(r).powi(2))
+                .sum()
+        };
+        let mut current = cost(self);
+        let mut lambda = 1e-6;
+        for _ in 0..20 {
+            let ShapeFit::Ellipse { w, .. } = *self else {
+                return;
+            };
+            let mut normal = SMatrix::<f64, 10, 10>::zeros();
+            let mut rhs = SVector::<f64, 10>::zeros();
+            for (r, weight) in readings.clone() {
+                if weight <= 0.0 {
+                    continue;
+                }
+                let ShapeFit::Ellipse { centre, k, .. } = *self else {
+                    return;
+                };
+                let t = tilt_terms(r.roll_deg, r.pitch_deg);
+                let d = [
+                    r.levelled.x - centre[0] - k[0] * t[0] - k[1] * t[1],
+                    r.levelled.y - centre[1] - k[2] * t[0] - k[3] * t[1],
+                ];
+                let v = [w[0] * d[0] + w[1] * d[1], w[2] * d[0] + w[3] * d[1]];
+                let norm = v[0].hypot(v[1]).max(f64::MIN_POSITIVE);
+                let u = [v[0] / norm, v[1] / norm];
+                // W^T u: how the residual moves with the centre.
+                let wu = [w[0] * u[0] + w[2] * u[1], w[1] * u[0] + w[3] * u[1]];
+                let mut a = SVector::<f64, 10>::zeros();
+                a[0] = u[0] * d[0];
+                a[1] = u[0] * d[1];
+                a[2] = u[1] * d[0];
+                a[3] = u[1] * d[1];
+                a[4] = -wu[0];
+                a[5] = -wu[1];
+                for j in 0..2 {
+                    for l in 0..2 {
+                        a[6 + 2 * j + l] = if tilt[l] { -wu[j] * t[l] } else { 0.0 };
+                    }
+                }
+                normal.syger(weight, &a, &a, 1.0);
+                rhs.axpy(-weight * (norm - 1.0), &a, 1.0);
+            }
+            // Unobserved columns stay zero.
+            for j in 0..2 {
+                for l in 0..2 {
+                    if !tilt[l] {
+                        normal[(6 + 2 * j + l, 6 + 2 * j + l)] = 1.0;
+                    }
+                }
+            }
+            let mut improved = false;
+            while lambda < 1e6 {
+                let mut damped = normal;
+                for i in 0..10 {
+                    damped[(i, i)] += lambda * (normal[(i, i)] + 1e-12);
+                }
+                let Some(step) = damped.cholesky().map(|c| c.solve(&rhs)) else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let mut next = *self;
+                if let ShapeFit::Ellipse { w, centre, k } = &mut next {
+                    for i in 0..4 {
+                        w[i] += step[i];
+                        k[i] += step[6 + i];
+                    }
+                    centre[0] += step[4];
+                    centre[1] += step[5];
+                }
+                let c = cost(&next);
+                if c.is_finite() && c <= current {
+                    improved = c < current * (1.0 - 1e-12);
+                    *self = next;
+                    current = c;
+                    lambda = (lambda / 10.0).max(1e-9);
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+    }
+
     /// The field model whose heading is the magnetic heading plus
     /// `offset_rad` (declination and mounting yaw, where a reference fixed
     /// them), `vertical` the calibrated field's vertical component
@@ -324,7 +440,7 @@ impl ShapeFit {
     pub(crate) fn field_model(&self, offset_rad: f64, vertical: f64) -> Option<SensorField> {
         let (s, c) = offset_rad.sin_cos();
         let model = match self {
-            ShapeFit::Ellipse { w, centre } => {
+            ShapeFit::Ellipse { w, centre, k } => {
                 // The levelled model's heading is arg(P^-1 (m - q)); an
                 // ideal sensor reads (cos psi, -sin psi), so P^-1 =
                 // R(offset) diag(1, -1) W.
@@ -334,7 +450,7 @@ impl ShapeFit {
                 SensorField::Levelled(LevelledFieldModel {
                     p: [p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]],
                     q: *centre,
-                    k: [0.0; 4],
+                    k: *k,
                 })
             }
             ShapeFit::Ellipsoid { w, centre } => {
