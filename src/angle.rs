@@ -50,9 +50,78 @@ pub fn circular_mean_deg(angles_deg: impl IntoIterator<Item = f64>) -> Option<f6
     }
 }
 
+/// The sine and cosine of an angle in degrees, within an ulp or two of
+/// the platform's, in one short polynomial evaluation: the correction of a
+/// reading levels it with the sines and cosines of its roll and pitch, and
+/// four separate library calls cost more than the rest of the correction.
+///
+/// The angle is reduced exactly to `[-45, 45]` degrees about a multiple of
+/// 90 (Sterbenz: the subtraction of two doubles within a factor two is
+/// exact), then the Taylor series run to `x^15` and `x^16`, whose next
+/// terms are below 5e-17 at 45 degrees. Huge or non-finite angles go to the
+/// library.
+#[inline]
+pub(crate) fn sin_cos_deg(deg: f64) -> (f64, f64) {
+    if !(deg.abs() < 1e15) {
+        return deg.to_radians().sin_cos();
+    }
+    // Round to the nearest multiple of 90 without a library call: adding
+    // and removing 1.5 * 2^52 rounds to an integer (to even on ties).
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    let q = (deg * (1.0 / 90.0) + ROUND) - ROUND;
+    let x = (deg - q * 90.0) * (PI / 180.0);
+    let y = x * x;
+    let (y2, y4) = (y * y, y * y * y * y);
+    // Taylor coefficients in y = x^2, evaluated by Estrin's scheme (short
+    // dependency chains).
+    let s = x
+        * ((1.0 - y * (1.0 / 6.0))
+            + y2 * (1.0 / 120.0 - y * (1.0 / 5040.0))
+            + y4 * ((1.0 / 362_880.0 - y * (1.0 / 39_916_800.0))
+                + y2 * (1.0 / 6_227_020_800.0 - y * (1.0 / 1_307_674_368_000.0))));
+    let c = (1.0 - y * 0.5)
+        + y2 * (1.0 / 24.0 - y * (1.0 / 720.0))
+        + y4 * ((1.0 / 40_320.0 - y * (1.0 / 3_628_800.0))
+            + y2 * (1.0 / 479_001_600.0 - y * (1.0 / 87_178_291_200.0))
+            + y4 * (1.0 / 20_922_789_888_000.0));
+    match (q as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sin_cos_deg_agrees_with_the_library() {
+        let mut worst = 0.0f64;
+        let mut check = |deg: f64| {
+            let (s, c) = sin_cos_deg(deg);
+            // rem_euclid is exact: the library sees the angle within a turn.
+            let (ls, lc) = deg.rem_euclid(360.0).to_radians().sin_cos();
+            worst = worst.max((s - ls).abs()).max((c - lc).abs());
+        };
+        for k in -2_000_000..2_000_000 {
+            check(k as f64 * 0.000_731);
+        }
+        for deg in [0.0, -0.0, 45.0, -45.0, 90.0, 135.0, 180.0, -270.0, 1e4 + 0.3] {
+            check(deg);
+        }
+        // Within a few ulps (1.1e-16 near 1): the library's own argument
+        // rounds by up to 7e-16 rad at a full turn.
+        assert!(worst < 1.5e-15, "{worst}");
+        // Far from zero the library's to_radians rounds first, so compare
+        // with the angle reduced exactly.
+        let (s, c) = sin_cos_deg(360e9 + 30.0);
+        assert!((s - 0.5).abs() < 1e-15 && (c - 0.75f64.sqrt()).abs() < 1e-15);
+        let (s, c) = sin_cos_deg(90.0);
+        assert_eq!((s, c), (1.0, 0.0));
+        assert!(sin_cos_deg(f64::NAN).0.is_nan() && sin_cos_deg(f64::INFINITY).1.is_nan());
+    }
 
     #[test]
     fn wrap_360_covers_negative_large_and_seam() {

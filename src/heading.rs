@@ -68,8 +68,8 @@ impl Tilt {
     /// The tilt of `roll_deg` and `pitch_deg`.
     #[inline]
     pub(crate) fn new(roll_deg: f64, pitch_deg: f64) -> Self {
-        let (sin_roll, cos_roll) = roll_deg.to_radians().sin_cos();
-        let (sin_pitch, cos_pitch) = pitch_deg.to_radians().sin_cos();
+        let (sin_roll, cos_roll) = crate::angle::sin_cos_deg(roll_deg);
+        let (sin_pitch, cos_pitch) = crate::angle::sin_cos_deg(pitch_deg);
         Tilt {
             sin_roll,
             cos_roll,

@@ -371,7 +371,7 @@ impl ShapeFit {
                     r.levelled.y - centre[1] - k[2] * t[0] - k[3] * t[1],
                 ];
                 let v = [w[0] * d[0] + w[1] * d[1], w[2] * d[0] + w[3] * d[1]];
-                let norm = v[0].hypot(v[1]).max(f64::MIN_POSITIVE);
+                let norm = (v[0] * v[0] + v[1] * v[1]).sqrt().max(f64::MIN_POSITIVE);
                 let u = [v[0] / norm, v[1] / norm];
                 // W^T u: how the residual moves with the centre.
                 let wu = [w[0] * u[0] + w[2] * u[1], w[1] * u[0] + w[3] * u[1]];
