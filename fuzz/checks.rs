@@ -123,7 +123,7 @@ pub fn c_calls(data: &[u8]) {
     let mut steps = 0;
     while !input.is_empty() && steps < 200 {
         steps += 1;
-        let op = input.u8() % 14;
+        let op = input.u8() % 16;
         let slot = input.u8() as usize % HANDLES;
         let cal = handles[slot];
         // SAFETY (every call below): `cal` is NULL or a live handle of
@@ -138,7 +138,7 @@ pub fn c_calls(data: &[u8]) {
                         0 => {}
                         1 => cfg.hidden_neurons = input.u32() % 80,
                         2 => cfg.max_samples = input.u32() % 3000,
-                        3 => cfg.model = input.u32() % 5,
+                        3 => cfg.model = input.u32() % 7,
                         4 => cfg.harmonic_order = input.u32() % 40,
                         5 => cfg.weight_decay = input.f64(),
                         6 => cfg.max_gap_deg = input.f64(),
@@ -344,6 +344,53 @@ pub fn c_calls(data: &[u8]) {
                     assert_status(st);
                     if st == MAGCAL_STATUS_OK {
                         assert!((0.0..360.0).contains(&h), "{h}");
+                    }
+                }
+                13 => {
+                    // A turn of field readings without a reference, with a
+                    // hard iron up to four times the field, or one raw one.
+                    if input.u8() % 4 == 0 {
+                        let v = [input.f64(), input.f64(), input.f64(), input.f64(), input.f64()];
+                        if added[slot] < MAX_SAMPLES {
+                            let st = magcal_add_field_sample(cal, v[0], v[1], v[2], v[3], v[4]);
+                            assert_status(st);
+                            if st == MAGCAL_STATUS_OK {
+                                added[slot] += 1;
+                            }
+                        }
+                    } else {
+                        let n = (input.u8() as usize * 2).min(MAX_SAMPLES - added[slot]);
+                        let hard = [
+                            (input.u8() as f64 - 128.0) / 32.0,
+                            (input.u8() as f64 - 128.0) / 32.0,
+                        ];
+                        let tilt = input.u8() as f64 / 4.0;
+                        for i in 0..n {
+                            let psi = (i as f64 * 360.0 / n as f64).to_radians();
+                            let st = magcal_add_field_sample(
+                                cal,
+                                psi.cos() + hard[0],
+                                -psi.sin() + hard[1],
+                                1.5,
+                                tilt * (7.0 * psi).sin(),
+                                tilt * (5.0 * psi).cos(),
+                            );
+                            assert_status(st);
+                            if st == MAGCAL_STATUS_OK {
+                                added[slot] += 1;
+                            }
+                        }
+                    }
+                }
+                14 => {
+                    let mut h = -7.0;
+                    let v = [input.f64(), input.f64(), input.f64(), input.f64(), input.f64()];
+                    let st = magcal_correct_mag(cal, v[0], v[1], v[2], v[3], v[4], &mut h);
+                    assert_status(st);
+                    if st == MAGCAL_STATUS_OK {
+                        assert!((0.0..360.0).contains(&h), "{h}");
+                    } else {
+                        assert_eq!(h, -7.0);
                     }
                 }
                 _ => {
