@@ -153,6 +153,16 @@ impl Calibrator {
         self.model.as_ref().map(|(m, _)| m)
     }
 
+    /// The model in use, or `NotTrained`. A match, not `ok_or`: the
+    /// error would be built (and dropped) on every successful `correct`.
+    #[inline]
+    fn trained(&self) -> Result<&TrainedModel, Error> {
+        match &self.model {
+            Some((model, _)) => Ok(model),
+            None => Err(Error::NotTrained),
+        }
+    }
+
     /// Sample count per 10-degree bin of reference heading (bin 0 is
     /// `[0, 10)`), to show which headings are still missing.
     pub fn coverage(&self) -> [u32; coverage::BIN_COUNT] {
@@ -185,7 +195,7 @@ impl Calibrator {
     /// it needs the reading: [`Calibrator::correct_mag`].
     #[inline]
     pub fn correct(&self, compass_heading_deg: f64) -> Result<f64, Error> {
-        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let model = self.trained()?;
         check_finite("compass_heading_deg", compass_heading_deg)?;
         model.correct(compass_heading_deg)
     }
@@ -197,14 +207,14 @@ impl Calibrator {
     /// model calibrates the field itself.
     #[inline]
     pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
-        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let model = self.trained()?;
         model.correct_mag(mag, roll_deg, pitch_deg)
     }
 
     /// Corrects `compass_deg` into `true_deg` (same length). Nothing is
     /// written unless every input is finite.
     pub fn correct_batch(&self, compass_deg: &[f64], true_deg: &mut [f64]) -> Result<(), Error> {
-        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let model = self.trained()?;
         let table = model.compass_table()?;
         if compass_deg.len() != true_deg.len() {
             return Err(Error::InvalidArgument(format!(
@@ -213,15 +223,22 @@ impl Calibrator {
                 true_deg.len()
             )));
         }
-        if let Some(i) = compass_deg.iter().position(|x| !x.is_finite()) {
+        // Blocks of eight without an early exit vectorise; the position of
+        // a bad value is looked for only once there is one.
+        let all_finite = compass_deg
+            .chunks(8)
+            .all(|block| block.iter().fold(true, |ok, x| ok & x.is_finite()));
+        if !all_finite {
+            let i = compass_deg
+                .iter()
+                .position(|x| !x.is_finite())
+                .unwrap_or_default();
             return Err(Error::InvalidArgument(format!(
                 "compass heading {i} is not finite ({})",
                 compass_deg[i]
             )));
         }
-        for (out, &c) in true_deg.iter_mut().zip(compass_deg) {
-            *out = table.eval(c);
-        }
+        table.eval_batch(compass_deg, true_deg);
         Ok(())
     }
 
@@ -235,7 +252,7 @@ impl Calibrator {
         pitch_deg: &[f64],
         true_deg: &mut [f64],
     ) -> Result<(), Error> {
-        let (model, _) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let model = self.trained()?;
         let n = mag.len();
         if roll_deg.len() != n || pitch_deg.len() != n || true_deg.len() != n {
             return Err(Error::InvalidArgument(format!(

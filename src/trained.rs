@@ -25,25 +25,74 @@ const COMPASS_SAMPLES: usize = 16 * TABLE_NODES;
 
 /// A correction `true - x` tabulated with its slope at `TABLE_NODES + 1`
 /// headings `x`, evaluated by cubic Hermite interpolation.
+///
+/// Each interval between two nodes keeps its cubic in Horner form, the four
+/// coefficients side by side (32 bytes, aligned): one heading reads one
+/// block, and a batch evaluates four headings at once ([`simd`]) with the
+/// same operations in the same order as [`Table::eval`], so both give the
+/// same bits.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Table {
-    /// Correction in degrees at each node `j * 360 / N`, `j = 0..=N`.
-    values: Vec<f64>,
-    /// Slope of the correction in degrees per node step, same layout.
-    slopes: Vec<f64>,
+    /// The cubic on interval `j` (nodes `j` and `j + 1`), `j = 0..N`.
+    cubics: Vec<Cubic>,
+    /// The correction and slope at the last node (`360` degrees), which no
+    /// interval starts at; kept for [`Table::check`].
+    end: [f64; 2],
+}
+
+/// `[a, b, c, d]` of `((a u + b) u + c) u + d` on one interval, `u` in
+/// `[0, 1]` from its start: the Hermite cubic through the values `y0, y1`
+/// and slopes `m0, m1` (degrees per node step) of its two nodes, so `d =
+/// y0` and `c = m0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(32))]
+struct Cubic([f64; 4]);
+
+impl Cubic {
+    fn hermite(y0: f64, m0: f64, y1: f64, m1: f64) -> Self {
+        Cubic([
+            2.0 * (y0 - y1) + m0 + m1,
+            3.0 * (y1 - y0) - 2.0 * m0 - m1,
+            m0,
+            y0,
+        ])
+    }
 }
 
 impl Table {
     /// Tabulates `f(x) = (correction, slope in degrees per degree)`.
     fn new(f: impl Fn(f64) -> (f64, f64)) -> Self {
         let step_deg = 360.0 / TABLE_NODES as f64;
-        let (values, slopes) = (0..=TABLE_NODES)
+        let nodes: Vec<[f64; 2]> = (0..=TABLE_NODES)
             .map(|j| {
                 let (y, dy) = f(j as f64 * step_deg);
-                (y, dy * step_deg)
+                [y, dy * step_deg]
             })
-            .unzip();
-        Table { values, slopes }
+            .collect();
+        Self::from_nodes(&nodes)
+    }
+
+    /// The table through `TABLE_NODES + 1` nodes `[correction, slope in
+    /// degrees per node step]`.
+    fn from_nodes(nodes: &[[f64; 2]]) -> Self {
+        debug_assert_eq!(nodes.len(), TABLE_NODES + 1);
+        let cubics = nodes
+            .windows(2)
+            .map(|w| Cubic::hermite(w[0][0], w[0][1], w[1][0], w[1][1]))
+            .collect();
+        Table {
+            cubics,
+            end: nodes[TABLE_NODES],
+        }
+    }
+
+    /// The nodes `[correction, slope in degrees per node step]`, `j =
+    /// 0..=N`.
+    fn nodes(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        self.cubics
+            .iter()
+            .map(|c| [c.0[3], c.0[2]])
+            .chain(std::iter::once(self.end))
     }
 
     /// Checks every value and slope: finite, a correction within
@@ -54,10 +103,12 @@ impl Table {
     /// 4/27` on `[0, 1]`, so `|correction| <= 2 * max_deg + 2 * 4/27 *
     /// max_slope * 360/2048` (under 800 degrees for the model's own table),
     /// added to `x` in `[0, 360)`: finite, and `wrap_360` of a finite angle
-    /// is finite. `correct` needs no guard of its own.
+    /// is finite. The Horner form computes the same cubic from coefficients
+    /// a few times those bounds, far from overflow. `correct` needs no
+    /// guard of its own.
     fn check(&self, max_deg: f64, max_slope: f64) -> Result<(), String> {
         let step_deg = 360.0 / TABLE_NODES as f64;
-        for (j, (&y, &m)) in self.values.iter().zip(&self.slopes).enumerate() {
+        for (j, [y, m]) in self.nodes().enumerate() {
             let at = j as f64 * step_deg;
             if !y.is_finite() || !m.is_finite() {
                 return Err(format!(
@@ -87,19 +138,28 @@ impl Table {
         let t = x * (TABLE_NODES as f64 / 360.0);
         let i = (t as usize).min(TABLE_NODES - 1);
         let u = t - i as f64;
-        let (y0, y1) = (self.values[i], self.values[i + 1]);
-        let (m0, m1) = (self.slopes[i], self.slopes[i + 1]);
-        // Cubic Hermite basis on [0, 1].
-        let u2 = u * u;
-        let u3 = u2 * u;
-        let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
-        let h10 = u3 - 2.0 * u2 + u;
-        let h01 = -2.0 * u3 + 3.0 * u2;
-        let h11 = u3 - u2;
-        let correction = h00 * y0 + h10 * m0 + h01 * y1 + h11 * m1;
-        fast_wrap_360(x + correction)
+        let [a, b, c, d] = self.cubics[i].0;
+        fast_wrap_360(x + (((a * u + b) * u + c) * u + d))
+    }
+
+    /// [`Table::eval`] of every `x_deg[i]` (finite) into `true_deg[i]`
+    /// (the same length), bit for bit, four at a time where the CPU can.
+    pub(crate) fn eval_batch(&self, x_deg: &[f64], true_deg: &mut [f64]) {
+        assert_eq!(x_deg.len(), true_deg.len());
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { simd::eval_batch_avx2(self, x_deg, true_deg) };
+            return;
+        }
+        for (out, &x) in true_deg.iter_mut().zip(x_deg) {
+            *out = self.eval(x);
+        }
     }
 }
+
+#[cfg(target_arch = "x86_64")]
+mod simd;
 
 /// Largest correction, degrees, a loaded model may apply anywhere on the
 /// circle. A correction is an angle: a trained one stays within a half turn
@@ -387,17 +447,13 @@ mod tests {
     fn a_table_at_the_check_limits_corrects_to_finite_headings() {
         let mut m = network(-0.1, 0.6, 12.5);
         let step = 360.0 / TABLE_NODES as f64;
-        for (j, (y, s)) in m
-            .table
-            .values
-            .iter_mut()
-            .zip(m.table.slopes.iter_mut())
-            .enumerate()
-        {
-            let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
-            *y = sign * MAX_CORRECTION_DEG;
-            *s = -sign * MAX_SLOPE * step;
-        }
+        let nodes: Vec<[f64; 2]> = (0..=TABLE_NODES)
+            .map(|j| {
+                let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+                [sign * MAX_CORRECTION_DEG, -sign * MAX_SLOPE * step]
+            })
+            .collect();
+        m.table = Table::from_nodes(&nodes);
         assert_eq!(m.check(), Ok(()));
         for k in 0..200_000 {
             let h = k as f64 * 0.0018 - 1.0;
@@ -407,6 +463,94 @@ mod tests {
                 "{h} -> {got}"
             );
         }
+    }
+
+    /// Headings a batch must give the same bits for as `eval`: every
+    /// branch of the wrap (negative, one turn up, many turns, the values
+    /// that round to a full turn), node boundaries, and groups of four that
+    /// mix them.
+    fn awkward_headings() -> Vec<f64> {
+        let mut h: Vec<f64> = (0..4000).map(|k| k as f64 * 0.3601 - 700.0).collect();
+        h.extend([
+            0.0,
+            -0.0,
+            -1e-17,
+            -360.0,
+            -360.0 - 1e-13,
+            359.99999999999994,
+            360.0,
+            719.9999999999999,
+            720.0,
+            1e12,
+            -1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            360.0 / 2048.0,
+            180.0,
+        ]);
+        let mut rng = crate::rng::Rng::new(5);
+        h.extend((0..4001).map(|_| rng.range(-2000.0, 2000.0)));
+        h
+    }
+
+    fn assert_batch_is_eval(table: &Table, headings: &[f64]) {
+        let mut out = vec![f64::NAN; headings.len()];
+        table.eval_batch(headings, &mut out);
+        for (&h, &got) in headings.iter().zip(&out) {
+            assert_eq!(got.to_bits(), table.eval(h).to_bits(), "{h}: {got}");
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            let mut out = vec![f64::NAN; headings.len()];
+            // SAFETY: the CPU has AVX2.
+            unsafe { simd::eval_batch_avx2(table, headings, &mut out) };
+            for (&h, &got) in headings.iter().zip(&out) {
+                assert_eq!(got.to_bits(), table.eval(h).to_bits(), "avx2 {h}: {got}");
+            }
+        }
+    }
+
+    #[test]
+    fn batch_gives_the_bits_of_eval() {
+        let h = awkward_headings();
+        // Tails of every length after the groups of four.
+        for n in [0, 1, 2, 3, 4, 5, 7, 9, h.len()] {
+            assert_batch_is_eval(&network(-0.1, 0.6, 12.5).table, &h[..n]);
+        }
+        // Large corrections push sums outside [-360, 720): the scalar
+        // fallback of a group.
+        assert_batch_is_eval(&network(2.0, 0.6, 300.0).table, &h);
+        let step = 360.0 / TABLE_NODES as f64;
+        let nodes: Vec<[f64; 2]> = (0..=TABLE_NODES)
+            .map(|j| {
+                let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+                [sign * MAX_CORRECTION_DEG, -sign * MAX_SLOPE * step]
+            })
+            .collect();
+        assert_batch_is_eval(&Table::from_nodes(&nodes), &h);
+    }
+
+    /// The Horner form evaluates the Hermite cubic of the nodes.
+    #[test]
+    fn horner_form_is_the_hermite_cubic() {
+        let table = &network(-0.1, 0.6, 12.5).table;
+        let nodes: Vec<[f64; 2]> = table.nodes().collect();
+        let step = 360.0 / TABLE_NODES as f64;
+        let mut worst = 0.0f64;
+        for k in 0..20_000 {
+            let x = k as f64 * 0.018;
+            let t = x / step;
+            let i = (t as usize).min(TABLE_NODES - 1);
+            let u = t - i as f64;
+            let ([y0, m0], [y1, m1]) = (nodes[i], nodes[i + 1]);
+            let (u2, u3) = (u * u, u * u * u);
+            let hermite = (2.0 * u3 - 3.0 * u2 + 1.0) * y0
+                + (u3 - 2.0 * u2 + u) * m0
+                + (-2.0 * u3 + 3.0 * u2) * y1
+                + (u3 - u2) * m1;
+            worst = worst.max(wrap_180(table.eval(x) - wrap_360(x + hermite)).abs());
+        }
+        assert!(worst < 1e-12, "{worst} deg");
     }
 
     #[test]
