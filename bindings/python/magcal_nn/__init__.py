@@ -16,7 +16,11 @@ raise ``TypeError`` and arrays of mismatched lengths ``ValueError``, as usual.
 
 A :class:`Calibrator` may be shared between threads: calls that change it
 are serialised, reading calls (``correct``, ``save``, ``to_bytes``, ...) run
-in parallel, and ``close`` waits for calls in flight.
+in parallel, and ``close`` waits for calls in flight. This rests on locks of
+the binding's own, not on the GIL (ctypes releases the GIL during each
+library call). Readers come first: a call that changes the calibrator (or
+``close``) waits until no reading call is in, so readers that keep
+overlapping can hold it off.
 """
 
 from __future__ import annotations
@@ -69,6 +73,8 @@ except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
     _np = None
 
 _lib = _ffi.lib
+# magcal_correct without the errcheck (correct() checks the status itself).
+_correct = _ffi.unchecked("magcal_correct")
 
 # Shown as magcal.MagcalError etc. in tracebacks and reprs.
 MagcalError.__module__ = Status.__module__ = Model.__module__ = __name__
@@ -258,35 +264,43 @@ def _doubles(values: _Any, name: str) -> tuple[_Any, _Any, int]:
 
 
 class _HandleLock:
-    """Many readers or one writer: the C API's rule for one handle."""
+    """Many readers or one writer: the C API's rule for one handle.
 
-    __slots__ = ("_cond", "_readers", "_writer")
+    Two plain locks and a count, no condition variable, so that a reader
+    gets in and out with a few uncontended lock operations (``correct`` of
+    one heading is dominated by them otherwise): ``_handle`` is held by a
+    writer, or on behalf of all readers from the first one in to the last
+    one out; ``_count`` guards ``_readers``. Correct without the GIL too.
+    Readers come first: a writer waits until no reader is in.
+    """
+
+    __slots__ = ("_handle", "_count", "_readers")
 
     def __init__(self) -> None:
-        self._cond = _threading.Condition(_threading.Lock())
+        self._handle = _threading.Lock()
+        self._count = _threading.Lock()
         self._readers = 0
-        self._writer = False
 
     def acquire(self, write: bool) -> None:
-        with self._cond:
-            if write:
-                while self._writer or self._readers:
-                    self._cond.wait()
-                self._writer = True
-            else:
-                while self._writer:
-                    self._cond.wait()
-                self._readers += 1
+        if write:
+            self._handle.acquire()
+            return
+        with self._count:
+            # The first reader waits for a writer to finish (the readers
+            # after it wait on _count meanwhile), then holds _handle for
+            # all of them.
+            if not self._readers:
+                self._handle.acquire()
+            self._readers += 1
 
     def release(self, write: bool) -> None:
-        with self._cond:
-            if write:
-                self._writer = False
-                self._cond.notify_all()
-            else:
-                self._readers -= 1
-                if not self._readers:
-                    self._cond.notify_all()
+        if write:
+            self._handle.release()
+            return
+        with self._count:
+            self._readers -= 1
+            if not self._readers:
+                self._handle.release()
 
 
 class _Access:
@@ -526,6 +540,34 @@ class Calibrator:
         library in one call (``magcal_correct_batch``); nothing is returned
         unless every input is finite.
         """
+        if type(compass) is float or type(compass) is int:
+            # The common case, with the lock's reader path spelled out: a
+            # call costs about what ctypes costs (the general path below
+            # takes several times as long).
+            # Between a lock's acquire and release only int operations run:
+            # nothing there raises.
+            lock = self._lock
+            count = lock._count
+            count.acquire()
+            if not lock._readers:
+                lock._handle.acquire()
+            lock._readers += 1
+            count.release()
+            try:
+                handle = self._ptr
+                if not handle:
+                    raise MagcalError(Status.NULL_POINTER, "the calibrator is closed")
+                out = _c_double()
+                status = _correct(handle, compass, _byref(out))
+            finally:
+                count.acquire()
+                lock._readers -= 1
+                if not lock._readers:
+                    lock._handle.release()
+                count.release()
+            if status:
+                raise MagcalError(status, _ffi.last_error_message())
+            return out.value
         if isinstance(compass, _numbers.Real) or (
             _np is not None and isinstance(compass, _np.ndarray) and compass.ndim == 0
         ):

@@ -26,6 +26,7 @@ from ctypes import (
     c_uint64,
 )
 from pathlib import Path
+from typing import Any
 
 from ._status import Status
 
@@ -239,6 +240,18 @@ def _declare(name: str, restype: object, argtypes: "list[object]") -> None:
     if restype is MagcalStatus:
         func.errcheck = _errcheck
     DECLARED.append(name)
+
+
+def unchecked(name: str) -> "Any":
+    """A second function object for ``name``, declared alike but without the
+    errcheck: for a hot path that checks the status itself (an errcheck is
+    a Python call after every C call). The caller must read
+    :func:`last_error_message` right after a failure, on the same thread."""
+    restype, argtypes = _SIGNATURES[name]
+    func: Any = lib[name]  # indexing makes a new function object, unlike getattr
+    func.restype = restype
+    func.argtypes = argtypes
+    return func
 
 
 for _name, (_restype, _argtypes) in _SIGNATURES.items():

@@ -823,11 +823,22 @@ def test_threads_share_a_calibrator(trained):
             if not np.array_equal(cal.correct(grid), expected):
                 failures.append("mismatch")
 
+    def scalar_reader():
+        # correct(float) takes the lock's reader path spelled out inline.
+        for k in range(5000):
+            i = k % len(grid)
+            if cal.correct(float(grid[i])) != expected[i]:
+                failures.append(f"scalar mismatch at {grid[i]}")
+
     def writer():
         for i in range(2000):
             cal.add_sample(i % 360, i % 360)
 
-    threads = [threading.Thread(target=reader) for _ in range(3)] + [threading.Thread(target=writer)]
+    threads = (
+        [threading.Thread(target=reader) for _ in range(3)]
+        + [threading.Thread(target=scalar_reader) for _ in range(2)]
+        + [threading.Thread(target=writer)]
+    )
     for t in threads:
         t.start()
     for t in threads:
@@ -839,8 +850,9 @@ def test_threads_share_a_calibrator(trained):
 
     def reader_until_closed():
         try:
-            for _ in range(200):
+            for k in range(200):
                 outcomes.append(np.array_equal(cal.correct(grid), expected))
+                outcomes.append(bool(cal.correct(float(grid[k % len(grid)])) == expected[k % len(grid)]))
         except magcal.MagcalError as e:
             outcomes.append(e.status)
 
