@@ -7,7 +7,8 @@
 //! The header on its own must also compile cleanly as C89, C99, C11 and
 //! C++17. `tests/c/test_api.c` also runs under AddressSanitizer and
 //! UndefinedBehaviorSanitizer, and the workflow example and the shutdown
-//! program under valgrind.
+//! program under valgrind. `examples/c/benchmark.c` builds (with FANN
+//! too) and runs in its quick mode.
 //!
 //! Linux only: the link lines (rpath, the system libraries of Rust's std)
 //! are those of Linux.
@@ -15,6 +16,7 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
 mod common;
 use common::*;
@@ -244,6 +246,86 @@ fn c_api_tests_shared() {
 #[test]
 fn c_api_tests_static() {
     test_api(Link::Static);
+}
+
+/// `examples/c/benchmark.c --quick`, without FANN and with it: it builds
+/// cleanly and every figure it prints is a positive time. (Its figures are
+/// for the README; no test asserts a speed.)
+fn benchmark_program(fann: bool) {
+    let name = if fann { "benchmark-fann" } else { "benchmark" };
+    let base = fresh_dir("c_programs", name);
+    let root = manifest_dir();
+    let exe = base.join(name);
+    let mut cmd = compiler(false, &base);
+    cmd.args(C_FLAGS)
+        .arg("-I")
+        .arg(root.join("include"))
+        .arg(root.join("examples/c/benchmark.c"))
+        .arg("-o")
+        .arg(&exe);
+    if fann {
+        cmd.arg("-DMAGCAL_BENCH_FANN");
+    }
+    link_shared(&mut cmd);
+    if fann {
+        cmd.arg("-ldoublefann");
+    }
+    let output = cmd.output().expect("cannot run the C compiler");
+    assert!(
+        output.status.success(),
+        "compiling examples/c/benchmark.c{} failed{}\n{}",
+        if fann { " with FANN" } else { "" },
+        if fann {
+            " (FANN's header and library: apt-get install libfann-dev)"
+        } else {
+            ""
+        },
+        show(&output)
+    );
+    let output = Command::new(&exe)
+        .arg("--quick")
+        .env_remove("LD_LIBRARY_PATH")
+        .output()
+        .expect("cannot run the benchmark");
+    assert!(output.status.success(), "{}", show(&output));
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert_eq!(
+        stdout.lines().last(),
+        Some("benchmark done"),
+        "{}",
+        show(&output)
+    );
+    let mut figures = vec![];
+    for line in stdout.lines().filter(|l| l.contains(" runs)")) {
+        // "what   MEDIAN UNIT  (min A, max B, N runs)"
+        let median: f64 = line
+            .split_once("  (min")
+            .and_then(|(head, _)| head.split_whitespace().rev().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no median in {line:?}\n{}", show(&output)));
+        assert!(median > 0.0 && median.is_finite(), "{line}");
+        figures.push(line);
+    }
+    let expected = if fann { 6 } else { 4 };
+    assert_eq!(figures.len(), expected, "{}", show(&output));
+    for what in [
+        "magcal_train",
+        "magcal_correct,",
+        "magcal_correct_batch, n = 1024",
+    ] {
+        assert!(stdout.contains(what), "no {what}\n{}", show(&output));
+    }
+    assert_eq!(stdout.contains("FANN: train"), fann, "{}", show(&output));
+}
+
+#[test]
+fn benchmark_program_runs() {
+    benchmark_program(false);
+}
+
+#[test]
+fn benchmark_program_runs_with_fann() {
+    benchmark_program(true);
 }
 
 /// The header alone, and included twice (the include guard), compiles

@@ -80,3 +80,36 @@ fn real_example_compares_the_models_on_the_shipped_recordings() {
     );
     let _ = std::fs::remove_dir_all(&out_dir);
 }
+
+/// `cargo run --example benchmark -- --quick --no-python`: the runner
+/// builds the C library and the C benchmark, runs them beside the Rust API,
+/// and prints every section (Python is left out: its venv belongs to
+/// tests/python_bindings.rs, which runs the Python benchmark itself).
+#[test]
+fn benchmark_example_runs_quick() {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let out = Command::new(cargo)
+        .args([
+            "run",
+            "--quiet",
+            "--example",
+            "benchmark",
+            "--manifest-path",
+        ])
+        .arg(manifest_dir().join("Cargo.toml"))
+        .args(["--", "--quick", "--no-python"])
+        .current_dir(std::env::temp_dir())
+        .output()
+        .expect("cannot run cargo");
+    assert!(out.status.success(), "{}", show(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    for what in [
+        "== Rust API ==",
+        "Calibrator::correct_batch, n = 1024",
+        "== C, through libmagcal.so",
+        "magcal_correct_batch, n = 1024",
+        "benchmark done",
+    ] {
+        assert!(stdout.contains(what), "no {what:?}\n{}", show(&out));
+    }
+}

@@ -149,9 +149,12 @@ pub fn link_static(cmd: &mut Command) {
 
 /// A fresh, empty directory `group/name` under cargo's temporary directory.
 pub fn fresh_dir(group: &str, name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(group)
-        .join(name);
+    // option_env: examples/benchmark.rs includes this module too, and
+    // cargo sets CARGO_TARGET_TMPDIR only for tests and benches.
+    let Some(tmp) = option_env!("CARGO_TARGET_TMPDIR") else {
+        panic!("fresh_dir is for tests: cargo sets no CARGO_TARGET_TMPDIR here");
+    };
+    let dir = Path::new(tmp).join(group).join(name);
     if dir.exists() {
         fs::remove_dir_all(&dir).unwrap_or_else(|e| panic!("remove {}: {e}", dir.display()));
     }

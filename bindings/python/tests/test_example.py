@@ -66,3 +66,28 @@ def test_too_few_samples_fails_cleanly(tmp_path):
     result = run("tiny.csv", "--no-plot", cwd=tmp_path)
     assert result.returncode == 1
     assert "MAGCAL_STATUS_INSUFFICIENT_DATA" in result.stderr
+
+
+BENCHMARK = EXAMPLE.parent / "benchmark.py"
+
+
+def test_benchmark_runs_quick(tmp_path):
+    """examples/python/benchmark.py --quick: it runs and every figure is a
+    positive time (no test asserts a speed)."""
+    result = subprocess.run(
+        [sys.executable, str(BENCHMARK), "--quick"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[-1] == "benchmark done", result.stdout
+    figures = [line for line in lines if line.endswith(" runs)")]
+    assert len(figures) == 5, result.stdout
+    for line in figures:
+        median = float(line.split("  (min")[0].split()[-2])
+        assert median > 0.0, line
+    for what in ("Calibrator.correct(float)", "bare ctypes", "n = 1024"):
+        assert what in result.stdout, result.stdout
