@@ -1,6 +1,7 @@
 //! The boundary every fallible entry point goes through: it catches panics,
 //! maps errors to status codes and records the message.
 
+use std::any::Any;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use super::last_error;
@@ -30,14 +31,25 @@ impl From<Error> for Failure {
 /// bookkeeping ([`last_error`]) never touches a destroyed thread-local, and
 /// a success allocates nothing.
 pub(crate) fn guard(body: impl FnOnce() -> Result<(), Failure>) -> MagcalStatus {
-    let (status, message) = match catch_unwind(AssertUnwindSafe(body)) {
+    match catch_unwind(AssertUnwindSafe(body)) {
         Ok(Ok(())) => {
             last_error::clear();
-            return MAGCAL_STATUS_OK;
+            MAGCAL_STATUS_OK
         }
-        Ok(Err(Failure::Null(name))) => (MAGCAL_STATUS_NULL_POINTER, format!("{name} is NULL")),
-        Ok(Err(Failure::TooSmall(m))) => (MAGCAL_STATUS_BUFFER_TOO_SMALL, m),
-        Ok(Err(Failure::Core(e))) => (status_of(&e), e.to_string()),
+        Ok(Err(failure)) => fail(Ok(failure)),
+        Err(payload) => fail(Err(payload)),
+    }
+}
+
+/// The failure half of [`guard`], out of line: a successful call (the hot
+/// path of `magcal_correct`) then carries none of its formatting code.
+#[cold]
+#[inline(never)]
+fn fail(outcome: Result<Failure, Box<dyn Any + Send>>) -> MagcalStatus {
+    let (status, message) = match outcome {
+        Ok(Failure::Null(name)) => (MAGCAL_STATUS_NULL_POINTER, format!("{name} is NULL")),
+        Ok(Failure::TooSmall(m)) => (MAGCAL_STATUS_BUFFER_TOO_SMALL, m),
+        Ok(Failure::Core(e)) => (status_of(&e), e.to_string()),
         Err(payload) => {
             let what = payload
                 .downcast_ref::<&str>()
