@@ -216,20 +216,25 @@ impl<const D: usize> LeastSquares for Rows<D> {
 
     fn jacobian(&self, theta: &[f64], z: &Vec<f64>, jac: &mut DMatrix<f64>) {
         let h = self.hidden;
+        let n = self.x.len();
         let (ob, ov, oc) = (D * h, (D + 1) * h, (D + 2) * h);
-        for i in 0..self.x.len() {
-            let (x, sc) = (&self.x[i], self.scale[i]);
-            let zi = &z[i * h..(i + 1) * h];
-            for k in 0..h {
-                let d = sc * theta[ov + k] * zi[k] * (1.0 - zi[k]);
+        assert_eq!(jac.shape(), (n, oc + 1));
+        // Column by column (the matrix is column-major): each hidden unit's
+        // columns are written row after row, not one strided store per
+        // entry.
+        let columns = jac.as_mut_slice();
+        for k in 0..h {
+            for (i, (x, &sc)) in self.x.iter().zip(&self.scale).enumerate() {
+                let zk = z[i * h + k];
+                let d = sc * theta[ov + k] * zk * (1.0 - zk);
                 for (dim, xd) in x.iter().enumerate() {
-                    jac[(i, dim * h + k)] = d * xd;
+                    columns[(dim * h + k) * n + i] = d * xd;
                 }
-                jac[(i, ob + k)] = d;
-                jac[(i, ov + k)] = sc * zi[k];
+                columns[(ob + k) * n + i] = d;
+                columns[(ov + k) * n + i] = sc * zk;
             }
-            jac[(i, oc)] = sc;
         }
+        columns[oc * n..].copy_from_slice(&self.scale);
     }
 }
 

@@ -42,6 +42,96 @@ fn penalty(theta: &[f64], decay: &[f64]) -> f64 {
     theta.iter().zip(decay).map(|(t, d)| d * t * t).sum()
 }
 
+/// The normal equations' `J^T J` into `normal` and `J^T r` into `grad`,
+/// reading the Jacobian where it is: no transposed copy of it (an `n x
+/// np` matrix every iteration). Bit for bit what `jac.transpose() * jac`
+/// and `jac.transpose() * r` give (tested), so training is unchanged.
+fn normal_equations(
+    jac: &DMatrix<f64>,
+    r: &DVector<f64>,
+    normal: &mut DMatrix<f64>,
+    grad: &mut DVector<f64>,
+) {
+    let (n, np) = jac.shape();
+    assert_eq!(r.len(), n);
+    assert_eq!(normal.shape(), (np, np));
+    assert_eq!(grad.len(), np);
+    if n == 0 {
+        normal.fill(0.0);
+        grad.fill(0.0);
+        return;
+    }
+    let columns = jac.as_slice();
+    // nalgebra multiplies through matrixmultiply above this size in every
+    // dimension, column by column below it.
+    const SMALL_DIM: usize = 5;
+    if n > SMALL_DIM && np > SMALL_DIM {
+        // J^T read through strides (row j of J^T is column j of J: rows
+        // `n` apart, columns adjacent): the same product nalgebra asks of
+        // matrixmultiply for the copy, whose packing reads either layout
+        // into the same panels for the same kernel.
+        let c = normal.as_mut_slice();
+        // SAFETY: A = J^T is np x n with element (i, k) at i * n + k, B = J
+        // is n x np with (k, j) at k + j * n, both within `columns` (n * np
+        // values); C is np x np column-major within `c` (np * np values),
+        // its elements distinct; beta = 0, so C is only written.
+        unsafe {
+            matrixmultiply::dgemm(
+                np,
+                n,
+                np,
+                1.0,
+                columns.as_ptr(),
+                n as isize,
+                1,
+                columns.as_ptr(),
+                1,
+                n as isize,
+                0.0,
+                c.as_mut_ptr(),
+                1,
+                np as isize,
+            );
+        }
+    } else {
+        for j in 0..np {
+            let column_j = &columns[j * n..(j + 1) * n];
+            products_in_order(columns, column_j, normal.column_mut(j).as_mut_slice());
+        }
+    }
+    products_in_order(columns, r.as_slice(), grad.as_mut_slice());
+}
+
+/// `out[j] = sum_k J[k, j] v[k]` for the columns of `J` (column-major,
+/// `out.len()` columns of `v.len()` rows), each sum from its first product
+/// on in the order of `k`, as nalgebra's matrix-vector product sums it;
+/// eight columns at a time, so that eight independent sums are in flight.
+fn products_in_order(columns: &[f64], v: &[f64], out: &mut [f64]) {
+    let n = v.len();
+    let done = out.len() / 8 * 8;
+    let mut blocks = out.chunks_exact_mut(8);
+    for (block, out) in (&mut blocks).enumerate() {
+        let start = block * 8 * n;
+        let c: [&[f64]; 8] = std::array::from_fn(|w| &columns[start + w * n..start + (w + 1) * n]);
+        let mut sums: [f64; 8] = std::array::from_fn(|w| c[w][0] * v[0]);
+        for k in 1..n {
+            let vk = v[k];
+            for w in 0..8 {
+                sums[w] += c[w][k] * vk;
+            }
+        }
+        out.copy_from_slice(&sums);
+    }
+    for (j, out) in blocks.into_remainder().iter_mut().enumerate() {
+        let c = &columns[(done + j) * n..(done + j + 1) * n];
+        let mut sum = c[0] * v[0];
+        for (&ck, &vk) in c.iter().zip(v).skip(1) {
+            sum += ck * vk;
+        }
+        *out = sum;
+    }
+}
+
 /// Minimises the loss of `problem` from `theta` in at most
 /// `max_iterations` accepted or failed outer steps. Returns the final loss
 /// and the iterations taken.
@@ -62,15 +152,15 @@ pub(crate) fn levenberg_marquardt<P: LeastSquares>(
     let mut mu = 1e-3;
     let mut nu = 2.0;
     let mut trial = vec![0.0; np];
+    let mut normal = DMatrix::<f64>::zeros(np, np);
+    let mut grad = DVector::<f64>::zeros(np);
     let mut iterations = 0;
     while iterations < max_iterations {
         iterations += 1;
         problem.jacobian(theta, &cache, &mut jac);
         // J^T J through the blocked matrix product (matrixmultiply): it is
         // most of the cost of an iteration.
-        let jt = jac.transpose();
-        let mut normal = &jt * &jac;
-        let mut grad = &jt * &r;
+        normal_equations(&jac, &r, &mut normal, &mut grad);
         for j in 0..np {
             normal[(j, j)] += decay[j];
             grad[j] -= decay[j] * theta[j];
@@ -155,6 +245,41 @@ mod tests {
                 let e = (t[1] * self.x[i]).exp();
                 jac[(i, 0)] = SCALE * e;
                 jac[(i, 1)] = SCALE * t[0] * self.x[i] * e;
+            }
+        }
+    }
+
+    /// The normal equations without the transposed copy give the bits of
+    /// the products with it, for the shapes training uses (a network's 49
+    /// weights, small problems that skip the blocked product, row counts
+    /// that are not multiples of a block) and values of every sign and
+    /// scale.
+    #[test]
+    fn normal_equations_are_the_products_of_the_transpose() {
+        let mut rng = crate::rng::Rng::new(11);
+        for (n, np) in [
+            (1, 1),
+            (7, 2),
+            (50, 5),
+            (64, 6),
+            (960, 49),
+            (2001, 49),
+            (4000, 13),
+        ] {
+            let jac = DMatrix::from_fn(n, np, |_, _| {
+                rng.normal() * 10f64.powf(rng.range(-3.0, 3.0))
+            });
+            let r = DVector::from_fn(n, |_, _| rng.normal() * 100.0);
+            let jt = jac.transpose();
+            let (want_normal, want_grad) = (&jt * &jac, &jt * &r);
+            let mut normal = DMatrix::from_element(np, np, f64::NAN);
+            let mut grad = DVector::from_element(np, f64::NAN);
+            normal_equations(&jac, &r, &mut normal, &mut grad);
+            for (a, b) in normal.iter().zip(want_normal.iter()) {
+                assert_eq!(a.to_bits(), b.to_bits(), "J^T J, {n} x {np}");
+            }
+            for (a, b) in grad.iter().zip(want_grad.iter()) {
+                assert_eq!(a.to_bits(), b.to_bits(), "J^T r, {n} x {np}");
             }
         }
     }
