@@ -66,32 +66,23 @@ fn normal_equations(
     // dimension, column by column below it.
     const SMALL_DIM: usize = 5;
     if n > SMALL_DIM && np > SMALL_DIM {
-        // J^T read through strides (row j of J^T is column j of J: rows
-        // `n` apart, columns adjacent): the same product nalgebra asks of
-        // matrixmultiply for the copy, whose packing reads either layout
-        // into the same panels for the same kernel.
-        let c = normal.as_mut_slice();
-        // SAFETY: A = J^T is np x n with element (i, k) at i * n + k, B = J
-        // is n x np with (k, j) at k + j * n, both within `columns` (n * np
-        // values); C is np x np column-major within `c` (np * np values),
-        // its elements distinct; beta = 0, so C is only written.
+        // J^T J is symmetric: the rows above `band` in full, below it only
+        // from the diagonal on (three quarters of the products), the rest
+        // mirrored. Each entry is the one the whole product gives: the
+        // kernel sums every entry over the rows alike, whatever the block.
+        let band = (np / 2).max(SMALL_DIM + 1).min(np);
+        // SAFETY: the blocks lie within J (n x np) and C (np x np), see
+        // `upper_product`.
         unsafe {
-            matrixmultiply::dgemm(
-                np,
-                n,
-                np,
-                1.0,
-                columns.as_ptr(),
-                n as isize,
-                1,
-                columns.as_ptr(),
-                1,
-                n as isize,
-                0.0,
-                c.as_mut_ptr(),
-                1,
-                np as isize,
-            );
+            upper_product(columns, n, np, normal.as_mut_slice(), 0, band, 0);
+            if band < np {
+                upper_product(columns, n, np, normal.as_mut_slice(), band, np - band, band);
+            }
+        }
+        for j in 0..band {
+            for i in band..np {
+                normal[(i, j)] = normal[(j, i)];
+            }
         }
     } else {
         for j in 0..np {
@@ -100,6 +91,51 @@ fn normal_equations(
         }
     }
     products_in_order(columns, r.as_slice(), grad.as_mut_slice());
+}
+
+/// Rows `row0..row0 + rows` of `J^T J`, from column `col0` on, into `c`
+/// (`np x np`, column-major): `J^T` read through strides (row `j` of
+/// `J^T` is column `j` of `J`: rows `n` apart, columns adjacent), the
+/// product nalgebra asks of matrixmultiply, whose packing reads any layout
+/// into the same panels for the same kernel.
+///
+/// # Safety
+/// `columns` holds `J` column-major (`n * np` values, `n > 0`), `c` holds
+/// `np * np`, `row0 + rows <= np` and `col0 <= np`.
+unsafe fn upper_product(
+    columns: &[f64],
+    n: usize,
+    np: usize,
+    c: &mut [f64],
+    row0: usize,
+    rows: usize,
+    col0: usize,
+) {
+    debug_assert!(columns.len() == n * np && c.len() == np * np);
+    debug_assert!(row0 + rows <= np && col0 <= np);
+    // SAFETY: A = rows row0.. of J^T, element (i, k) at (row0 + i) * n + k;
+    // B = columns col0.. of J, (k, j) at k + (col0 + j) * n: both within
+    // `columns`. C starts at (row0, col0) of `c`, (i, j) at row0 + i +
+    // (col0 + j) * np, within `c`, its elements distinct; beta = 0, so C is
+    // only written.
+    unsafe {
+        matrixmultiply::dgemm(
+            rows,
+            n,
+            np - col0,
+            1.0,
+            columns.as_ptr().add(row0 * n),
+            n as isize,
+            1,
+            columns.as_ptr().add(col0 * n),
+            1,
+            n as isize,
+            0.0,
+            c.as_mut_ptr().add(row0 + col0 * np),
+            1,
+            np as isize,
+        );
+    }
 }
 
 /// `out[j] = sum_k J[k, j] v[k]` for the columns of `J` (column-major,
