@@ -88,6 +88,34 @@ fn trained_on(samples: usize, runs: usize) -> Calibrator {
     cal
 }
 
+/// Training on the samples of `examples/c/benchmark.c` and
+/// `examples/python/benchmark.py` (a compass with hard and soft iron and a
+/// deterministic ripple), so that the three languages' figures compare.
+fn c_samples_training(quick: bool) {
+    let mut cal = Calibrator::new(Config {
+        seed: 42,
+        ..Config::default()
+    })
+    .unwrap();
+    for i in 0..960 {
+        let truth = 360.0 * i as f64 / 960.0;
+        let psi = truth.to_radians();
+        let (mx, my) = (1.3 * psi.cos() + 0.2, 1.1 * -psi.sin() - 0.15);
+        let compass = ((-my).atan2(mx).to_degrees() + 7.0).rem_euclid(360.0);
+        let ripple = 0.3 * (12.9898 * i as f64 * i as f64).sin();
+        cal.add_sample((compass + ripple).rem_euclid(360.0), truth)
+            .unwrap();
+    }
+    let times: Vec<f64> = (0..if quick { 1 } else { 11 })
+        .map(|_| {
+            let t = Instant::now();
+            black_box(cal.train().unwrap());
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    report("train, 960 samples (the C program's)", times, 1e3, "ms");
+}
+
 fn rust_api(quick: bool) {
     println!("== Rust API ==");
     let sizes: &[(usize, usize)] = if quick {
@@ -103,6 +131,7 @@ fn rust_api(quick: bool) {
         }
     }
     let cal = cal960.unwrap();
+    c_samples_training(quick);
 
     let big = if quick { 4096 } else { 1_000_000 };
     let inputs = headings(big);
