@@ -35,6 +35,7 @@ from ctypes import c_double as _c_double
 from ctypes import c_size_t as _c_size_t
 from ctypes import c_uint8 as _c_uint8
 from ctypes import c_uint32 as _c_uint32
+from ctypes import c_void_p as _c_void_p
 from ctypes import create_string_buffer as _create_string_buffer
 from dataclasses import dataclass as _dataclass
 from dataclasses import fields as _fields
@@ -73,8 +74,12 @@ except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
     _np = None
 
 _lib = _ffi.lib
-# magcal_correct without the errcheck (correct() checks the status itself).
+# magcal_correct without the errcheck (correct() checks the status itself),
+# and magcal_correct_batch taking the arrays' addresses as ints.
 _correct = _ffi.unchecked("magcal_correct")
+_correct_batch = _ffi.unchecked(
+    "magcal_correct_batch", [_ffi.CalPtr, _c_void_p, _c_void_p, _c_size_t]
+)
 
 # Shown as magcal.MagcalError etc. in tracebacks and reprs.
 MagcalError.__module__ = Status.__module__ = Model.__module__ = __name__
@@ -587,16 +592,13 @@ class Calibrator:
                 return self.correct(float(arr))
             arr = _np.ascontiguousarray(arr)
             out = _np.empty(arr.shape, dtype=_np.float64)
+            # Addresses as ints (``ctypes.data``): half the cost of
+            # ``data_as`` pointers, a good part of a short array's call.
+            src, dst = (arr.ctypes.data, out.ctypes.data) if arr.size else (None, None)
             with _Access(self, False) as h:
-                if arr.size:
-                    _lib.magcal_correct_batch(
-                        h,
-                        arr.ctypes.data_as(_ffi.c_double_p),
-                        out.ctypes.data_as(_ffi.c_double_p),
-                        arr.size,
-                    )
-                else:
-                    _lib.magcal_correct_batch(h, None, None, 0)
+                status = _correct_batch(h, src, dst, arr.size)
+            if status:
+                raise MagcalError(status, _ffi.last_error_message())
             return out if want_array else out.tolist()
         _, ptr, n = _doubles(compass, "compass")
         results = (_c_double * n)()

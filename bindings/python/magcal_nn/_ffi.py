@@ -26,7 +26,7 @@ from ctypes import (
     c_uint64,
 )
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 from ._status import Status
 
@@ -242,12 +242,15 @@ def _declare(name: str, restype: object, argtypes: "list[object]") -> None:
     DECLARED.append(name)
 
 
-def unchecked(name: str) -> "Any":
-    """A second function object for ``name``, declared alike but without the
-    errcheck: for a hot path that checks the status itself (an errcheck is
-    a Python call after every C call). The caller must read
+def unchecked(name: str, argtypes: "Optional[list[object]]" = None) -> "Any":
+    """A second function object for ``name``, declared alike (or with
+    ``argtypes``: ``c_void_p`` for an array passed by its address) but
+    without the errcheck: for a hot path that checks the status itself (an
+    errcheck is a Python call after every C call). The caller must read
     :func:`last_error_message` right after a failure, on the same thread."""
-    restype, argtypes = _SIGNATURES[name]
+    restype, declared = _SIGNATURES[name]
+    if argtypes is None:
+        argtypes = declared
     func: Any = lib[name]  # indexing makes a new function object, unlike getattr
     func.restype = restype
     func.argtypes = argtypes
