@@ -16,7 +16,11 @@ raise ``TypeError`` and arrays of mismatched lengths ``ValueError``, as usual.
 
 A :class:`Calibrator` may be shared between threads: calls that change it
 are serialised, reading calls (``correct``, ``save``, ``to_bytes``, ...) run
-in parallel, and ``close`` waits for calls in flight.
+in parallel, and ``close`` waits for calls in flight. This rests on locks of
+the binding's own, not on the GIL (ctypes releases the GIL during each
+library call). Readers come first: a call that changes the calibrator (or
+``close``) waits until no reading call is in, so readers that keep
+overlapping can hold it off.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from ctypes import c_double as _c_double
 from ctypes import c_size_t as _c_size_t
 from ctypes import c_uint8 as _c_uint8
 from ctypes import c_uint32 as _c_uint32
+from ctypes import c_void_p as _c_void_p
 from ctypes import create_string_buffer as _create_string_buffer
 from dataclasses import dataclass as _dataclass
 from dataclasses import fields as _fields
@@ -69,6 +74,12 @@ except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
     _np = None
 
 _lib = _ffi.lib
+# magcal_correct without the errcheck (correct() checks the status itself),
+# and magcal_correct_batch taking the arrays' addresses as ints.
+_correct = _ffi.unchecked("magcal_correct")
+_correct_batch = _ffi.unchecked(
+    "magcal_correct_batch", [_ffi.CalPtr, _c_void_p, _c_void_p, _c_size_t]
+)
 
 # Shown as magcal.MagcalError etc. in tracebacks and reprs.
 MagcalError.__module__ = Status.__module__ = Model.__module__ = __name__
@@ -268,35 +279,43 @@ def _doubles(values: _Any, name: str) -> tuple[_Any, _Any, int]:
 
 
 class _HandleLock:
-    """Many readers or one writer: the C API's rule for one handle."""
+    """Many readers or one writer: the C API's rule for one handle.
 
-    __slots__ = ("_cond", "_readers", "_writer")
+    Two plain locks and a count, no condition variable, so that a reader
+    gets in and out with a few uncontended lock operations (``correct`` of
+    one heading is dominated by them otherwise): ``_handle`` is held by a
+    writer, or on behalf of all readers from the first one in to the last
+    one out; ``_count`` guards ``_readers``. Correct without the GIL too.
+    Readers come first: a writer waits until no reader is in.
+    """
+
+    __slots__ = ("_handle", "_count", "_readers")
 
     def __init__(self) -> None:
-        self._cond = _threading.Condition(_threading.Lock())
+        self._handle = _threading.Lock()
+        self._count = _threading.Lock()
         self._readers = 0
-        self._writer = False
 
     def acquire(self, write: bool) -> None:
-        with self._cond:
-            if write:
-                while self._writer or self._readers:
-                    self._cond.wait()
-                self._writer = True
-            else:
-                while self._writer:
-                    self._cond.wait()
-                self._readers += 1
+        if write:
+            self._handle.acquire()
+            return
+        with self._count:
+            # The first reader waits for a writer to finish (the readers
+            # after it wait on _count meanwhile), then holds _handle for
+            # all of them.
+            if not self._readers:
+                self._handle.acquire()
+            self._readers += 1
 
     def release(self, write: bool) -> None:
-        with self._cond:
-            if write:
-                self._writer = False
-                self._cond.notify_all()
-            else:
-                self._readers -= 1
-                if not self._readers:
-                    self._cond.notify_all()
+        if write:
+            self._handle.release()
+            return
+        with self._count:
+            self._readers -= 1
+            if not self._readers:
+                self._handle.release()
 
 
 class _Access:
@@ -559,6 +578,34 @@ class Calibrator:
         library in one call (``magcal_correct_batch``); nothing is returned
         unless every input is finite.
         """
+        if type(compass) is float or type(compass) is int:
+            # The common case, with the lock's reader path spelled out: a
+            # call costs about what ctypes costs (the general path below
+            # takes several times as long).
+            # Between a lock's acquire and release only int operations run:
+            # nothing there raises.
+            lock = self._lock
+            count = lock._count
+            count.acquire()
+            if not lock._readers:
+                lock._handle.acquire()
+            lock._readers += 1
+            count.release()
+            try:
+                handle = self._ptr
+                if not handle:
+                    raise MagcalError(Status.NULL_POINTER, "the calibrator is closed")
+                out = _c_double()
+                status = _correct(handle, compass, _byref(out))
+            finally:
+                count.acquire()
+                lock._readers -= 1
+                if not lock._readers:
+                    lock._handle.release()
+                count.release()
+            if status:
+                raise MagcalError(status, _ffi.last_error_message())
+            return out.value
         if isinstance(compass, _numbers.Real) or (
             _np is not None and isinstance(compass, _np.ndarray) and compass.ndim == 0
         ):
@@ -578,16 +625,13 @@ class Calibrator:
                 return self.correct(float(arr))
             arr = _np.ascontiguousarray(arr)
             out = _np.empty(arr.shape, dtype=_np.float64)
+            # Addresses as ints (``ctypes.data``): half the cost of
+            # ``data_as`` pointers, a good part of a short array's call.
+            src, dst = (arr.ctypes.data, out.ctypes.data) if arr.size else (None, None)
             with _Access(self, False) as h:
-                if arr.size:
-                    _lib.magcal_correct_batch(
-                        h,
-                        arr.ctypes.data_as(_ffi.c_double_p),
-                        out.ctypes.data_as(_ffi.c_double_p),
-                        arr.size,
-                    )
-                else:
-                    _lib.magcal_correct_batch(h, None, None, 0)
+                status = _correct_batch(h, src, dst, arr.size)
+            if status:
+                raise MagcalError(status, _ffi.last_error_message())
             return out if want_array else out.tolist()
         _, ptr, n = _doubles(compass, "compass")
         results = (_c_double * n)()
