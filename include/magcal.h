@@ -213,7 +213,8 @@ typedef struct MagcalReport {
    */
   double train_rms_deg;
   /**
-   * Largest gap between reference headings, degrees.
+   * Largest gap between reference headings (a reference-free field
+   * model: between its own headings), degrees.
    */
   double max_gap_deg;
   /**
@@ -227,9 +228,12 @@ typedef struct MagcalReport {
   double offset_deg;
   /**
    * Out-of-sample error estimate, degrees: the RMS error to expect from
-   * corrected headings as noisy as the training data (cross-validation
-   * over heading sectors, every sector weighing alike; rejected samples
-   * not scored).
+   * corrected headings as noisy as the training data, the larger of
+   * cross-validation over heading sectors (every sector weighing alike)
+   * and over time (fifths of the window in time order; real errors come
+   * in stretches). Rejected samples are not scored. A field model fitted
+   * without reference headings gives its error against the referenced
+   * samples, or with none the heading error its field residual implies.
    */
   double cv_rms_deg;
   /**

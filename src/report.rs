@@ -85,12 +85,16 @@ pub struct TrainReport {
     /// `[-180, 180)`: declination plus mounting offset.
     pub offset_deg: f64,
     /// Out-of-sample error estimate, degrees: the RMS error of corrected
-    /// headings with inputs as noisy as the training data, by
-    /// cross-validation over heading sectors (each fold leaves out every
-    /// fifth 10-degree sector of reference heading and is predicted by a
-    /// model trained on the rest; the errors are averaged per 10-degree
-    /// sector, so every heading weighs alike). Rejected samples are not
-    /// scored.
+    /// headings with inputs as noisy as the training data, the larger of
+    /// two cross-validations. Over heading sectors: each fold leaves out
+    /// every fifth 10-degree sector of reference heading and is predicted
+    /// by a model trained on the rest, the errors averaged per sector so
+    /// every heading weighs alike. Over time: each fold leaves out a fifth
+    /// of the window in time order and is predicted where the rest covers
+    /// its headings (real errors come in stretches). Rejected samples are
+    /// not scored. A field model fitted without reference headings reports
+    /// its error against the window's referenced samples, or with none the
+    /// heading error its field residual implies.
     pub cv_rms_deg: f64,
     /// RMS of (reference - compass) over the samples kept: the compass with
     /// no calibration, to set `cv_rms_deg` against.

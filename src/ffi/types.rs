@@ -264,7 +264,8 @@ pub struct MagcalReport {
     pub iterations: u32,
     /// RMS residual over the samples kept, degrees.
     pub train_rms_deg: f64,
-    /// Largest gap between reference headings, degrees.
+    /// Largest gap between reference headings (a reference-free field
+    /// model: between its own headings), degrees.
     pub max_gap_deg: f64,
     /// Robust estimate of the heading noise, degrees.
     pub noise_deg: f64,
@@ -272,9 +273,12 @@ pub struct MagcalReport {
     /// degrees in [-180, 180).
     pub offset_deg: f64,
     /// Out-of-sample error estimate, degrees: the RMS error to expect from
-    /// corrected headings as noisy as the training data (cross-validation
-    /// over heading sectors, every sector weighing alike; rejected samples
-    /// not scored).
+    /// corrected headings as noisy as the training data, the larger of
+    /// cross-validation over heading sectors (every sector weighing alike)
+    /// and over time (fifths of the window in time order; real errors come
+    /// in stretches). Rejected samples are not scored. A field model fitted
+    /// without reference headings gives its error against the referenced
+    /// samples, or with none the heading error its field residual implies.
     pub cv_rms_deg: f64,
     /// RMS of (reference - compass) over the samples kept: the compass with
     /// no calibration, to set `cv_rms_deg` against.
