@@ -251,6 +251,36 @@ impl Calibrator {
         model.correct_mag(mag, roll_deg, pitch_deg)
     }
 
+    /// [`Calibrator::correct_mag`] with the heading's estimated accuracy,
+    /// degrees: `(true heading, accuracy)`. The accuracy is an estimate of
+    /// the heading's error as a standard deviation (about two in three
+    /// errors lie within it, nineteen in twenty within twice it): the
+    /// calibration's out-of-sample error (`cv_rms_deg`) and, for a field
+    /// model, how far this reading's field lies from the fitted Earth
+    /// field (its strength, and in 3-D its dip) beyond what the clean
+    /// training readings showed, so that a disturbed reading or a changed
+    /// hard iron shows as a large accuracy.
+    pub fn correct_mag_with_accuracy(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Result<(f64, f64), Error> {
+        let (model, report) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        let (heading, misfit) = model.correct_mag_with_misfit(mag, roll_deg, pitch_deg)?;
+        Ok((heading, crate::accuracy::accuracy_deg(report, misfit)))
+    }
+
+    /// [`Calibrator::correct`] with the heading's estimated accuracy,
+    /// degrees (see [`Calibrator::correct_mag_with_accuracy`]): a compass
+    /// heading carries no field to check, so the accuracy is the
+    /// calibration's out-of-sample error.
+    pub fn correct_with_accuracy(&self, compass_heading_deg: f64) -> Result<(f64, f64), Error> {
+        let heading = self.correct(compass_heading_deg)?;
+        let (_, report) = self.model.as_ref().ok_or(Error::NotTrained)?;
+        Ok((heading, crate::accuracy::accuracy_deg(report, None)))
+    }
+
     /// Corrects `compass_deg` into `true_deg` (same length). Nothing is
     /// written unless every input is finite.
     pub fn correct_batch(&self, compass_deg: &[f64], true_deg: &mut [f64]) -> Result<(), Error> {

@@ -31,6 +31,7 @@
 // as the equations do; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
 
+mod accuracy;
 mod angle;
 mod calibrator;
 mod config;

@@ -58,6 +58,13 @@ pub struct FieldCalibration {
     /// sphere at most, which is why it gets a levelled form.
     #[serde(default)]
     pub coverage: f64,
+    /// RMS over the kept samples of how far each reading's field lies from
+    /// the fitted Earth field, relative to its strength (magnitude, and in
+    /// 3-D the dip): the noise level against which a live reading's misfit
+    /// counts as a disturbance in its accuracy
+    /// ([`Calibrator::correct_mag_with_accuracy`](crate::Calibrator::correct_mag_with_accuracy)).
+    #[serde(default)]
+    pub misfit_rms: f64,
     /// True when the hard and soft iron were fitted without a reference
     /// heading (the shape of the readings alone): the model's heading is
     /// then the magnetic heading, plus the one offset that referenced
@@ -100,6 +107,7 @@ pub struct TrainReport {
     /// no calibration, to set `cv_rms_deg` against.
     #[serde(default)]
     pub uncalibrated_rms_deg: f64,
+
     /// Samples the full window dropped (oldest first) since the previous
     /// successful training: data that training never saw.
     #[serde(default)]
@@ -166,6 +174,7 @@ impl TrainReport {
                     &f.field_residual,
                     &f.field_residual_deg,
                     &f.coverage,
+                    &f.misfit_rms,
                 ])
                 .all(|x| x.is_finite())
             {

@@ -247,10 +247,36 @@ impl TrainedModel {
     /// only) a zero horizontal field.
     #[inline]
     pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
+        self.correct_mag_parts::<false>(mag, roll_deg, pitch_deg)
+            .map(|(h, _)| h)
+    }
+
+    /// [`TrainedModel::correct_mag`] and, for a field model, how far the
+    /// reading's field lies from the fitted Earth field, relative to its
+    /// strength ([`SensorField::misfit`]); `None` for a heading model.
+    #[inline]
+    pub(crate) fn correct_mag_with_misfit(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Result<(f64, Option<f64>), Error> {
+        self.correct_mag_parts::<true>(mag, roll_deg, pitch_deg)
+    }
+
+    #[inline]
+    fn correct_mag_parts<const MISFIT: bool>(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Result<(f64, Option<f64>), Error> {
         let Some(f) = &self.field else {
-            return Ok(self
-                .table
-                .eval(heading_of(level(mag, roll_deg, pitch_deg)?)?));
+            return Ok((
+                self.table
+                    .eval(heading_of(level(mag, roll_deg, pitch_deg)?)?),
+                None,
+            ));
         };
         let valid = mag.iter().all(|x| x.is_finite())
             && roll_deg.is_finite()
@@ -262,7 +288,8 @@ impl TrainedModel {
         // The tilt's sines and cosines once, for the levelling and the
         // field model.
         let tilt = Tilt::new(roll_deg, pitch_deg);
-        let heading = f.heading_of(mag, tilt.level(mag), &tilt).to_degrees();
+        let levelled = tilt.level(mag);
+        let heading = f.heading_of(mag, levelled, &tilt).to_degrees();
         // A guard, not arithmetic: an extreme reading (finite, but near
         // f64::MAX) can overflow the field model's products.
         if !heading.is_finite() {
@@ -270,7 +297,8 @@ impl TrainedModel {
                 "the reading gives no finite heading through the field model".into(),
             ));
         }
-        Ok(self.table.eval(heading))
+        let misfit = MISFIT.then(|| f.misfit(mag, levelled, &tilt));
+        Ok((self.table.eval(heading), misfit))
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees

@@ -106,3 +106,31 @@ fn the_field_model_trained_on_half_a_drive_beats_a_circle_fit_on_all_of_it() {
         scores[0]
     );
 }
+
+#[test]
+fn the_reported_accuracy_holds_on_the_second_half_of_the_drive() {
+    let rows = drive();
+    let half = rows.last().unwrap().t / 2.0;
+    let (first, second): (Vec<&Row>, Vec<&Row>) = rows.iter().partition(|r| r.t < half);
+    let cal = calibrate(&first, ModelKind::Field).unwrap();
+    let (mut within, mut within2) = (0, 0);
+    for r in &second {
+        let (h, a) = cal
+            .correct_mag_with_accuracy(r.mag, r.roll, r.pitch)
+            .unwrap();
+        let e = wrap_180(h - r.reference).abs();
+        within += usize::from(e <= a);
+        within2 += usize::from(e <= 2.0 * a);
+    }
+    let (w1, w2) = (
+        within as f64 / second.len() as f64,
+        within2 as f64 / second.len() as f64,
+    );
+    println!(
+        "real car: {:.1} % of the errors within the accuracy, {:.1} % within twice it",
+        100.0 * w1,
+        100.0 * w2
+    );
+    assert!((0.60..=0.75).contains(&w1), "{w1}");
+    assert!((0.90..=0.97).contains(&w2), "{w2}");
+}

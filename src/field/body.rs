@@ -134,6 +134,22 @@ impl BodyFieldModel {
         (x * n_e - y * n_n).atan2(x * n_n + y * n_e)
     }
 
+    /// The relative errors of the reading's calibrated field against the
+    /// model's Earth field `n`, magnitude and levelled vertical component,
+    /// combined in quadrature.
+    #[inline]
+    pub(crate) fn misfit(&self, mag: [f64; 3], tilt: &Tilt) -> f64 {
+        let v = self.calibrated(mag);
+        let n = (self.n[0] * self.n[0] + self.n[1] * self.n[1] + self.n[2] * self.n[2]).sqrt();
+        let norm = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        let vertical = -v[0] * tilt.sin_pitch
+            + v[1] * tilt.cos_pitch * tilt.sin_roll
+            + v[2] * tilt.cos_pitch * tilt.cos_roll;
+        let magnitude = norm / n - 1.0;
+        let dip = (vertical - self.n[2]) / n;
+        (magnitude * magnitude + dip * dip).sqrt()
+    }
+
     /// The calibrated field `W m / scale - c` of a reading, in the sensor's
     /// axes.
     #[inline]

@@ -168,6 +168,19 @@ impl LevelledFieldModel {
 
     /// The true heading (radians, `(-pi, pi]`) of a levelled reading with
     /// tilt terms `t` ([`tilt_terms`]).
+    /// The relative error of the reading's field strength, `||P^-1 (m - q
+    /// - K t)| - 1|`.
+    #[inline]
+    pub(crate) fn misfit(&self, m: [f64; 2], t: [f64; 2]) -> f64 {
+        let k = &self.k;
+        let dx = m[0] - self.q[0] - k[0] * t[0] - k[1] * t[1];
+        let dy = m[1] - self.q[1] - k[2] * t[0] - k[3] * t[1];
+        let [a, b, c, d] = self.p;
+        let det = self.det();
+        let (u, v) = ((d * dx - b * dy) / det, (-c * dx + a * dy) / det);
+        ((u * u + v * v).sqrt() - 1.0).abs()
+    }
+
     #[inline]
     pub(crate) fn heading_rad(&self, m: [f64; 2], t: [f64; 2]) -> f64 {
         let k = &self.k;

@@ -154,6 +154,20 @@ impl SensorField {
         }
     }
 
+    /// How far a reading's field lies from the fitted Earth field, relative
+    /// to its strength (non-negative): the magnitude's relative error, and in 3-D also the
+    /// dip's (the levelled vertical component's), combined in quadrature.
+    /// A disturbance or a changed hard iron moves the reading off the
+    /// field; a relative error `e` can move the heading by about `e`
+    /// radians.
+    #[inline]
+    pub(crate) fn misfit(&self, mag: [f64; 3], levelled: LevelledField, tilt: &Tilt) -> f64 {
+        match self {
+            SensorField::Levelled(m) => m.misfit([levelled.x, levelled.y], [tilt.sin_pitch, tilt.sin_roll]),
+            SensorField::Body(m) => m.misfit(mag, tilt),
+        }
+    }
+
     /// Whether the model's heading depends on the tilt beyond eq. (1): tilt
     /// terms, or the 3-D form.
     pub(crate) fn needs_tilt(&self) -> bool {
@@ -194,6 +208,15 @@ impl SensorField {
             .atan2(cal.field_strength)
             .to_degrees()
             .clamp(0.0, 180.0);
+        let (mut sum, mut count) = (0.0, 0usize);
+        for (r, _, w) in samples.clone() {
+            if w > 0.0 {
+                let tilt = Tilt::new(r.roll_deg, r.pitch_deg);
+                sum += self.misfit(r.mag, r.levelled, &tilt).powi(2);
+                count += 1;
+            }
+        }
+        cal.misfit_rms = (sum / count.max(1) as f64).sqrt();
         let kept = samples.filter(|(_, _, w)| *w > 0.0);
         cal.coverage = match self {
             SensorField::Levelled(_) => {
