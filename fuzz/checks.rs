@@ -392,6 +392,17 @@ pub fn c_calls(data: &[u8]) {
                     } else {
                         assert_eq!(h, -7.0);
                     }
+                    let (mut h2, mut a) = (-7.0, -7.0);
+                    let st2 = magcal_correct_mag_with_accuracy(
+                        cal, v[0], v[1], v[2], v[3], v[4], &mut h2, &mut a,
+                    );
+                    assert_eq!(st2, st);
+                    if st2 == MAGCAL_STATUS_OK {
+                        assert_eq!(h2, h);
+                        assert!(a.is_finite() && (0.0..=180.0).contains(&a), "{a}");
+                    } else {
+                        assert_eq!((h2, a), (-7.0, -7.0));
+                    }
                 }
                 _ => {
                     let code = input.u32() as i32;

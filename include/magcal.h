@@ -576,6 +576,51 @@ MagcalStatus magcal_correct_mag(const struct MagcalCalibrator *cal,
                                 double *true_heading_deg);
 
 /**
+ * `magcal_correct_mag` that also gives the heading's estimated accuracy,
+ * degrees (as `CLHeading.headingAccuracy`): an estimate of its error as a
+ * standard deviation (about two errors in three lie within it, nineteen in
+ * twenty within twice it). It combines the calibration's out-of-sample
+ * error (`MagcalReport.cv_rms_deg`) with, for a field model, how far this
+ * reading's field lies from the fitted Earth field (its strength, and in
+ * 3-D its dip), so that a disturbed reading or a changed hard iron shows as
+ * a large accuracy rather than a confident wrong heading. Safe to call
+ * from many threads at once on the same handle.
+ *
+ * Errors: as `magcal_correct_mag`, and `INVALID_ARGUMENT` for one pointer
+ * given for both outputs; nothing is written unless both can be.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `true_heading_deg` and
+ * `accuracy_deg` NULL or writable.
+ */
+MagcalStatus magcal_correct_mag_with_accuracy(const struct MagcalCalibrator *cal,
+                                              double mx,
+                                              double my,
+                                              double mz,
+                                              double roll_deg,
+                                              double pitch_deg,
+                                              double *true_heading_deg,
+                                              double *accuracy_deg);
+
+/**
+ * `magcal_correct` that also gives the heading's estimated accuracy,
+ * degrees (see `magcal_correct_mag_with_accuracy`): a compass heading
+ * carries no field to check, so it is the calibration's out-of-sample
+ * error.
+ *
+ * Errors: as `magcal_correct`, and `INVALID_ARGUMENT` for one pointer
+ * given for both outputs; nothing is written unless both can be.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `true_heading_deg` and
+ * `accuracy_deg` NULL or writable.
+ */
+MagcalStatus magcal_correct_with_accuracy(const struct MagcalCalibrator *cal,
+                                          double compass_heading_deg,
+                                          double *true_heading_deg,
+                                          double *accuracy_deg);
+
+/**
  * `magcal_correct_mag` for `n` readings given as arrays: reading `i` is
  * `(mx[i], my[i], mz[i])` with `roll_deg[i]` and `pitch_deg[i]`; its true
  * heading goes to `true_deg[i]`. Nothing is written unless every reading

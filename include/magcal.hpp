@@ -213,6 +213,13 @@ public:
                                       double pitch_deg) noexcept {
         return magcal_add_field_sample(handle_, mx, my, mz, roll_deg, pitch_deg);
     }
+    /// correct_mag_with_accuracy() without exceptions.
+    MagcalStatus try_correct_mag_with_accuracy(double mx, double my, double mz, double roll_deg,
+                                               double pitch_deg, double &true_deg,
+                                               double &accuracy_deg) const noexcept {
+        return magcal_correct_mag_with_accuracy(handle_, mx, my, mz, roll_deg, pitch_deg,
+                                                &true_deg, &accuracy_deg);
+    }
     /// clear_samples() without exceptions.
     MagcalStatus try_clear_samples() noexcept { return magcal_clear_samples(handle_); }
     /// train() into `report` (INSUFFICIENT_DATA, TRAINING_FAILED).
@@ -322,6 +329,24 @@ public:
     /// samples cannot). Throws Error (INVALID_ARGUMENT).
     void add_field_sample(double mx, double my, double mz, double roll_deg, double pitch_deg) {
         detail::check(try_add_field_sample(mx, my, mz, roll_deg, pitch_deg));
+    }
+
+    /// A corrected heading with its estimated accuracy, degrees
+    /// (magcal_correct_mag_with_accuracy).
+    struct Heading {
+        double degrees;
+        double accuracy_deg;
+    };
+
+    /// correct_mag() with the heading's estimated accuracy, degrees: a
+    /// standard deviation of its error (the calibration's own, and more
+    /// for a reading whose field is off the fitted one). Throws Error.
+    Heading correct_mag_with_accuracy(double mx, double my, double mz, double roll_deg,
+                                      double pitch_deg) const {
+        Heading h{0.0, 0.0};
+        detail::check(try_correct_mag_with_accuracy(mx, my, mz, roll_deg, pitch_deg, h.degrees,
+                                                    h.accuracy_deg));
+        return h;
     }
 
     /// Drops every sample; a trained model stays in use.

@@ -233,7 +233,13 @@ fn heading_log_trains_and_corrects_accurately() {
     let csv = parse_csv(&fs::read_to_string(dir.join("corrected.csv")).unwrap());
     assert_eq!(
         csv.header,
-        ["compass_deg", "true_deg", "reference_deg", "error_deg"]
+        [
+            "compass_deg",
+            "true_deg",
+            "reference_deg",
+            "error_deg",
+            "accuracy_deg"
+        ]
     );
     assert_eq!(csv.rows.len(), test.len());
     for (row, s) in csv.rows.iter().zip(&test) {
@@ -281,7 +287,7 @@ fn heading_log_trains_and_corrects_accurately() {
     assert!(out.status.success(), "{}", show(&out));
     let stdout = String::from_utf8_lossy(&out.stdout);
     let plain = parse_csv(&stdout);
-    assert_eq!(plain.header, ["compass_deg", "true_deg"]);
+    assert_eq!(plain.header, ["compass_deg", "true_deg", "accuracy_deg"]);
     assert_eq!(plain.rows.len(), test.len());
     for (p, r) in plain.rows.iter().zip(&csv.rows) {
         assert_eq!(
@@ -406,7 +412,13 @@ fn magnetometer_log_trains_and_corrects_accurately() {
     let csv = parse_csv(&String::from_utf8_lossy(&out.stdout));
     assert_eq!(
         csv.header,
-        ["compass_deg", "true_deg", "reference_deg", "error_deg"]
+        [
+            "compass_deg",
+            "true_deg",
+            "reference_deg",
+            "error_deg",
+            "accuracy_deg"
+        ]
     );
     assert_eq!(csv.rows.len(), expected.len());
     for (row, &(heading, reference)) in csv.rows.iter().zip(&expected) {
@@ -443,7 +455,7 @@ fn magnetometer_log_trains_and_corrects_accurately() {
     );
     assert!(out.stdout.is_empty(), "{}", show(&out));
     let plain = parse_csv(&fs::read_to_string(dir.join("noref.csv")).unwrap());
-    assert_eq!(plain.header, ["compass_deg", "true_deg"]);
+    assert_eq!(plain.header, ["compass_deg", "true_deg", "accuracy_deg"]);
     assert_eq!(plain.rows.len(), csv.rows.len());
     for (p, r) in plain.rows.iter().zip(&csv.rows) {
         assert_eq!(p[..2], r[..2]);
@@ -491,6 +503,10 @@ fn a_field_model_trains_and_corrects_from_the_magnetometer_columns() {
     assert_eq!(csv.rows.len(), 720);
     let err = rms(csv.rows.iter().map(|r| r[3]));
     assert!(err < 0.4, "field model through the CSV tool: {err} deg RMS");
+    // Each heading comes with its accuracy: positive, and most errors
+    // within it.
+    let within = csv.rows.iter().filter(|r| r[4] > 0.0 && r[3].abs() <= r[4]).count();
+    assert!(within * 2 > csv.rows.len(), "{within} of {}", csv.rows.len());
 
     // Without a reference: a level car's readings alone, five columns.
     let level = magcal::sim::vehicle_draw(&magcal::sim::VehicleConfig::car(0.0, 0.0), 32);
@@ -694,7 +710,7 @@ fn malformed_correction_lines_are_rejected_with_their_line_number() {
     let out = run_ok(&dir, &["correct", "model.json", "empty.csv"]);
     assert_eq!(
         String::from_utf8_lossy(&out.stdout),
-        "compass_deg,true_deg\n"
+        "compass_deg,true_deg,accuracy_deg\n"
     );
 }
 

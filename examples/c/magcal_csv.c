@@ -47,11 +47,14 @@
  * [-90, 90], zero horizontal field) is reported the same way.
  *
  * Output of correct: a header line and one line per input record,
- *   compass_deg,true_deg                        (no reference column)
- *   compass_deg,true_deg,reference_deg,error_deg
+ *   compass_deg,true_deg,accuracy_deg                        (no reference column)
+ *   compass_deg,true_deg,reference_deg,error_deg,accuracy_deg
  * with six decimals; compass_deg is the heading as read (or as computed from
- * the field), true_deg the corrected heading in [0, 360) and error_deg
- * true_deg - reference_deg wrapped into [-180, 180).
+ * the field), true_deg the corrected heading in [0, 360), error_deg
+ * true_deg - reference_deg wrapped into [-180, 180), and accuracy_deg the
+ * heading's estimated accuracy (magcal_correct_mag_with_accuracy: a
+ * standard deviation of its error, larger for a reading off the fitted
+ * field).
  *
  * Exit status: 0 success; 1 a library error (its status name and message are
  * printed, e.g. MAGCAL_STATUS_INSUFFICIENT_DATA) or a file that cannot be
@@ -580,7 +583,7 @@ static int cmd_correct(int argc, char **argv) {
     MagcalCalibrator *cal = NULL;
     MagcalStatus status;
     Table t = {0};
-    double *compass = NULL, *truth = NULL;
+    double *compass = NULL, *truth = NULL, *accuracy = NULL;
     FILE *out = NULL;
     size_t r;
 
@@ -612,7 +615,8 @@ static int cmd_correct(int argc, char **argv) {
 
     compass = malloc((t.rows ? t.rows : 1) * sizeof *compass);
     truth = malloc((t.rows ? t.rows : 1) * sizeof *truth);
-    if (compass == NULL || truth == NULL) {
+    accuracy = malloc((t.rows ? t.rows : 1) * sizeof *accuracy);
+    if (compass == NULL || truth == NULL || accuracy == NULL) {
         fprintf(stderr, "magcal_csv: out of memory\n");
         rc = EXIT_LIBRARY;
         goto done;
@@ -626,7 +630,8 @@ static int cmd_correct(int argc, char **argv) {
             if (status == MAGCAL_STATUS_OK) {
                 /* The reading itself, so that a field model calibrates the
                  * field (a heading model corrects its compass heading). */
-                status = magcal_correct_mag(cal, v[0], v[1], v[2], v[3], v[4], &truth[r]);
+                status = magcal_correct_mag_with_accuracy(cal, v[0], v[1], v[2], v[3], v[4],
+                                                          &truth[r], &accuracy[r]);
             }
             if (status != MAGCAL_STATUS_OK) {
                 fprintf(stderr, "%s:%lu: %s: %s\n", t.name, t.lines[r],
@@ -642,6 +647,14 @@ static int cmd_correct(int argc, char **argv) {
             rc = library_error("magcal_correct_batch", status);
             goto done;
         }
+        for (r = 0; r < t.rows; r++) {
+            double unused;
+            status = magcal_correct_with_accuracy(cal, compass[r], &unused, &accuracy[r]);
+            if (status != MAGCAL_STATUS_OK) {
+                rc = library_error("magcal_correct_with_accuracy", status);
+                goto done;
+            }
+        }
     }
 
     /* Everything is computed before the output is opened: a failed run
@@ -656,8 +669,8 @@ static int cmd_correct(int argc, char **argv) {
             goto done;
         }
     }
-    fprintf(out, has_reference ? "compass_deg,true_deg,reference_deg,error_deg\n"
-                               : "compass_deg,true_deg\n");
+    fprintf(out, has_reference ? "compass_deg,true_deg,reference_deg,error_deg,accuracy_deg\n"
+                               : "compass_deg,true_deg,accuracy_deg\n");
     {
         double sum_before = 0.0, sum_after = 0.0;
         for (r = 0; r < t.rows; r++) {
@@ -666,9 +679,10 @@ static int cmd_correct(int argc, char **argv) {
                 double before = wrap_180(compass[r] - ref), after = wrap_180(truth[r] - ref);
                 sum_before += before * before;
                 sum_after += after * after;
-                fprintf(out, "%.6f,%.6f,%.6f,%.6f\n", compass[r], truth[r], ref, after);
+                fprintf(out, "%.6f,%.6f,%.6f,%.6f,%.6f\n", compass[r], truth[r], ref, after,
+                        accuracy[r]);
             } else {
-                fprintf(out, "%.6f,%.6f\n", compass[r], truth[r]);
+                fprintf(out, "%.6f,%.6f,%.6f\n", compass[r], truth[r], accuracy[r]);
             }
         }
         if (has_reference && t.rows > 0) {
@@ -692,6 +706,7 @@ done:
     }
     free(compass);
     free(truth);
+    free(accuracy);
     table_free(&t);
     magcal_free(cal);
     return rc;

@@ -410,6 +410,91 @@ pub unsafe extern "C" fn magcal_correct_mag(
     })
 }
 
+/// Refuses one pointer given for two outputs: writing both through it
+/// would be two mutable references to one double.
+fn distinct(a: *mut f64, b: *mut f64) -> Result<(), Failure> {
+    if !a.is_null() && a == b {
+        return Err(Error::InvalidArgument(
+            "true_heading_deg and accuracy_deg point to the same double".into(),
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// `magcal_correct_mag` that also gives the heading's estimated accuracy,
+/// degrees (as `CLHeading.headingAccuracy`): an estimate of its error as a
+/// standard deviation (about two errors in three lie within it, nineteen in
+/// twenty within twice it). It combines the calibration's out-of-sample
+/// error (`MagcalReport.cv_rms_deg`) with, for a field model, how far this
+/// reading's field lies from the fitted Earth field (its strength, and in
+/// 3-D its dip), so that a disturbed reading or a changed hard iron shows as
+/// a large accuracy rather than a confident wrong heading. Safe to call
+/// from many threads at once on the same handle.
+///
+/// Errors: as `magcal_correct_mag`, and `INVALID_ARGUMENT` for one pointer
+/// given for both outputs; nothing is written unless both can be.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `true_heading_deg` and
+/// `accuracy_deg` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_correct_mag_with_accuracy(
+    cal: *const MagcalCalibrator,
+    mx: f64,
+    my: f64,
+    mz: f64,
+    roll_deg: f64,
+    pitch_deg: f64,
+    true_heading_deg: *mut f64,
+    accuracy_deg: *mut f64,
+) -> MagcalStatus {
+    guard(|| {
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        distinct(true_heading_deg, accuracy_deg)?;
+        // SAFETY: the caller guarantees NULL or a writable double.
+        let heading = unsafe { as_mut(true_heading_deg, "true_heading_deg") }?;
+        // SAFETY: as above.
+        let accuracy = unsafe { as_mut(accuracy_deg, "accuracy_deg") }?;
+        (*heading, *accuracy) = cal
+            .inner
+            .correct_mag_with_accuracy([mx, my, mz], roll_deg, pitch_deg)?;
+        Ok(())
+    })
+}
+
+/// `magcal_correct` that also gives the heading's estimated accuracy,
+/// degrees (see `magcal_correct_mag_with_accuracy`): a compass heading
+/// carries no field to check, so it is the calibration's out-of-sample
+/// error.
+///
+/// Errors: as `magcal_correct`, and `INVALID_ARGUMENT` for one pointer
+/// given for both outputs; nothing is written unless both can be.
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `true_heading_deg` and
+/// `accuracy_deg` NULL or writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_correct_with_accuracy(
+    cal: *const MagcalCalibrator,
+    compass_heading_deg: f64,
+    true_heading_deg: *mut f64,
+    accuracy_deg: *mut f64,
+) -> MagcalStatus {
+    guard(|| {
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        distinct(true_heading_deg, accuracy_deg)?;
+        // SAFETY: the caller guarantees NULL or a writable double.
+        let heading = unsafe { as_mut(true_heading_deg, "true_heading_deg") }?;
+        // SAFETY: as above.
+        let accuracy = unsafe { as_mut(accuracy_deg, "accuracy_deg") }?;
+        (*heading, *accuracy) = cal.inner.correct_with_accuracy(compass_heading_deg)?;
+        Ok(())
+    })
+}
+
 /// `magcal_correct_mag` for `n` readings given as arrays: reading `i` is
 /// `(mx[i], my[i], mz[i])` with `roll_deg[i]` and `pitch_deg[i]`; its true
 /// heading goes to `true_deg[i]`. Nothing is written unless every reading

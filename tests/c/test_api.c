@@ -1334,6 +1334,39 @@ static void test_field_model(void) {
     CHECK_STATUS(magcal_train(automatic, &ra), MAGCAL_STATUS_OK);
     CHECK(ra.model == MAGCAL_MODEL_FIELD && ra.field_reference_free == 0);
     CHECK(ra.field_coverage == 1.0 && ra.field_residual_deg < 0.01);
+    /* Each correction can come with its accuracy: the calibration's own
+     * error, and more for a reading whose field is off the fitted one. */
+    {
+        double h = -1.0, h2 = -1.0, acc = -1.0, acc_off = -1.0, same = -1.0;
+        car_reading(100.0, m);
+        CHECK_STATUS(magcal_correct_mag_with_accuracy(automatic, m[0], m[1], m[2], 0.0, 0.0,
+                                                      &h, &acc),
+                     MAGCAL_STATUS_OK);
+        CHECK_STATUS(magcal_correct_mag(automatic, m[0], m[1], m[2], 0.0, 0.0, &h2),
+                     MAGCAL_STATUS_OK);
+        CHECK(h == h2 && acc > 0.0 && acc < 1.0);
+        CHECK_STATUS(magcal_correct_mag_with_accuracy(automatic, m[0] + 0.3, m[1], m[2], 0.0,
+                                                      0.0, &h, &acc_off),
+                     MAGCAL_STATUS_OK);
+        CHECK(acc_off > 10.0 * acc);
+        CHECK_STATUS(magcal_correct_mag_with_accuracy(automatic, m[0], m[1], m[2], 0.0, 0.0,
+                                                      &same, &same),
+                     MAGCAL_STATUS_INVALID_ARGUMENT);
+        CHECK(same == -1.0);
+        CHECK_STATUS(magcal_correct_mag_with_accuracy(automatic, m[0], m[1], m[2], 0.0, 0.0,
+                                                      &h, NULL),
+                     MAGCAL_STATUS_NULL_POINTER);
+        CHECK_STATUS(magcal_correct_mag_with_accuracy(automatic, NAN, m[1], m[2], 0.0, 0.0, &h,
+                                                      &acc),
+                     MAGCAL_STATUS_INVALID_ARGUMENT);
+        CHECK_STATUS(magcal_correct_with_accuracy(g_trained, 100.0, &h, &acc), MAGCAL_STATUS_OK);
+        CHECK_STATUS(magcal_correct(g_trained, 100.0, &h2), MAGCAL_STATUS_OK);
+        CHECK(h == h2 && acc == g_report.cv_rms_deg);
+        CHECK_STATUS(magcal_correct_with_accuracy(g_fresh, 100.0, &h, &acc),
+                     MAGCAL_STATUS_NOT_TRAINED);
+        CHECK_STATUS(magcal_correct_with_accuracy(NULL, 100.0, &h, &acc),
+                     MAGCAL_STATUS_NULL_POINTER);
+    }
     /* Without a reference: the ellipse of the readings, magnetic heading. */
     CHECK_STATUS(magcal_train(free_cal, &ra), MAGCAL_STATUS_OK);
     CHECK(ra.model == MAGCAL_MODEL_HARD_SOFT_IRON && ra.field_reference_free == 1);

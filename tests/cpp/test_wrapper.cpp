@@ -644,6 +644,15 @@ void test_mag_samples() {
                 mag_worst, std::fabs(wrap_180(cal.correct_mag(m[0], m[1], m[2], roll, pitch) - truth)));
         }
         CHECK(mag_worst < 0.1);
+        double pitch = 0.0, roll = 0.0;
+        reading(40.0, m, pitch, roll);
+        const auto h = cal.correct_mag_with_accuracy(m[0], m[1], m[2], roll, pitch);
+        CHECK(h.degrees == cal.correct_mag(m[0], m[1], m[2], roll, pitch));
+        CHECK(h.accuracy_deg > 0.0 && h.accuracy_deg < 2.0);
+        const auto off = cal.correct_mag_with_accuracy(m[0] + 20.0, m[1], m[2], roll, pitch);
+        CHECK(off.accuracy_deg > 5.0 * h.accuracy_deg);
+        EXPECT_ERROR(MAGCAL_STATUS_INVALID_ARGUMENT,
+                     cal.correct_mag_with_accuracy(NAN, m[1], m[2], roll, pitch));
     }
     // correct_mag of a heading model is correct() of the reading's compass heading.
     {

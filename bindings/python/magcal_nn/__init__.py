@@ -563,6 +563,32 @@ class Calibrator:
             return _np.array(result[:n], dtype=_np.float64)
         return list(result[:n])
 
+    def correct_mag_with_accuracy(
+        self, mx: float, my: float, mz: float, roll: float, pitch: float
+    ) -> tuple[float, float]:
+        """One reading's true heading and its estimated accuracy, degrees
+        (``magcal_correct_mag_with_accuracy``): a standard deviation of the
+        heading's error, from the calibration's own error and, for a field
+        model, how far the reading's field lies from the fitted one."""
+        values = (mx, my, mz, roll, pitch)
+        names = ("mx", "my", "mz", "roll", "pitch")
+        args = [_real(v, n) for v, n in zip(values, names)]
+        heading, accuracy = _c_double(), _c_double()
+        with _Access(self, False) as h:
+            _lib.magcal_correct_mag_with_accuracy(h, *args, _byref(heading), _byref(accuracy))
+        return heading.value, accuracy.value
+
+    def correct_with_accuracy(self, compass: float) -> tuple[float, float]:
+        """A compass heading's true heading and its estimated accuracy,
+        degrees (``magcal_correct_with_accuracy``): the calibration's own
+        out-of-sample error."""
+        heading, accuracy = _c_double(), _c_double()
+        with _Access(self, False) as h:
+            _lib.magcal_correct_with_accuracy(
+                h, _real(compass, "compass"), _byref(heading), _byref(accuracy)
+            )
+        return heading.value, accuracy.value
+
     @_overload
     def correct(self, compass: float) -> float: ...
     @_overload

@@ -212,6 +212,14 @@ _SIGNATURES: "dict[str, tuple[object, list[object]]]" = {
         MagcalStatus,
         [CalPtr, c_double, c_double, c_double, c_double, c_double, c_double_p],
     ),
+    "magcal_correct_mag_with_accuracy": (
+        MagcalStatus,
+        [CalPtr, c_double, c_double, c_double, c_double, c_double, c_double_p, c_double_p],
+    ),
+    "magcal_correct_with_accuracy": (
+        MagcalStatus,
+        [CalPtr, c_double, c_double_p, c_double_p],
+    ),
     "magcal_correct_mag_batch": (
         MagcalStatus,
         [CalPtr, c_double_p, c_double_p, c_double_p, c_double_p, c_double_p, c_double_p, c_size_t],

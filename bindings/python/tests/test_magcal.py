@@ -514,6 +514,14 @@ def test_the_default_picks_the_field_model_and_field_samples_need_no_reference()
         err = angle_error(free.correct_mag(m[:, 0], m[:, 1], m[:, 2], zeros, zeros), truth)
         # One constant offset from true heading: no reference fixed it.
         assert np.ptp(err) < 1e-6
+        # A heading with its accuracy; a reading off the field gets more.
+        heading, accuracy = auto.correct_mag_with_accuracy(*reading(40.0), 0.0, 0.0)
+        assert heading == auto.correct_mag(*reading(40.0), 0.0, 0.0)
+        assert 0.0 < accuracy < 1.0
+        mx, my, mz = reading(40.0)
+        assert auto.correct_mag_with_accuracy(mx + 0.3, my, mz, 0.0, 0.0)[1] > 10 * accuracy
+        with pytest.raises(magcal.MagcalError):
+            auto.correct_mag_with_accuracy(math.nan, 0, 0, 0, 0)
         with pytest.raises(magcal.MagcalError) as e:
             free.add_field_sample(math.nan, 0, 0, 0, 0)
         assert e.value.status == magcal.STATUS_INVALID_ARGUMENT
