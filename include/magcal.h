@@ -39,7 +39,7 @@
  * tests compile it so and fail when it drifts from the struct). */
 #define MAGCAL_REPORT_INIT \
     { sizeof(MagcalReport), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, \
-      { 0.0 }, { 0.0 }, { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0, 0, { 0 } }
+      { 0.0 }, { 0.0 }, { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, 0, { 0 } }
 
 #ifdef __cplusplus
 extern "C" {
@@ -304,9 +304,21 @@ typedef struct MagcalReport {
    */
   uint32_t reserved_pad;
   /**
+   * 1 when training found the vehicle's magnetic signature changed (the
+   * newest samples disagreed with the older ones across a wide range of
+   * headings) and fitted the newest regime alone; 0 otherwise.
+   */
+  uint32_t signature_changed;
+  /**
+   * With `signature_changed`: the index (oldest first) of the newest
+   * regime's first sample in the window; samples before it are marked
+   * rejected (`magcal_rejected`). 0 otherwise.
+   */
+  uint32_t signature_change_sample;
+  /**
    * Space for fields of later versions; this version writes zeros.
    */
-  uint64_t reserved[10];
+  uint64_t reserved[9];
 } MagcalReport;
 
 /**

@@ -137,30 +137,34 @@ pub(crate) fn quality(
     Ok(())
 }
 
-/// After a robust training: the newest samples must not have been rejected
+/// After a robust training: the newest samples the training rejected
 /// across a wide range of headings, the mark of a new magnetic signature
-/// that the older samples outvoted ([`regime`]).
+/// that the older samples outvoted ([`regime`]); `None` when there is none
+/// (or the training was not robust).
 pub(crate) fn signature(
     window: &SampleWindow,
     weights: &[f64],
     config: &Config,
-) -> Result<(), Error> {
+) -> Option<regime::RecentChange> {
     if !config.robust {
-        return Ok(());
+        return None;
     }
     let rejected: Vec<bool> = weights.iter().map(|&w| w == 0.0).collect();
     let reference: Vec<f64> = window.iter().map(|s| s.reference()).collect();
-    match regime::recent_change(&rejected, &reference) {
-        None => Ok(()),
-        Some(c) => Err(Error::InsufficientData(format!(
-            "the newest {} samples (from sample {} of {}) disagree with the older ones \
-             over {:.0} deg of heading, more than a passing disturbance covers: the \
-             vehicle's magnetic signature seems to have changed (equipment moved, cargo \
-             loaded); clear the samples and collect new ones",
-            c.count,
-            c.since + 1,
-            rejected.len(),
-            c.span_deg
-        ))),
-    }
+    regime::recent_change(&rejected, &reference)
+}
+
+/// The refusal for a changed signature whose newest regime does not yet
+/// calibrate on its own (`why`).
+pub(crate) fn changed_signature(change: &regime::RecentChange, n: usize, why: &Error) -> Error {
+    Error::InsufficientData(format!(
+        "the newest {} samples (from sample {} of {n}) disagree with the older ones over \
+         {:.0} deg of heading, more than a passing disturbance covers: the vehicle's \
+         magnetic signature seems to have changed (equipment moved, cargo loaded); the \
+         samples since the change do not calibrate on their own yet ({why}): keep adding \
+         samples at more headings, and the previous model stays in use until they do",
+        change.count,
+        change.since + 1,
+        change.span_deg
+    ))
 }

@@ -19,7 +19,10 @@
 //!    settle ([`reweight::settle`]).
 //! 6. **Cross-validation** over heading sectors and over time
 //!    ([`cross_validation`]).
-//! 7. **Gates after the fit**: kept samples, quality, signature change.
+//! 7. **Gates after the fit**: kept samples, quality; a signature change
+//!    (the newest samples rejected across a wide range of headings) trains
+//!    the newest regime alone, from its first sample, or refuses while it
+//!    does not calibrate yet, so the previous model stays in use.
 //! 8. **Compass headings** (field models that need the tilt): the heading
 //!    network trained on the same samples, for `correct`, where the compass
 //!    heading turns once with the vehicle.
@@ -139,7 +142,21 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
     let noise_deg = fit.sigma.to_degrees();
     gates::kept(window, &fit.weights, config, model.as_ref())?;
     gates::quality(window, config, cv.by_sector, noise_deg)?;
-    gates::signature(window, &fit.weights, config)?;
+    // A changed signature: the newest regime alone, if it calibrates.
+    if let Some(change) = gates::signature(window, &fit.weights, config) {
+        if window.len() > change.count {
+            let newest = window.newest(change.count);
+            let mut trained = train_referenced(&newest, config)
+                .map_err(|e| gates::changed_signature(&change, window.len(), &e))?;
+            trained.report.signature_change = Some(change.since as u32);
+            trained.report.samples_dropped = window.dropped().min(u32::MAX as u64) as u32;
+            // The older regime's samples took no part: marked rejected.
+            let mut rejected = vec![true; change.since];
+            rejected.append(&mut trained.rejected);
+            trained.rejected = rejected;
+            return Ok(trained);
+        }
+    }
     // 8. A field model whose form needs the tilt gets the heading network
     // for compass headings, where they turn once with the vehicle.
     let mut correction = model.correction(data.offset_deg)?;
@@ -328,6 +345,7 @@ fn report(
         samples_dropped: window.dropped().min(u32::MAX as u64) as u32,
         model: crate::config::ModelKind::Network,
         field: None,
+        signature_change: None,
     }
 }
 

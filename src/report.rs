@@ -115,6 +115,12 @@ pub struct TrainReport {
     /// The model kind trained.
     #[serde(default = "default_kind")]
     pub model: ModelKind,
+    /// Where training found the vehicle's magnetic signature changed: the
+    /// index (oldest first, in the window as trained) of the first sample
+    /// of the newest regime, which the model was fitted on alone; `None`
+    /// when no change was found.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signature_change: Option<u32>,
     /// What a field model learnt of the sensor (field models only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub field: Option<FieldCalibration>,
@@ -162,6 +168,9 @@ impl TrainReport {
                 "report used {} samples, more than any window holds ({MAX_WINDOW})",
                 self.samples_used
             ));
+        }
+        if self.signature_change.is_some_and(|k| k >= MAX_WINDOW) {
+            return Err("report's signature change lies beyond any window".into());
         }
         if self.samples_rejected > self.samples_used {
             return Err("report rejects more samples than it used".into());
@@ -223,6 +232,7 @@ mod tests {
             samples_dropped: 0,
             model: ModelKind::Network,
             field: None,
+            signature_change: None,
         }
     }
 

@@ -118,6 +118,17 @@ impl SampleWindow {
         }
     }
 
+    /// The window of the newest `count` samples, with the same capacity and
+    /// no dropped count.
+    pub(crate) fn newest(&self, count: usize) -> SampleWindow {
+        let skip = self.samples.len().saturating_sub(count);
+        SampleWindow {
+            samples: self.samples.iter().skip(skip).copied().collect(),
+            capacity: self.capacity,
+            dropped: 0,
+        }
+    }
+
     /// Oldest first, mutable (training marks rejected samples).
     pub fn iter_mut(&mut self) -> impl ExactSizeIterator<Item = &mut Sample> + '_ {
         self.samples.iter_mut()

@@ -212,6 +212,7 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
         samples_dropped: window.dropped().min(u32::MAX as u64) as u32,
         model: ModelKind::HardSoftIron,
         field: Some(calibration),
+        signature_change: None,
     };
     Ok(Trained {
         model,

@@ -445,11 +445,13 @@ fn io_errors_name_the_file() {
 }
 
 #[test]
-fn a_changed_magnetic_signature_is_refused_not_outvoted() {
+fn a_changed_magnetic_signature_is_followed_not_outvoted() {
     // Two turns: the first with one hard iron, the second (the newest 40 %)
     // after equipment was moved. The older samples outnumber the newer ones
     // at every heading, so a robust fit keeps them and rejects the newer,
-    // and the model would be wrong for the vehicle as it is now.
+    // and the model would be wrong for the vehicle as it is now: training
+    // finds the change and fits the newest regime alone once it calibrates,
+    // and until then refuses, keeping the previous model.
     let old = errors();
     let new = SensorErrors {
         bias_x: 0.0,
@@ -466,26 +468,52 @@ fn a_changed_magnetic_signature_is_refused_not_outvoted() {
         let t = i as f64 * 360.0 / 576.0;
         cal.add_sample(reading(&old, t), t).unwrap();
     }
-    for i in 0..384 {
+    let before = cal.train().unwrap();
+    assert_eq!(before.signature_change, None);
+    let old_model = cal.model().unwrap().clone();
+    // Half a turn after the change: found, but the newest regime alone
+    // has a gap; the previous model stays in use.
+    for i in 0..192 {
         let t = i as f64 * 360.0 / 384.0;
         cal.add_sample(reading(&new, t), t).unwrap();
     }
     match cal.train() {
         Err(Error::InsufficientData(m)) => {
             assert!(m.contains("signature seems to have changed"), "{m}");
-            assert!(m.contains("of 960"), "{m}");
+            assert!(m.contains("of 768"), "{m}");
+            assert!(m.contains("previous model stays in use"), "{m}");
         }
         other => panic!("{other:?}"),
     }
-    assert!(!cal.is_trained());
+    assert_eq!(cal.model(), Some(&old_model));
+    // A full turn after the change: the newest regime calibrates alone.
+    for i in 192..384 {
+        let t = i as f64 * 360.0 / 384.0;
+        cal.add_sample(reading(&new, t), t).unwrap();
+    }
+    let report = cal.train().unwrap();
+    let since = report.signature_change.expect("the change is reported") as usize;
+    assert!((570..=600).contains(&since), "change found at sample {since}");
+    assert_eq!(report.samples_used as usize, 960 - since);
+    // The older regime's samples are marked rejected.
+    assert!(cal.samples().take(since).all(|s| s.rejected));
+    let worst = (0..360)
+        .map(|k| {
+            let t = k as f64;
+            let c = new.compass_of(new.measure(t, [0.0, 0.0]));
+            wrap_180(cal.correct(c).unwrap() - t).abs()
+        })
+        .fold(0.0, f64::max);
+    assert!(worst < 1.0, "worst error {worst}");
+
     // Collected again after the change, the samples calibrate the vehicle
-    // as it is now.
+    // as it is now, with no change to find.
     cal.clear_samples();
     for i in 0..720 {
         let t = i as f64 * 0.5;
         cal.add_sample(reading(&new, t), t).unwrap();
     }
-    cal.train().unwrap();
+    assert_eq!(cal.train().unwrap().signature_change, None);
     let worst = (0..360)
         .map(|k| {
             let t = k as f64;

@@ -321,8 +321,16 @@ pub struct MagcalReport {
     pub field_reference_free: u32,
     /// Zero; keeps the reserved space 8-byte aligned.
     pub reserved_pad: u32,
+    /// 1 when training found the vehicle's magnetic signature changed (the
+    /// newest samples disagreed with the older ones across a wide range of
+    /// headings) and fitted the newest regime alone; 0 otherwise.
+    pub signature_changed: u32,
+    /// With `signature_changed`: the index (oldest first) of the newest
+    /// regime's first sample in the window; samples before it are marked
+    /// rejected (`magcal_rejected`). 0 otherwise.
+    pub signature_change_sample: u32,
     /// Space for fields of later versions; this version writes zeros.
-    pub reserved: [u64; 10],
+    pub reserved: [u64; 9],
 }
 
 impl From<&TrainReport> for MagcalReport {
@@ -354,7 +362,9 @@ impl From<&TrainReport> for MagcalReport {
             field_coverage: r.field.map_or(0.0, |f| f.coverage),
             field_reference_free: r.field.map_or(0, |f| u32::from(f.reference_free)),
             reserved_pad: 0,
-            reserved: [0; 10],
+            signature_changed: u32::from(r.signature_change.is_some()),
+            signature_change_sample: r.signature_change.unwrap_or(0),
+            reserved: [0; 9],
         }
     }
 }

@@ -173,6 +173,11 @@ class Report:
     #: (:meth:`Calibrator.add_field_sample`): magnetic heading plus the
     #: offset that referenced samples, if any, fixed.
     field_reference_free: int
+    #: 1 when training found the magnetic signature changed and fitted the
+    #: newest regime alone, from sample ``signature_change_sample`` on.
+    signature_changed: int
+    #: The index (oldest first) of the newest regime's first sample.
+    signature_change_sample: int
 
     @classmethod
     def _from_c(cls, report: _Any) -> Report:

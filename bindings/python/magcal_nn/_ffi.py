@@ -114,7 +114,9 @@ class MagcalReport(Structure):
         ("field_coverage", c_double),
         ("field_reference_free", c_uint32),
         ("reserved_pad", c_uint32),
-        ("reserved", c_uint64 * 10),
+        ("signature_changed", c_uint32),
+        ("signature_change_sample", c_uint32),
+        ("reserved", c_uint64 * 9),
     ]
 
     @classmethod
