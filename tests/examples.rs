@@ -113,3 +113,32 @@ fn benchmark_example_runs_quick() {
         assert!(stdout.contains(what), "no {what:?}\n{}", show(&out));
     }
 }
+
+/// `cargo run --example online OUT_DIR`: the prequential replay of an hour's
+/// drive prints its table and writes its figure.
+#[test]
+fn online_example_replays_a_drive() {
+    let out_dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("online_example");
+    let _ = std::fs::remove_dir_all(&out_dir);
+    let out = Command::new(env!("CARGO"))
+        .args(["run", "--quiet", "--example", "online", "--manifest-path"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml"))
+        .arg("--")
+        .arg(&out_dir)
+        .output()
+        .expect("cargo run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for line in [
+        "| median error before the step (steady level) |",
+        "| errors within the reported accuracy |",
+        "| back within 1 deg of the steady level after the step |",
+    ] {
+        assert!(stdout.contains(line), "{line}\n{stdout}");
+    }
+    assert!(out_dir.join("online_heading_error.svg").is_file());
+}

@@ -47,6 +47,12 @@ pub struct VehicleConfig {
     /// electrics as they change with what it does, an effect no hard- and
     /// soft-iron model expresses. Zero in the stock scenarios.
     pub electrics: f64,
+    /// A change of the hard iron (a device switched on), added from the
+    /// sample at fraction `step_at` of the drive on, horizontal-field
+    /// units, body axes. Zero in the stock scenarios.
+    pub hard_iron_step: [f64; 3],
+    /// Where in the drive the hard iron steps, 0 to 1 (beyond 1: never).
+    pub step_at: f64,
 }
 
 impl VehicleConfig {
@@ -70,6 +76,8 @@ impl VehicleConfig {
             segments: 12,
             disturbance_max: 0.6,
             electrics: 0.0,
+            hard_iron_step: [0.0; 3],
+            step_at: 2.0,
         }
     }
 }
@@ -204,6 +212,13 @@ pub fn vehicle_draw(cfg: &VehicleConfig, seed: u64) -> VehicleScenario {
         let roll = cfg.tilt_deg * (std::f64::consts::TAU * 7.0 * t + phases[0]).sin();
         let pitch = cfg.tilt_deg * (std::f64::consts::TAU * 5.0 * t + phases[1]).sin();
         let mut own = electrics(cfg, yaw);
+        if t >= cfg.step_at {
+            // A hard iron of the sensor's own, through its soft iron as the
+            // rest: the step adds to the field before it.
+            for (o, b) in own.iter_mut().zip(cfg.hard_iron_step) {
+                *o += b;
+            }
+        }
         if disturbed {
             for (o, e) in own.iter_mut().zip(extra) {
                 *o += e;
