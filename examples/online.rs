@@ -101,9 +101,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let all = errors(&|_| true);
     let rms = (all.iter().map(|e| e * e).sum::<f64>() / all.len() as f64).sqrt();
-    let within = scored.iter().filter(|s| s.error <= s.accuracy).count() as f64 / scored.len() as f64;
-    let within2 =
-        scored.iter().filter(|s| s.error <= 2.0 * s.accuracy).count() as f64 / scored.len() as f64;
+    let within =
+        scored.iter().filter(|s| s.error <= s.accuracy).count() as f64 / scored.len() as f64;
+    let within2 = scored
+        .iter()
+        .filter(|s| s.error <= 2.0 * s.accuracy)
+        .count() as f64
+        / scored.len() as f64;
     // The steady level: the median error of the hour's first half once
     // calibrated; recovered once a minute's median is back within 1 degree
     // of it.
@@ -113,18 +117,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .find(|c| c[0].t >= step_at && median(c.iter().map(|s| s.error).collect()) <= steady + 1.0)
         .map(|c| c[0].t + STEP - step_at);
     println!("magcal online replay: a simulated car, 1 h at 1 Hz, refit every {STEP} s on the last {WINDOW} s");
-    println!("hard iron stepped by half the horizontal field at {step_at} s (one turn every 150 s)\n");
+    println!(
+        "hard iron stepped by half the horizontal field at {step_at} s (one turn every 150 s)\n"
+    );
     println!("| what | value |");
     println!("|---|---|");
     println!("| RMS error, all scored seconds | {rms:.2} deg |");
     println!("| median error | {:.2} deg |", median(all.clone()));
-    println!("| 90th percentile | {:.2} deg |", quantile(all.clone(), 0.9));
+    println!(
+        "| 90th percentile | {:.2} deg |",
+        quantile(all.clone(), 0.9)
+    );
     println!("| median error before the step (steady level) | {steady:.2} deg |");
     println!(
         "| median error from 10 min after the step | {:.2} deg |",
         median(errors(&|s| s.t >= step_at + WINDOW))
     );
-    println!("| errors within the reported accuracy | {:.1} % |", 100.0 * within);
+    println!(
+        "| errors within the reported accuracy | {:.1} % |",
+        100.0 * within
+    );
     println!("| within twice it | {:.1} % |", 100.0 * within2);
     match recovered {
         Some(s) => println!("| back within 1 deg of the steady level after the step | {s} s |"),
@@ -158,7 +170,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .draw()?;
     chart
         .draw_series(scored.iter().map(|s| {
-            Circle::new((s.t as f64, s.error.min(20.0)), 1, RGBColor(200, 30, 30).filled())
+            Circle::new(
+                (s.t as f64, s.error.min(20.0)),
+                1,
+                RGBColor(200, 30, 30).filled(),
+            )
         }))?
         .label("|heading error|")
         .legend(|(x, y)| Circle::new((x + 8, y), 3, RGBColor(200, 30, 30).filled()));

@@ -350,7 +350,13 @@ pub fn c_calls(data: &[u8]) {
                     // A turn of field readings without a reference, with a
                     // hard iron up to four times the field, or one raw one.
                     if input.u8() % 4 == 0 {
-                        let v = [input.f64(), input.f64(), input.f64(), input.f64(), input.f64()];
+                        let v = [
+                            input.f64(),
+                            input.f64(),
+                            input.f64(),
+                            input.f64(),
+                            input.f64(),
+                        ];
                         if added[slot] < MAX_SAMPLES {
                             let st = magcal_add_field_sample(cal, v[0], v[1], v[2], v[3], v[4]);
                             assert_status(st);
@@ -384,7 +390,13 @@ pub fn c_calls(data: &[u8]) {
                 }
                 14 => {
                     let mut h = -7.0;
-                    let v = [input.f64(), input.f64(), input.f64(), input.f64(), input.f64()];
+                    let v = [
+                        input.f64(),
+                        input.f64(),
+                        input.f64(),
+                        input.f64(),
+                        input.f64(),
+                    ];
                     let st = magcal_correct_mag(cal, v[0], v[1], v[2], v[3], v[4], &mut h);
                     assert_status(st);
                     if st == MAGCAL_STATUS_OK {

@@ -24,7 +24,6 @@ use crate::report::TrainReport;
 /// much as across it, and the misfit sees only the part across.
 pub(crate) const MISFIT_GAIN: f64 = 1.0;
 
-
 /// The accuracy, degrees, of a heading corrected by the model `report`
 /// describes, for a reading whose field misfit is `misfit` (relative;
 /// `None` for a heading model, which cannot see its reading's field).

@@ -62,7 +62,7 @@ pub fn circular_mean_deg(angles_deg: impl IntoIterator<Item = f64>) -> Option<f6
 /// library.
 #[inline]
 pub(crate) fn sin_cos_deg(deg: f64) -> (f64, f64) {
-    if !(deg.abs() < 1e15) {
+    if deg.is_nan() || deg.abs() >= 1e15 {
         return deg.to_radians().sin_cos();
     }
     // Round to the nearest multiple of 90 without a library call: adding
@@ -108,7 +108,17 @@ mod tests {
         for k in -2_000_000..2_000_000 {
             check(k as f64 * 0.000_731);
         }
-        for deg in [0.0, -0.0, 45.0, -45.0, 90.0, 135.0, 180.0, -270.0, 1e4 + 0.3] {
+        for deg in [
+            0.0,
+            -0.0,
+            45.0,
+            -45.0,
+            90.0,
+            135.0,
+            180.0,
+            -270.0,
+            1e4 + 0.3,
+        ] {
             check(deg);
         }
         // Within a few ulps (1.1e-16 near 1): the library's own argument

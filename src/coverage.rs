@@ -155,7 +155,10 @@ mod tests {
     fn circle_and_sphere_fractions_count_covered_cells() {
         assert_eq!(circle_fraction([5.0, 6.0, 185.0]), 2.0 / 36.0);
         assert_eq!(circle_fraction((0..360).map(f64::from)), 1.0);
-        assert_eq!(sphere_fraction([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]), 1.0 / 72.0);
+        assert_eq!(
+            sphere_fraction([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]),
+            1.0 / 72.0
+        );
         assert_eq!(sphere_fraction([[0.0; 3]]), 0.0);
         // A fine spiral over the whole sphere covers every cell.
         let all = (0..20_000).map(|k| {

@@ -39,8 +39,7 @@ pub(crate) fn cv_rms_deg(
 ) -> CvEstimate {
     let n = data.len();
     let by_sector = folds_rms(model, data, weights, sigma, |i| data.sector[i] % FOLDS);
-    let (by_time, scored) =
-        time_folds_rms(model, data, weights, sigma, |i| i * FOLDS / n.max(1));
+    let (by_time, scored) = time_folds_rms(model, data, weights, sigma, |i| i * FOLDS / n.max(1));
     let kept = weights.iter().filter(|&&w| w > 0.0).count();
     CvEstimate {
         by_sector,
@@ -74,11 +73,18 @@ fn folds_rms(
     fold: impl Fn(usize) -> usize,
 ) -> f64 {
     let mut errors = SectorRms::default();
-    for_each_fold(model, data, weights, sigma, &fold, |_, refitted, held_out| {
-        for &i in held_out {
-            errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
-        }
-    });
+    for_each_fold(
+        model,
+        data,
+        weights,
+        sigma,
+        &fold,
+        |_, refitted, held_out| {
+            for &i in held_out {
+                errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
+            }
+        },
+    );
     errors.rms()
 }
 
@@ -94,18 +100,25 @@ fn time_folds_rms(
 ) -> (f64, usize) {
     let mut errors = SectorRms::default();
     let mut scored = 0;
-    for_each_fold(model, data, weights, sigma, &fold, |k, refitted, held_out| {
-        let mut others = [0usize; BIN_COUNT];
-        for i in (0..data.len()).filter(|&i| fold(i) != k && weights[i] > 0.0) {
-            others[data.sector[i].min(BIN_COUNT - 1)] += 1;
-        }
-        for &i in held_out {
-            if others[data.sector[i].min(BIN_COUNT - 1)] >= COVERED {
-                errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
-                scored += 1;
+    for_each_fold(
+        model,
+        data,
+        weights,
+        sigma,
+        &fold,
+        |k, refitted, held_out| {
+            let mut others = [0usize; BIN_COUNT];
+            for i in (0..data.len()).filter(|&i| fold(i) != k && weights[i] > 0.0) {
+                others[data.sector[i].min(BIN_COUNT - 1)] += 1;
             }
-        }
-    });
+            for &i in held_out {
+                if others[data.sector[i].min(BIN_COUNT - 1)] >= COVERED {
+                    errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
+                    scored += 1;
+                }
+            }
+        },
+    );
     (errors.rms(), scored)
 }
 

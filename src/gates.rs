@@ -154,6 +154,18 @@ pub(crate) fn signature(
     regime::recent_change(&rejected, &reference)
 }
 
+/// A change of the field found from `since` on ([`crate::field::change_point`]),
+/// described as the rejection-based test describes one.
+pub(crate) fn field_change(window: &SampleWindow, since: usize) -> regime::RecentChange {
+    let n = window.len();
+    regime::RecentChange {
+        since,
+        count: n - since,
+        span_deg: 360.0
+            - coverage::largest_gap_deg(window.iter().skip(since).map(|s| s.reference())),
+    }
+}
+
 /// The refusal for a changed signature whose newest regime does not yet
 /// calibrate on its own (`why`).
 pub(crate) fn changed_signature(change: &regime::RecentChange, n: usize, why: &Error) -> Error {

@@ -141,9 +141,17 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
     // 7. Gates after the fit.
     let noise_deg = fit.sigma.to_degrees();
     gates::kept(window, &fit.weights, config, model.as_ref())?;
-    gates::quality(window, config, cv.by_sector, noise_deg)?;
     // A changed signature: the newest regime alone, if it calibrates.
-    if let Some(change) = gates::signature(window, &fit.weights, config) {
+    let change = gates::signature(window, &fit.weights, config).or_else(|| {
+        (config.robust && model.input() == Input::Field)
+            .then(|| {
+                let psi: Vec<f64> = (0..data.len()).map(|i| data.reference_rad(i)).collect();
+                field::change_point(&data.readings, &psi, &fit.weights)
+            })
+            .flatten()
+            .map(|since| gates::field_change(window, since))
+    });
+    if let Some(change) = change {
         if window.len() > change.count {
             let newest = window.newest(change.count);
             let mut trained = train_referenced(&newest, config)
@@ -157,6 +165,7 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
             return Ok(trained);
         }
     }
+    gates::quality(window, config, cv.by_sector, noise_deg)?;
     // 8. A field model whose form needs the tilt gets the heading network
     // for compass headings, where they turn once with the vehicle.
     let mut correction = model.correction(data.offset_deg)?;

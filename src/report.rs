@@ -5,11 +5,12 @@ use serde::{Deserialize, Serialize};
 use crate::config::ModelKind;
 
 /// Which form of the field model a training fitted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FieldVariant {
     /// The levelled field `m_h = P u(psi) + q` of a vehicle that stays
     /// level (the vertical hard iron is not observable, and does not matter).
+    #[default]
     Levelled,
     /// The levelled field with tilt terms, `+ K t`, `t = (sin pitch, sin
     /// roll)`: a vehicle tilting by a few degrees (a car).
@@ -19,11 +20,6 @@ pub enum FieldVariant {
     Body,
 }
 
-impl Default for FieldVariant {
-    fn default() -> Self {
-        FieldVariant::Levelled
-    }
-}
 
 /// What a field model learnt of the sensor, in the magnetometer's units.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

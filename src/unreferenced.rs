@@ -114,7 +114,10 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
     let sigma = if config.robust {
         reweight::settle(&mut settling, &mut weights, ROUNDS)
     } else {
-        let r: Vec<f64> = readings.iter().map(|r| settling.shape.residual(r)).collect();
+        let r: Vec<f64> = readings
+            .iter()
+            .map(|r| settling.shape.residual(r))
+            .collect();
         crate::robust::mad_sigma(&r, SIGMA_FLOOR)
     };
     let (mut shape_fit, refits) = (settling.shape, settling.refits);
@@ -188,9 +191,9 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
         let (sum, count) = errors.fold((0.0, 0usize), |(s, k), e| (s + e * e, k + 1));
         (count > 0).then(|| (sum / count as f64).sqrt())
     };
-    let against_reference = rms(&mut referenced.iter().map(|&(k, r)| {
-        wrap_pi((r - offset_deg - heading_deg[k]).to_radians()).to_degrees()
-    }));
+    let against_reference = rms(&mut referenced
+        .iter()
+        .map(|&(k, r)| wrap_pi((r - offset_deg - heading_deg[k]).to_radians()).to_degrees()));
     let uncalibrated = rms(&mut referenced
         .iter()
         .map(|&(k, r)| wrap_180(r - samples[index[k]].compass_deg)));

@@ -105,7 +105,9 @@ fn the_field_model_calibrates_a_magnet_fixed_to_the_board() {
         // The accuracy each correction reports, on the held-out half.
         let (mut within, mut within2) = (0, 0);
         for r in test {
-            let (h, a) = cal.correct_mag_with_accuracy(r.mag, r.roll, r.pitch).unwrap();
+            let (h, a) = cal
+                .correct_mag_with_accuracy(r.mag, r.roll, r.pitch)
+                .unwrap();
             let e = wrap_180(h - r.heading).abs();
             within += usize::from(e <= a);
             within2 += usize::from(e <= 2.0 * a);

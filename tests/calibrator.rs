@@ -493,7 +493,10 @@ fn a_changed_magnetic_signature_is_followed_not_outvoted() {
     }
     let report = cal.train().unwrap();
     let since = report.signature_change.expect("the change is reported") as usize;
-    assert!((570..=600).contains(&since), "change found at sample {since}");
+    assert!(
+        (570..=600).contains(&since),
+        "change found at sample {since}"
+    );
     assert_eq!(report.samples_used as usize, 960 - since);
     // The older regime's samples are marked rejected.
     assert!(cal.samples().take(since).all(|s| s.rejected));

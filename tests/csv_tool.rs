@@ -505,15 +505,28 @@ fn a_field_model_trains_and_corrects_from_the_magnetometer_columns() {
     assert!(err < 0.4, "field model through the CSV tool: {err} deg RMS");
     // Each heading comes with its accuracy: positive, and most errors
     // within it.
-    let within = csv.rows.iter().filter(|r| r[4] > 0.0 && r[3].abs() <= r[4]).count();
-    assert!(within * 2 > csv.rows.len(), "{within} of {}", csv.rows.len());
+    let within = csv
+        .rows
+        .iter()
+        .filter(|r| r[4] > 0.0 && r[3].abs() <= r[4])
+        .count();
+    assert!(
+        within * 2 > csv.rows.len(),
+        "{within} of {}",
+        csv.rows.len()
+    );
 
     // Without a reference: a level car's readings alone, five columns.
     let level = magcal::sim::vehicle_draw(&magcal::sim::VehicleConfig::car(0.0, 0.0), 32);
     let mut text = String::from("mx,my,mz,roll_deg,pitch_deg\n");
     for x in &level.training {
         let [mx, my, mz] = x.mag;
-        writeln!(text, "{mx:.9},{my:.9},{mz:.9},{:.9},{:.9}", x.roll_deg, x.pitch_deg).unwrap();
+        writeln!(
+            text,
+            "{mx:.9},{my:.9},{mz:.9},{:.9},{:.9}",
+            x.roll_deg, x.pitch_deg
+        )
+        .unwrap();
     }
     fs::write(dir.join("free.csv"), text).unwrap();
     write("free-test.csv", &level.test);
@@ -534,7 +547,10 @@ fn a_field_model_trains_and_corrects_from_the_magnetometer_columns() {
     // Magnetic heading: off by the declination (14 deg) and the soft
     // iron's rotation, a constant; around it, a fraction of a degree.
     assert!(mean.abs() > 5.0, "no reference, yet offset {mean}");
-    assert!(spread < 0.3, "reference-free through the CSV tool: {spread} deg");
+    assert!(
+        spread < 0.3,
+        "reference-free through the CSV tool: {spread} deg"
+    );
     let bad = run_fails(
         &dir,
         &["train", "car.csv", "x.json", "--model", "magic"],

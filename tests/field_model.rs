@@ -263,15 +263,30 @@ fn without_a_reference_the_readings_shape_calibrates_to_magnetic_heading() {
     // (scenario, form, limit on every draw's RMS0 about its offset)
     let cases = [
         ("boat", VehicleConfig::boat(0.0), FieldVariant::Body, 1.0),
-        ("boat, disturbed", VehicleConfig::boat(0.125), FieldVariant::Body, 1.0),
-        ("handheld", VehicleConfig::handheld(0.0), FieldVariant::Body, 1.0),
+        (
+            "boat, disturbed",
+            VehicleConfig::boat(0.125),
+            FieldVariant::Body,
+            1.0,
+        ),
+        (
+            "handheld",
+            VehicleConfig::handheld(0.0),
+            FieldVariant::Body,
+            1.0,
+        ),
         (
             "handheld, disturbed",
             VehicleConfig::handheld(0.125),
             FieldVariant::Body,
             1.0,
         ),
-        ("level car", VehicleConfig::car(0.0, 0.0), FieldVariant::Levelled, 0.3),
+        (
+            "level car",
+            VehicleConfig::car(0.0, 0.0),
+            FieldVariant::Levelled,
+            0.3,
+        ),
         (
             "level car, disturbed",
             VehicleConfig::car(0.0, 0.125),
@@ -335,7 +350,8 @@ fn a_few_referenced_samples_fix_the_offset_of_a_reference_free_fit() {
             cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
                 .unwrap();
         } else {
-            cal.add_field_sample(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+            cal.add_field_sample(x.mag, x.roll_deg, x.pitch_deg)
+                .unwrap();
         }
     }
     let report = cal.train().unwrap();
@@ -349,7 +365,10 @@ fn a_few_referenced_samples_fix_the_offset_of_a_reference_free_fit() {
     assert!(rms < 1.0, "{rms}");
     // The referenced samples took no part in the shape: their error is
     // out of sample.
-    assert!(report.cv_rms_deg > 0.0 && report.cv_rms_deg < 2.0, "{report:?}");
+    assert!(
+        report.cv_rms_deg > 0.0 && report.cv_rms_deg < 2.0,
+        "{report:?}"
+    );
 }
 
 #[test]
@@ -359,7 +378,8 @@ fn once_the_referenced_samples_calibrate_the_others_are_left_out() {
     for x in &s.training {
         cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
             .unwrap();
-        cal.add_field_sample(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+        cal.add_field_sample(x.mag, x.roll_deg, x.pitch_deg)
+            .unwrap();
     }
     let report = cal.train().unwrap();
     assert_eq!(report.model, ModelKind::Field);
@@ -379,7 +399,9 @@ fn once_the_referenced_samples_calibrate_the_others_are_left_out() {
     })
     .unwrap();
     for x in &s.training {
-        heading.add_field_sample(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+        heading
+            .add_field_sample(x.mag, x.roll_deg, x.pitch_deg)
+            .unwrap();
     }
     let err = heading.train().unwrap_err().to_string();
     assert!(err.contains("no reference heading"), "{err}");
@@ -433,5 +455,64 @@ fn the_network_learns_what_the_field_model_cannot_express() {
         println!("electrics: hard and soft iron {l:.3}, with the network {f:.3}");
         assert!(l > 1.0, "the effect shows: {l}");
         assert!(f < 0.3 * l && f < 0.4, "the network learns it: {f} vs {l}");
+    }
+}
+
+#[test]
+fn a_hard_iron_that_steps_is_found_and_the_newest_regime_fitted() {
+    // Four turns at 150 samples a turn; a device switched on after three
+    // moves the hard iron by half the horizontal field. A window of 600.
+    let cfg = VehicleConfig {
+        samples: 630,
+        turns: 4.2,
+        hard_iron_step: [0.0, 0.5, 0.0],
+        step_at: 450.0 / 630.0,
+        ..VehicleConfig::car(3.0, 0.0)
+    };
+    let s = vehicle_draw(&cfg, 8);
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for x in &s.training[..450] {
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+            .unwrap();
+    }
+    assert_eq!(cal.train().unwrap().signature_change, None);
+    let before = cal.clone();
+    for x in &s.training[450..] {
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+            .unwrap();
+    }
+    let report = cal.train().unwrap();
+    let since = report.signature_change.expect("the step is found") as usize;
+    assert!((440..=460).contains(&since), "found at {since}");
+    let rms = |cal: &Calibrator| {
+        let e: Vec<f64> = s.training[460..]
+            .iter()
+            .map(|x| {
+                wrap_180(cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap() - x.true_deg)
+            })
+            .collect();
+        (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt()
+    };
+    let (old, new) = (rms(&before), rms(&cal));
+    println!("after the step: the old model {old:.2} deg, the refit {new:.2}");
+    assert!(old > 5.0 && new < 1.5, "{old} {new}");
+}
+
+#[test]
+fn passing_disturbances_are_not_taken_for_a_change() {
+    for (name, cfg) in [
+        ("car", VehicleConfig::car(3.0, 0.125)),
+        ("boat", VehicleConfig::boat(0.125)),
+        ("handheld", VehicleConfig::handheld(0.125)),
+    ] {
+        for seed in 0..DRAWS {
+            let s = vehicle_draw(&cfg, 500 + seed);
+            let cal = trained(&s, ModelKind::Field).unwrap();
+            assert_eq!(
+                cal.report().unwrap().signature_change,
+                None,
+                "{name} {seed}"
+            );
+        }
     }
 }

@@ -457,9 +457,9 @@ pub unsafe extern "C" fn magcal_correct_mag_with_accuracy(
         let heading = unsafe { as_mut(true_heading_deg, "true_heading_deg") }?;
         // SAFETY: as above.
         let accuracy = unsafe { as_mut(accuracy_deg, "accuracy_deg") }?;
-        (*heading, *accuracy) = cal
-            .inner
-            .correct_mag_with_accuracy([mx, my, mz], roll_deg, pitch_deg)?;
+        (*heading, *accuracy) =
+            cal.inner
+                .correct_mag_with_accuracy([mx, my, mz], roll_deg, pitch_deg)?;
         Ok(())
     })
 }

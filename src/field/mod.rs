@@ -20,12 +20,14 @@
 //! [`crate::iron`] does for headings.
 
 mod body;
+mod change;
 mod levelled;
 mod shape;
 
 use serde::{Deserialize, Serialize};
 
 pub(crate) use body::BodyFieldModel;
+pub(crate) use change::change_point;
 pub(crate) use levelled::{tilt_terms, LevelledFieldModel};
 pub(crate) use shape::{ShapeFit, ELLIPSE_MIN, ELLIPSOID_MIN};
 
@@ -163,7 +165,9 @@ impl SensorField {
     #[inline]
     pub(crate) fn misfit(&self, mag: [f64; 3], levelled: LevelledField, tilt: &Tilt) -> f64 {
         match self {
-            SensorField::Levelled(m) => m.misfit([levelled.x, levelled.y], [tilt.sin_pitch, tilt.sin_roll]),
+            SensorField::Levelled(m) => {
+                m.misfit([levelled.x, levelled.y], [tilt.sin_pitch, tilt.sin_roll])
+            }
             SensorField::Body(m) => m.misfit(mag, tilt),
         }
     }

@@ -306,7 +306,8 @@ impl ShapeFit {
                 let nz2 = vertical + step[12];
                 let c2 = cost(&w2, &b2, nz2);
                 if c2.is_finite() && c2 <= current {
-                    let small = step.norm() < 1e-12 * (1.0 + w.iter().map(|x| x.abs()).sum::<f64>());
+                    let small =
+                        step.norm() < 1e-12 * (1.0 + w.iter().map(|x| x.abs()).sum::<f64>());
                     *w = w2;
                     *centre = b2;
                     vertical = nz2;
@@ -503,7 +504,7 @@ fn centre_and_scale<const D: usize>(
             total += w;
         }
     }
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return None;
     }
     mean /= total;
@@ -539,9 +540,8 @@ fn sqrt_positive<const D: usize>(m: SMatrix<f64, D, D>) -> Option<SMatrix<f64, D
         return None;
     }
     let roots = eig.eigenvalues.map(f64::sqrt);
-    let root = &eig.eigenvectors
-        * nalgebra::DMatrix::from_diagonal(&roots)
-        * eig.eigenvectors.transpose();
+    let root =
+        &eig.eigenvectors * nalgebra::DMatrix::from_diagonal(&roots) * eig.eigenvectors.transpose();
     Some(SMatrix::from_column_slice(root.as_slice()))
 }
 
@@ -616,9 +616,8 @@ mod tests {
         assert!(b > 10.0 * a, "the dip matters here: {b} vs {a}");
         // Magnetic heading: true heading less the declination (-14 deg),
         // less the rotation about the vertical the dip cannot see.
-        let offset = wrap_180(
-            model.heading_rad(&reading(&s.test[0])).to_degrees() - s.test[0].true_deg,
-        );
+        let offset =
+            wrap_180(model.heading_rad(&reading(&s.test[0])).to_degrees() - s.test[0].true_deg);
         assert!(offset.abs() < 30.0, "{offset}");
     }
 }
