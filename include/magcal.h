@@ -166,9 +166,11 @@ typedef struct MagcalConfig {
    */
   uint32_t robust;
   /**
-   * The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`,
-   * `MAGCAL_MODEL_PAPER_NETWORK`, `MAGCAL_MODEL_FIELD` or
-   * `MAGCAL_MODEL_HARD_SOFT_IRON`. Other values are invalid.
+   * The model: `MAGCAL_MODEL_AUTO` (default: the field model for field
+   * samples, else the network), `MAGCAL_MODEL_NETWORK`,
+   * `MAGCAL_MODEL_HARMONIC`, `MAGCAL_MODEL_PAPER_NETWORK`,
+   * `MAGCAL_MODEL_FIELD` or `MAGCAL_MODEL_HARD_SOFT_IRON`. Other values
+   * are invalid.
    */
   uint32_t model;
   /**

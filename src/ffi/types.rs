@@ -50,9 +50,11 @@ pub struct MagcalConfig {
     /// 1: robust loss that rejects disturbed samples (default); 0: plain
     /// least squares as in the paper. Other values are invalid.
     pub robust: u32,
-    /// The model: `MAGCAL_MODEL_NETWORK` (default), `MAGCAL_MODEL_HARMONIC`,
-    /// `MAGCAL_MODEL_PAPER_NETWORK`, `MAGCAL_MODEL_FIELD` or
-    /// `MAGCAL_MODEL_HARD_SOFT_IRON`. Other values are invalid.
+    /// The model: `MAGCAL_MODEL_AUTO` (default: the field model for field
+    /// samples, else the network), `MAGCAL_MODEL_NETWORK`,
+    /// `MAGCAL_MODEL_HARMONIC`, `MAGCAL_MODEL_PAPER_NETWORK`,
+    /// `MAGCAL_MODEL_FIELD` or `MAGCAL_MODEL_HARD_SOFT_IRON`. Other values
+    /// are invalid.
     pub model: u32,
     /// Order of the harmonic model, 1..=32 (default 4).
     pub harmonic_order: u32,
