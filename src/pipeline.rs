@@ -84,9 +84,9 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
         return train_referenced(window, config);
     }
     let referenced = window.referenced();
-    let reads_field = models::for_config(config).input() == Input::Field;
-    if reads_field
-        && gates::coverage(&referenced, config, models::for_config(config).as_ref()).is_err()
+    let model = models::for_config(config);
+    if model.input() == Input::Field
+        && gates::coverage(&referenced, config, model.as_ref()).is_err()
     {
         return unreferenced::train(window, config);
     }

@@ -20,7 +20,6 @@ pub enum FieldVariant {
     Body,
 }
 
-
 /// What a field model learnt of the sensor, in the magnetometer's units.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct FieldCalibration {

@@ -14,7 +14,7 @@
 use crate::angle::{wrap_180, wrap_360};
 use crate::error::Error;
 use crate::field::SensorField;
-use crate::heading::{heading_of, level, Tilt};
+use crate::heading::{heading_of, level, LevelledField, Tilt};
 use crate::models::Correction;
 
 /// Nodes of the correction table round the circle.
@@ -342,6 +342,9 @@ impl TrainedModel {
 /// share, and the pipeline trains a heading network for those
 /// ([`Correction::with_compass`]).
 fn compass_table(field: &SensorField, field_table: &Table) -> Option<Table> {
+    let SensorField::Levelled(model) = field else {
+        return None;
+    };
     if field.needs_tilt() {
         return None;
     }
@@ -352,7 +355,8 @@ fn compass_table(field: &SensorField, field_table: &Table) -> Option<Table> {
     let mut previous = None;
     for k in 0..=COMPASS_SAMPLES {
         let psi = k as f64 * step;
-        let compass = heading_of(field.level_field(psi.to_radians())?).ok()?;
+        let [x, y] = model.predict(psi.to_radians(), [0.0; 2]);
+        let compass = heading_of(LevelledField { x, y }).ok()?;
         match previous {
             None => unwrapped = compass,
             Some(p) => {

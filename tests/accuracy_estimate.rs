@@ -6,6 +6,8 @@
 use magcal::sim::{vehicle_draw, VehicleConfig};
 use magcal::{wrap_180, Calibrator, Config};
 
+mod common;
+
 /// (fraction within the accuracy, within twice it, mean accuracy of the
 /// disturbed readings, of the clean ones) over the second half of a drive
 /// trained on the first.
@@ -23,30 +25,22 @@ fn score(cfg: &VehicleConfig, seed: u64) -> (f64, f64, f64, f64) {
             .unwrap();
     }
     cal.train().unwrap();
-    let (mut within, mut within2) = (0, 0);
-    let (mut disturbed, mut clean) = (vec![], vec![]);
+    let (mut pairs, mut disturbed, mut clean) = (vec![], vec![], vec![]);
     for x in test {
         let (h, a) = cal
             .correct_mag_with_accuracy(x.mag, x.roll_deg, x.pitch_deg)
             .unwrap();
         assert_eq!(h, cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap());
-        let e = wrap_180(h - x.true_deg).abs();
-        within += usize::from(e <= a);
-        within2 += usize::from(e <= 2.0 * a);
+        pairs.push((wrap_180(h - x.true_deg).abs(), a));
         if x.disturbed {
             disturbed.push(a);
         } else {
             clean.push(a);
         }
     }
-    let n = test.len() as f64;
+    let (within, within2) = common::accuracy::coverage(pairs);
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-    (
-        within as f64 / n,
-        within2 as f64 / n,
-        mean(&disturbed),
-        mean(&clean),
-    )
+    (within, within2, mean(&disturbed), mean(&clean))
 }
 
 #[test]

@@ -103,19 +103,12 @@ fn the_field_model_calibrates_a_magnet_fixed_to_the_board() {
             "{name}: {after:.2} against the compass's {before:.2}"
         );
         // The accuracy each correction reports, on the held-out half.
-        let (mut within, mut within2) = (0, 0);
-        for r in test {
+        let (w1, w2) = common::accuracy::coverage(test.iter().map(|r| {
             let (h, a) = cal
                 .correct_mag_with_accuracy(r.mag, r.roll, r.pitch)
                 .unwrap();
-            let e = wrap_180(h - r.heading).abs();
-            within += usize::from(e <= a);
-            within2 += usize::from(e <= 2.0 * a);
-        }
-        let (w1, w2) = (
-            within as f64 / test.len() as f64,
-            within2 as f64 / test.len() as f64,
-        );
+            (wrap_180(h - r.heading).abs(), a)
+        }));
         println!(
             "{name}: {:.0} % of the errors within the reported accuracy, {:.0} % within twice it",
             100.0 * w1,

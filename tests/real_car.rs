@@ -10,6 +10,8 @@ use std::path::Path;
 
 use magcal::{wrap_180, Calibrator, Config, ModelKind};
 
+mod common;
+
 struct Row {
     t: f64,
     mag: [f64; 3],
@@ -113,19 +115,12 @@ fn the_reported_accuracy_holds_on_the_second_half_of_the_drive() {
     let half = rows.last().unwrap().t / 2.0;
     let (first, second): (Vec<&Row>, Vec<&Row>) = rows.iter().partition(|r| r.t < half);
     let cal = calibrate(&first, ModelKind::Field).unwrap();
-    let (mut within, mut within2) = (0, 0);
-    for r in &second {
+    let (w1, w2) = common::accuracy::coverage(second.iter().map(|r| {
         let (h, a) = cal
             .correct_mag_with_accuracy(r.mag, r.roll, r.pitch)
             .unwrap();
-        let e = wrap_180(h - r.reference).abs();
-        within += usize::from(e <= a);
-        within2 += usize::from(e <= 2.0 * a);
-    }
-    let (w1, w2) = (
-        within as f64 / second.len() as f64,
-        within2 as f64 / second.len() as f64,
-    );
+        (wrap_180(h - r.reference).abs(), a)
+    }));
     println!(
         "real car: {:.1} % of the errors within the accuracy, {:.1} % within twice it",
         100.0 * w1,

@@ -163,19 +163,6 @@ impl BodyFieldModel {
         ]
     }
 
-    /// The reading the model predicts for a level sensor at true heading
-    /// `psi` (radians): `m = scale W^-1 (R^T n + c)`; `None` where `W` is
-    /// singular.
-    pub(crate) fn level_reading(&self, psi: f64) -> Option<[f64; 3]> {
-        let w = nalgebra::Matrix3::from_row_slice(&self.w).try_inverse()?;
-        let rt = earth_to_body(psi, 0.0, 0.0);
-        let v = nalgebra::Vector3::from_fn(|k, _| {
-            (0..3).map(|j| rt[k][j] * self.n[j]).sum::<f64>() + self.c[k]
-        });
-        let m = w * v * self.scale;
-        Some([m.x, m.y, m.z])
-    }
-
     /// Soft iron `S = W^-1`, row-major, normalised to `det S = 1`.
     pub(crate) fn soft_iron(&self) -> [f64; 9] {
         let w = &self.w;

@@ -144,18 +144,6 @@ impl SensorField {
         }
     }
 
-    /// The levelled field the model predicts for a level sensor at true
-    /// heading `psi` (radians); `None` where the model cannot say.
-    pub(crate) fn level_field(&self, psi: f64) -> Option<LevelledField> {
-        match self {
-            SensorField::Levelled(m) => {
-                let [x, y] = m.predict(psi, [0.0; 2]);
-                Some(LevelledField { x, y })
-            }
-            SensorField::Body(m) => m.level_reading(psi).map(|[x, y, _]| LevelledField { x, y }),
-        }
-    }
-
     /// How far a reading's field lies from the fitted Earth field, relative
     /// to its strength (non-negative): the magnitude's relative error, and in 3-D also the
     /// dip's (the levelled vertical component's), combined in quadrature.

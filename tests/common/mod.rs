@@ -4,6 +4,7 @@
 //! what it needs.
 #![allow(dead_code)]
 
+pub mod accuracy;
 pub mod broad;
 
 use std::fs;
