@@ -66,8 +66,23 @@ pub(crate) struct Tilt {
 
 impl Tilt {
     /// The tilt of `roll_deg` and `pitch_deg`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn new(roll_deg: f64, pitch_deg: f64) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if roll_deg.abs() < 1e15
+            && pitch_deg.abs() < 1e15
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            return unsafe { avx2::tilt(roll_deg, pitch_deg) };
+        }
+        Self::new_scalar(roll_deg, pitch_deg)
+    }
+
+    /// [`Tilt::new`] without vector instructions.
+    #[inline]
+    pub(crate) fn new_scalar(roll_deg: f64, pitch_deg: f64) -> Self {
         let (sin_roll, cos_roll) = crate::angle::sin_cos_deg(roll_deg);
         let (sin_pitch, cos_pitch) = crate::angle::sin_cos_deg(pitch_deg);
         Tilt {
@@ -91,6 +106,9 @@ impl Tilt {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
 /// Heading of a levelled field in `[0, 360)` degrees (eq. 2).
 ///
 /// Returns [`Error::InvalidArgument`] when the horizontal field is zero (the
@@ -106,7 +124,9 @@ pub fn heading_of(field: LevelledField) -> Result<f64, Error> {
             "the horizontal field is zero: no heading can be computed".into(),
         ));
     }
-    Ok(wrap_360((-field.y).atan2(field.x).to_degrees()))
+    Ok(wrap_360(
+        crate::angle::atan2(-field.y, field.x).to_degrees(),
+    ))
 }
 
 /// Compass heading in `[0, 360)` degrees from a body-frame field and tilt:
@@ -118,6 +138,45 @@ pub fn compass_heading(mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_vector_tilt_agrees_with_the_scalar_one() {
+        let mut worst = 0.0f64;
+        let mut check = |roll: f64, pitch: f64| {
+            let (v, s) = (Tilt::new(roll, pitch), Tilt::new_scalar(roll, pitch));
+            for (a, b) in [
+                (v.sin_roll, s.sin_roll),
+                (v.cos_roll, s.cos_roll),
+                (v.sin_pitch, s.sin_pitch),
+                (v.cos_pitch, s.cos_pitch),
+            ] {
+                worst = worst.max((a - b).abs());
+            }
+        };
+        for k in -400_000..400_000 {
+            let roll = k as f64 * 0.000_913_7;
+            check(roll, (roll * 0.37) % 90.0);
+            check(roll * 1e3 + 0.1, -(roll * 0.71) % 90.0);
+        }
+        for (roll, pitch) in [
+            (0.0, 0.0),
+            (-0.0, 90.0),
+            (45.0, -90.0),
+            (-135.0, 44.9),
+            (1e14, 3.0),
+        ] {
+            check(roll, pitch);
+        }
+        // Each within an ulp or two of the other (1.1e-16 near 1).
+        assert!(worst < 5e-16, "{worst}");
+        let t = Tilt::new(90.0, -90.0);
+        assert_eq!(
+            (t.sin_roll, t.cos_roll, t.sin_pitch, t.cos_pitch),
+            (1.0, 0.0, -1.0, 0.0)
+        );
+        let t = Tilt::new(1e300, f64::NAN);
+        assert!(t.sin_pitch.is_nan() && t.sin_roll.abs() <= 1.0);
+    }
 
     /// Eq. (2) as printed, case by case, for comparison.
     fn eq2_cases(mxh: f64, myh: f64) -> f64 {

@@ -34,7 +34,7 @@ const COMPASS_SAMPLES: usize = 16 * TABLE_NODES;
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Table {
     /// The cubic on interval `j` (nodes `j` and `j + 1`), `j = 0..N`.
-    cubics: Vec<Cubic>,
+    cubics: Box<[Cubic; TABLE_NODES]>,
     /// The correction and slope at the last node (`360` degrees), which no
     /// interval starts at; kept for [`Table::check`].
     end: [f64; 2],
@@ -79,7 +79,9 @@ impl Table {
         let cubics = nodes
             .windows(2)
             .map(|w| Cubic::hermite(w[0][0], w[0][1], w[1][0], w[1][1]))
-            .collect();
+            .collect::<Box<[Cubic]>>()
+            .try_into()
+            .expect("one cubic between each two of the TABLE_NODES + 1 nodes");
         Table {
             cubics,
             end: nodes[TABLE_NODES],
@@ -132,11 +134,15 @@ impl Table {
     }
 
     /// True heading in `[0, 360)` for `x` degrees (finite).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn eval(&self, x_deg: f64) -> f64 {
         let x = fast_wrap_360(x_deg);
         let t = x * (TABLE_NODES as f64 / 360.0);
-        let i = (t as usize).min(TABLE_NODES - 1);
+        // `x` is in [0, 360), `t` in [0, TABLE_NODES]; the clamp also maps
+        // a NaN to 0 (f64::max returns the other argument).
+        let clamped = t.max(0.0).min((TABLE_NODES - 1) as f64);
+        // SAFETY: `clamped` is finite and in [0, TABLE_NODES - 1].
+        let i = unsafe { clamped.to_int_unchecked::<u32>() } as usize;
         let u = t - i as f64;
         let [a, b, c, d] = self.cubics[i].0;
         fast_wrap_360(x + (((a * u + b) * u + c) * u + d))
@@ -271,6 +277,40 @@ impl TrainedModel {
         roll_deg: f64,
         pitch_deg: f64,
     ) -> Result<(f64, Option<f64>), Error> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            return unsafe { self.correct_mag_avx2::<MISFIT>(mag, roll_deg, pitch_deg) };
+        }
+        self.correct_mag_code::<MISFIT, false>(mag, roll_deg, pitch_deg)
+    }
+
+    /// [`TrainedModel::correct_mag_parts`] compiled for AVX2 and FMA: the
+    /// same code, with the tilt's vector polynomial inlined and the
+    /// shorter instructions of the newer encoding.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn correct_mag_avx2<const MISFIT: bool>(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Result<(f64, Option<f64>), Error> {
+        self.correct_mag_code::<MISFIT, true>(mag, roll_deg, pitch_deg)
+    }
+
+    /// The correction of a reading, its polynomials fused where `FUSED`.
+    #[inline(always)]
+    fn correct_mag_code<const MISFIT: bool, const FUSED: bool>(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Result<(f64, Option<f64>), Error> {
         let Some(f) = &self.field else {
             return Ok((
                 self.table
@@ -289,7 +329,9 @@ impl TrainedModel {
         // field model.
         let tilt = Tilt::new(roll_deg, pitch_deg);
         let levelled = tilt.level(mag);
-        let heading = f.heading_of(mag, levelled, &tilt).to_degrees();
+        let heading = f
+            .heading_of_with::<FUSED>(mag, levelled, &tilt)
+            .to_degrees();
         // A guard, not arithmetic: an extreme reading (finite, but near
         // f64::MAX) can overflow the field model's products.
         if !heading.is_finite() {
@@ -413,6 +455,67 @@ fn fast_wrap_360(deg: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::angle::wrap_180;
+
+    /// The AVX2 path of `correct_mag` gives the scalar path's headings
+    /// within rounding, for every field form and for readings that must
+    /// fail.
+    #[test]
+    fn the_vector_correction_agrees_with_the_scalar_one() {
+        use crate::sim::{vehicle_draw, VehicleConfig};
+        use crate::{Calibrator, Config, ModelKind};
+        for (vehicle, form) in [
+            (VehicleConfig::car(0.0, 0.0), crate::FieldVariant::Levelled),
+            (
+                VehicleConfig::car(3.0, 0.0),
+                crate::FieldVariant::LevelledTilt,
+            ),
+            (VehicleConfig::handheld(0.0), crate::FieldVariant::Body),
+        ] {
+            let s = vehicle_draw(&vehicle, 3);
+            let mut cal = Calibrator::new(Config {
+                model: ModelKind::Field,
+                ..Config::default()
+            })
+            .unwrap();
+            for x in &s.training {
+                cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+                    .unwrap();
+            }
+            let report = cal.train().unwrap();
+            assert_eq!(report.field.map(|f| f.variant), Some(form));
+            let model = cal.model().unwrap();
+            let mut worst = 0.0f64;
+            for x in &s.test {
+                let fast = model.correct_mag_parts::<true>(x.mag, x.roll_deg, x.pitch_deg);
+                let scalar = model.correct_mag_code::<true, false>(x.mag, x.roll_deg, x.pitch_deg);
+                let ((a, ma), (b, mb)) = (fast.unwrap(), scalar.unwrap());
+                worst = worst.max(wrap_180(a - b).abs());
+                assert!((ma.unwrap() - mb.unwrap()).abs() < 1e-12);
+            }
+            assert!(worst < 1e-9, "{form:?}: {worst} deg");
+            for (mag, roll, pitch) in [
+                ([f64::NAN, 1.0, 1.0], 0.0, 0.0),
+                ([1.0, 1.0, 1.0], f64::INFINITY, 0.0),
+                ([1.0, 1.0, 1.0], 0.0, 91.0),
+            ] {
+                assert!(model.correct_mag_parts::<false>(mag, roll, pitch).is_err());
+                assert!(model
+                    .correct_mag_code::<false, false>(mag, roll, pitch)
+                    .is_err());
+            }
+            // A huge reading: both paths fail, or both give a heading.
+            let huge = [f64::MAX, -f64::MAX, f64::MAX];
+            let (a, b) = (
+                model.correct_mag_parts::<false>(huge, 1.0, 2.0),
+                model.correct_mag_code::<false, false>(huge, 1.0, 2.0),
+            );
+            assert_eq!(a.is_ok(), b.is_ok(), "{a:?} {b:?}");
+            // Rolls beyond the vector reduction's range take the scalar path.
+            let x = &s.test[0];
+            let turned = model.correct_mag(x.mag, x.roll_deg + 360e15, x.pitch_deg);
+            assert!(turned.is_ok_and(|h| (0.0..360.0).contains(&h)));
+        }
+    }
 
     #[test]
     fn table_matches_the_network() {

@@ -306,12 +306,14 @@ fn benchmark_program(fann: bool) {
         assert!(median > 0.0 && median.is_finite(), "{line}");
         figures.push(line);
     }
-    let expected = if fann { 6 } else { 4 };
+    let expected = if fann { 8 } else { 6 };
     assert_eq!(figures.len(), expected, "{}", show(&output));
     for what in [
         "magcal_train",
         "magcal_correct,",
         "magcal_correct_batch, n = 1024",
+        "field model: magcal_train",
+        "field model: magcal_correct_mag,",
     ] {
         assert!(stdout.contains(what), "no {what}\n{}", show(&output));
     }

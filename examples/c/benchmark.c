@@ -1,7 +1,8 @@
 /*
  * What a C program gets from magcal through the shared library: training
  * on 960 samples, magcal_correct one heading a call, magcal_correct_batch
- * on 1024 and on 10^6 headings; and FANN beside it (a 2-12-1 network
+ * on 1024 and on 10^6 headings, the field model (training on 960 car
+ * readings, magcal_correct_mag one reading a call); and FANN beside it (a 2-12-1 network
  * trained with RPROP on the same samples, fann_run one heading a call) when
  * built with -DMAGCAL_BENCH_FANN and linked with -ldoublefann.
  *
@@ -89,6 +90,28 @@ static void make_samples(void) {
     }
 }
 
+#define READINGS 720
+
+/* A car's magnetometer (hard iron three times the horizontal field, soft
+ * iron, 60 degrees of dip, 7 of declination), read at true heading
+ * `truth_deg` with roll and pitch within 3 degrees: the body field, x
+ * forward, y right, z down. */
+static void simulated_reading(double truth_deg, double roll_deg, double pitch_deg, double m[3]) {
+    double psi = (truth_deg - 7.0) * PI / 180.0, dip = 60.0 * PI / 180.0;
+    double phi = roll_deg * PI / 180.0, theta = pitch_deg * PI / 180.0;
+    /* Earth field in the level frame, then rotated into the body by yaw,
+     * pitch and roll. */
+    double n = cos(dip), d = sin(dip);
+    double x1 = n * cos(psi), y1 = -n * sin(psi), z1 = d;
+    double x2 = x1 * cos(theta) - z1 * sin(theta), z2 = x1 * sin(theta) + z1 * cos(theta);
+    double y3 = y1 * cos(phi) + z2 * sin(phi), z3 = -y1 * sin(phi) + z2 * cos(phi);
+    m[0] = 1.10 * x2 + 0.05 * y3 + 0.02 * z3 + 1.5;
+    m[1] = 0.04 * x2 + 0.92 * y3 - 0.03 * z3 - 0.6;
+    m[2] = 0.01 * x2 + 0.02 * y3 + 1.05 * z3 + 0.4;
+}
+
+static double mag[READINGS][3], roll[READINGS], pitch[READINGS];
+
 /* Inputs that cover the circle in an order no branch predictor learns. */
 static void make_inputs(double *x, size_t n) {
     size_t i;
@@ -171,6 +194,69 @@ static int bench_fann(int quick, const double *inputs, size_t n_inputs) {
 }
 #endif
 
+/* The field model: training on 960 car readings with their reference
+ * heading, then magcal_correct_mag one reading a call. */
+static int bench_field(int quick, size_t n_calls, double *sink) {
+    double times[MAX_RUNS];
+    MagcalConfig config = magcal_config_default();
+    MagcalCalibrator *cal = NULL;
+    MagcalReport rep = MAGCAL_REPORT_INIT;
+    int runs, r, i, rc = 1;
+
+    if (check("magcal_new", magcal_new(&config, &cal))) {
+        return 1;
+    }
+    for (i = 0; i < SAMPLES; i++) {
+        double truth_deg = 360.0 * i / SAMPLES, m[3];
+        double phi = 3.0 * sin(0.05 * i), theta = 2.0 * cos(0.031 * i);
+        simulated_reading(truth_deg, phi, theta, m);
+        if (check("magcal_add_mag_sample",
+                  magcal_add_mag_sample(cal, m[0], m[1], m[2], phi, theta,
+                                        wrap_360(truth_deg + 0.3 * sin(12.9898 * i * i))))) {
+            goto done;
+        }
+    }
+    for (i = 0; i < READINGS; i++) {
+        /* A walk round the circle no branch predictor learns. */
+        roll[i] = 3.0 * sin(0.7 * i);
+        pitch[i] = 2.0 * cos(1.3 * i);
+        simulated_reading(fmod(i * 137.50776405, 360.0), roll[i], pitch[i], mag[i]);
+    }
+    runs = quick ? 1 : 11;
+    for (r = 0; r < runs; r++) {
+        double t = now_s();
+        if (check("magcal_train (field model)", magcal_train(cal, &rep))) {
+            goto done;
+        }
+        times[r] = now_s() - t;
+    }
+    report("field model: magcal_train, 960 car readings", times, runs, 1e3, "ms");
+    printf("field model: %s, training RMS %.3f deg\n",
+           rep.field_variant == MAGCAL_FIELD_BODY ? "3-D" : rep.field_variant == MAGCAL_FIELD_LEVELLED_TILT ? "levelled with tilt terms" : "levelled", rep.train_rms_deg);
+    runs = quick ? 3 : 31;
+    for (r = 0; r < runs; r++) {
+        size_t k, j = 0;
+        double t = now_s();
+        for (k = 0; k < n_calls; k++) {
+            const double *m = mag[j];
+            double out;
+            if (magcal_correct_mag(cal, m[0], m[1], m[2], roll[j], pitch[j], &out) !=
+                MAGCAL_STATUS_OK) {
+                check("magcal_correct_mag", MAGCAL_STATUS_INVALID_ARGUMENT);
+                goto done;
+            }
+            *sink += out;
+            j = j + 1 == READINGS ? 0 : j + 1;
+        }
+        times[r] = (now_s() - t) / (double)n_calls;
+    }
+    report("field model: magcal_correct_mag, one reading a call", times, runs, 1e9, "ns");
+    rc = 0;
+done:
+    magcal_free(cal);
+    return rc;
+}
+
 int main(int argc, char **argv) {
     int quick = argc > 1 && strcmp(argv[1], "--quick") == 0;
     size_t big = quick ? 4096 : 1000000, n_calls = quick ? 1000 : 100000;
@@ -247,6 +333,10 @@ int main(int argc, char **argv) {
         snprintf(label, sizeof label, "magcal_correct_batch, n = %lu, a heading",
                  (unsigned long)n);
         report(label, times, runs, 1e9, "ns");
+    }
+
+    if (bench_field(quick, n_calls, &sink)) {
+        goto done;
     }
 
 #ifdef MAGCAL_BENCH_FANN

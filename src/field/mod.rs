@@ -136,11 +136,23 @@ impl SensorField {
     /// levelled field is `levelled` at `tilt`.
     #[inline]
     pub(crate) fn heading_of(&self, mag: [f64; 3], levelled: LevelledField, tilt: &Tilt) -> f64 {
+        self.heading_of_with::<false>(mag, levelled, tilt)
+    }
+
+    /// [`SensorField::heading_of`], fused where `FUSED`
+    /// ([`crate::angle::atan2_with`]).
+    #[inline(always)]
+    pub(crate) fn heading_of_with<const FUSED: bool>(
+        &self,
+        mag: [f64; 3],
+        levelled: LevelledField,
+        tilt: &Tilt,
+    ) -> f64 {
         match self {
             SensorField::Levelled(m) => {
-                m.heading_rad([levelled.x, levelled.y], [tilt.sin_pitch, tilt.sin_roll])
+                m.heading_rad::<FUSED>([levelled.x, levelled.y], [tilt.sin_pitch, tilt.sin_roll])
             }
-            SensorField::Body(m) => m.heading_rad(mag, tilt),
+            SensorField::Body(m) => m.heading_rad::<FUSED>(mag, tilt),
         }
     }
 
