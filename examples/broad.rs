@@ -23,6 +23,7 @@ use magcal::wrap_180;
 use magcal::{compass_heading, Calibrator, Config};
 
 #[path = "../tests/common/broad.rs"]
+#[allow(dead_code)]
 mod broad;
 use broad::{read, Row};
 

@@ -12,6 +12,10 @@ use std::path::{Path, PathBuf};
 use magcal::{compass_heading, wrap_180, Calibrator, Config, ModelKind};
 use plotters::prelude::*;
 
+#[path = "../tests/common/broad.rs"]
+#[allow(dead_code)]
+mod broad;
+
 type Failure = Box<dyn std::error::Error>;
 
 /// One magnetometer reading with its reference.
@@ -58,32 +62,22 @@ fn car() -> Result<Vec<Reading>, Failure> {
     )
 }
 
-/// The magnet-on stretch of a BROAD trial (as tests/broad_magnet.rs picks it).
+/// The magnet-on stretch of a BROAD trial (`broad::magnet_on`, as
+/// tests/broad_magnet.rs scores it).
 fn broad_magnet(name: &str) -> Result<Vec<Reading>, Failure> {
-    let rows = numbers(&data_dir().join("broad").join(name))?;
-    let mut all: Vec<f64> = rows.iter().map(|f| f[11]).collect();
-    all.sort_by(f64::total_cmp);
-    let threshold = 0.5 * all[all.len() * 9 / 10];
-    let on: Vec<bool> = (0..rows.len())
-        .map(|i| {
-            let mut w: Vec<f64> = rows[i.saturating_sub(14)..(i + 15).min(rows.len())]
-                .iter()
-                .map(|f| f[11])
-                .collect();
-            w.sort_by(f64::total_cmp);
-            w[w.len() / 2] > threshold
-        })
-        .collect();
-    let first = on.iter().position(|&o| o).ok_or("no magnet-on stretch")?;
-    let last = on.iter().rposition(|&o| o).ok_or("no magnet-on stretch")?;
-    Ok(rows[first..=last]
+    let rows = broad::read(&data_dir().join("broad").join(name))?;
+    let on = broad::magnet_on(&rows);
+    if on.is_empty() {
+        return Err(format!("{name}: no magnet-on stretch").into());
+    }
+    Ok(on
         .iter()
-        .map(|f| Reading {
-            t: f[0],
-            mag: [f[1], f[2], f[3]],
-            roll: f[7],
-            pitch: f[8],
-            reference: f[9],
+        .map(|r| Reading {
+            t: r.t,
+            mag: r.mag,
+            roll: r.roll,
+            pitch: r.pitch,
+            reference: r.heading,
         })
         .collect())
 }

@@ -1,5 +1,6 @@
 //! Reader for the BROAD trial CSV files (see tests/data/broad/README.md),
-//! shared by tests/real_recordings.rs and examples/broad.rs.
+//! and the magnet-on stretch of trials 32-36, shared by the tests and
+//! examples that read them.
 
 use std::path::Path;
 
@@ -46,4 +47,51 @@ pub fn read(path: &Path) -> Result<Vec<Row>, String> {
         });
     }
     Ok(rows)
+}
+
+/// Samples in a second at the trials' 28.6 Hz.
+const SECOND: usize = 29;
+
+/// The stretch of a trial while its magnet stays fixed to the board: the
+/// longest run of samples whose second's median field deviation exceeds
+/// half the trial's 90th percentile (the magnet's offset, 58 down to 6 uT;
+/// a second's median ignores brief excursions), less a second at each end,
+/// where the magnet is being placed or removed (in trial 32 those moments
+/// err by 70 degrees). The longest run, not first to last: trial 36's
+/// small magnet (5 uT) leaves a short excursion half a minute after its
+/// removal above the threshold.
+pub fn magnet_on(rows: &[Row]) -> Vec<Row> {
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut all: Vec<f64> = rows.iter().map(|r| r.deviation).collect();
+    let threshold = 0.5 * {
+        all.sort_by(f64::total_cmp);
+        all[all.len() * 9 / 10]
+    };
+    let half = SECOND / 2;
+    let on: Vec<bool> = (0..rows.len())
+        .map(|i| {
+            let window = &rows[i.saturating_sub(half)..(i + half + 1).min(rows.len())];
+            median(&mut window.iter().map(|r| r.deviation).collect()) > threshold
+        })
+        .collect();
+    let (mut longest, mut start) = (0..0, None);
+    for i in 0..=on.len() {
+        match (on.get(i).copied().unwrap_or(false), start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                if i - s > longest.len() {
+                    longest = s..i;
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if longest.len() <= 2 * SECOND {
+        return vec![];
+    }
+    rows[longest.start + SECOND..longest.end - SECOND].to_vec()
 }
