@@ -24,7 +24,22 @@ pub fn wrap_180(deg: f64) -> f64 {
 }
 
 /// Wraps radians into `[-pi, pi)`.
+#[inline]
 pub fn wrap_pi(rad: f64) -> f64 {
+    // The difference of two angles in [-pi, pi] without a library call
+    // (the fits wrap every residual of every trial): exact, as a turn
+    // added or removed is (Sterbenz, for these magnitudes).
+    if (-PI..PI).contains(&rad) {
+        return rad;
+    }
+    let once = if rad < 0.0 {
+        rad + 2.0 * PI
+    } else {
+        rad - 2.0 * PI
+    };
+    if (-PI..PI).contains(&once) {
+        return once;
+    }
     let r = (rad + PI).rem_euclid(2.0 * PI);
     if r >= 2.0 * PI {
         -PI
@@ -255,6 +270,18 @@ mod tests {
         assert_eq!(wrap_180(190.0), -170.0);
         assert_eq!(wrap_180(-190.0), 170.0);
         assert!((wrap_pi(3.0 * PI) + PI).abs() < 1e-12);
+        for k in -30_000..30_000 {
+            let rad = k as f64 * 3.3e-4;
+            let r = wrap_pi(rad);
+            assert!((-PI..PI).contains(&r), "{rad}");
+            let slow = (rad + PI).rem_euclid(2.0 * PI) - PI;
+            assert!(
+                (r - slow).abs() < 1e-15 || (r - slow).abs() > 2.0 * PI - 1e-15,
+                "{rad}"
+            );
+        }
+        assert_eq!(wrap_pi(PI), -PI);
+        assert_eq!(wrap_pi(-PI), -PI);
     }
 
     #[test]
