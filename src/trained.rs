@@ -14,7 +14,7 @@
 use crate::angle::{wrap_180, wrap_360};
 use crate::error::Error;
 use crate::field::SensorField;
-use crate::heading::{heading_of, level, LevelledField, Tilt};
+use crate::heading::{heading_of, level, LevelledField};
 use crate::models::Correction;
 
 /// Nodes of the correction table round the circle.
@@ -277,40 +277,6 @@ impl TrainedModel {
         roll_deg: f64,
         pitch_deg: f64,
     ) -> Result<(f64, Option<f64>), Error> {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            return unsafe { self.correct_mag_avx2::<MISFIT>(mag, roll_deg, pitch_deg) };
-        }
-        self.correct_mag_code::<MISFIT, false>(mag, roll_deg, pitch_deg)
-    }
-
-    /// [`TrainedModel::correct_mag_parts`] compiled for AVX2 and FMA: the
-    /// same code, with the tilt's vector polynomial inlined and the
-    /// shorter instructions of the newer encoding.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn correct_mag_avx2<const MISFIT: bool>(
-        &self,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> Result<(f64, Option<f64>), Error> {
-        self.correct_mag_code::<MISFIT, true>(mag, roll_deg, pitch_deg)
-    }
-
-    /// The correction of a reading, its polynomials fused where `FUSED`.
-    #[inline(always)]
-    fn correct_mag_code<const MISFIT: bool, const FUSED: bool>(
-        &self,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> Result<(f64, Option<f64>), Error> {
         let Some(f) = &self.field else {
             return Ok((
                 self.table
@@ -325,13 +291,7 @@ impl TrainedModel {
             // level() says what is wrong.
             level(mag, roll_deg, pitch_deg)?;
         }
-        // The tilt's sines and cosines once, for the levelling and the
-        // field model.
-        let tilt = Tilt::new(roll_deg, pitch_deg);
-        let levelled = tilt.level(mag);
-        let heading = f
-            .heading_of_with::<FUSED>(mag, levelled, &tilt)
-            .to_degrees();
+        let (heading, misfit) = f.reading_heading::<MISFIT>(mag, roll_deg, pitch_deg);
         // A guard, not arithmetic: an extreme reading (finite, but near
         // f64::MAX) can overflow the field model's products.
         if !heading.is_finite() {
@@ -339,8 +299,7 @@ impl TrainedModel {
                 "the reading gives no finite heading through the field model".into(),
             ));
         }
-        let misfit = MISFIT.then(|| f.misfit(mag, levelled, &tilt));
-        Ok((self.table.eval(heading), misfit))
+        Ok((self.table.eval(heading), MISFIT.then_some(misfit)))
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees
@@ -486,11 +445,16 @@ mod tests {
             let model = cal.model().unwrap();
             let mut worst = 0.0f64;
             for x in &s.test {
-                let fast = model.correct_mag_parts::<true>(x.mag, x.roll_deg, x.pitch_deg);
-                let scalar = model.correct_mag_code::<true, false>(x.mag, x.roll_deg, x.pitch_deg);
-                let ((a, ma), (b, mb)) = (fast.unwrap(), scalar.unwrap());
+                // The dispatched path, and the scalar one.
+                let (a, misfit) = model
+                    .correct_mag_parts::<true>(x.mag, x.roll_deg, x.pitch_deg)
+                    .unwrap();
+                let f = model.field.as_ref().unwrap();
+                let (heading, scalar_misfit) =
+                    f.reading_heading_code::<true, false>(x.mag, x.roll_deg, x.pitch_deg);
+                let b = model.table.eval(heading);
                 worst = worst.max(wrap_180(a - b).abs());
-                assert!((ma.unwrap() - mb.unwrap()).abs() < 1e-12);
+                assert!((misfit.unwrap() - scalar_misfit).abs() < 1e-12);
             }
             assert!(worst < 1e-9, "{form:?}: {worst} deg");
             for (mag, roll, pitch) in [
@@ -499,17 +463,18 @@ mod tests {
                 ([1.0, 1.0, 1.0], 0.0, 91.0),
             ] {
                 assert!(model.correct_mag_parts::<false>(mag, roll, pitch).is_err());
-                assert!(model
-                    .correct_mag_code::<false, false>(mag, roll, pitch)
-                    .is_err());
             }
             // A huge reading: both paths fail, or both give a heading.
             let huge = [f64::MAX, -f64::MAX, f64::MAX];
             let (a, b) = (
                 model.correct_mag_parts::<false>(huge, 1.0, 2.0),
-                model.correct_mag_code::<false, false>(huge, 1.0, 2.0),
+                model
+                    .field
+                    .as_ref()
+                    .unwrap()
+                    .reading_heading_code::<false, false>(huge, 1.0, 2.0),
             );
-            assert_eq!(a.is_ok(), b.is_ok(), "{a:?} {b:?}");
+            assert_eq!(a.is_ok(), b.0.is_finite(), "{a:?} {b:?}");
             // Rolls beyond the vector reduction's range take the scalar path.
             let x = &s.test[0];
             let turned = model.correct_mag(x.mag, x.roll_deg + 360e15, x.pitch_deg);
