@@ -13,7 +13,7 @@ use crate::config::MAX_HIDDEN_NEURONS;
 use crate::error::Error;
 use crate::models::{Model, TrainData};
 use crate::rng::Rng;
-use crate::solve::lm::{levenberg_marquardt, LeastSquares};
+use crate::solve::lm::{levenberg_marquardt, levenberg_marquardt_within, LeastSquares};
 
 /// The paper's eq. (6), `f(v) = 1 / (1 + e^{-v})`.
 #[inline]
@@ -324,7 +324,7 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
     pub(crate) fn fold(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Self {
         let rows = self.rows(data, weights, sigma).strided(CV_SAMPLES);
         let mut fold = self.clone();
-        levenberg_marquardt(&rows, &mut fold.theta, &self.decay(), CV_ITERATIONS);
+        levenberg_marquardt_within(&rows, &mut fold.theta, &self.decay(), CV_ITERATIONS, 1e-3);
         fold
     }
 }

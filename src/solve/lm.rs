@@ -177,6 +177,23 @@ pub(crate) fn levenberg_marquardt<P: LeastSquares>(
     decay: &[f64],
     max_iterations: usize,
 ) -> (f64, usize) {
+    levenberg_marquardt_within(problem, theta, decay, max_iterations, SETTLED)
+}
+
+/// A step gaining less than this fraction of the loss ends a fit (with
+/// [`LOSS_TOLERANCE`]).
+const SETTLED: f64 = 1e-4;
+
+/// [`levenberg_marquardt`], stopping once a step gains less than
+/// `loss_fraction` of the loss: for refits that only estimate an error
+/// (a cross-validation fold), which need not settle as far.
+pub(crate) fn levenberg_marquardt_within<P: LeastSquares>(
+    problem: &P,
+    theta: &mut [f64],
+    decay: &[f64],
+    max_iterations: usize,
+    loss_fraction: f64,
+) -> (f64, usize) {
     let n = problem.rows();
     let np = theta.len();
     let mut jac = DMatrix::<f64>::zeros(n, np);
@@ -243,7 +260,7 @@ pub(crate) fn levenberg_marquardt<P: LeastSquares>(
         // gains less than a hundredth of one, or a ten-thousandth of the
         // loss (far below the loss's own sampling noise of about
         // sqrt(2 n)), the fit has settled.
-        if improvement < LOSS_TOLERANCE.max(1e-4 * loss) {
+        if improvement < LOSS_TOLERANCE.max(loss_fraction * loss) {
             break;
         }
     }
