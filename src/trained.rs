@@ -291,7 +291,7 @@ impl TrainedModel {
             // level() says what is wrong.
             level(mag, roll_deg, pitch_deg)?;
         }
-        let (heading, misfit) = f.reading_heading::<MISFIT>(mag, roll_deg, pitch_deg);
+        let (heading, misfit) = self.field_correction::<MISFIT>(f, mag, roll_deg, pitch_deg);
         // A guard, not arithmetic: an extreme reading (finite, but near
         // f64::MAX) can overflow the field model's products.
         if !heading.is_finite() {
@@ -299,7 +299,75 @@ impl TrainedModel {
                 "the reading gives no finite heading through the field model".into(),
             ));
         }
-        Ok((self.table.eval(heading), MISFIT.then_some(misfit)))
+        Ok((heading, MISFIT.then_some(misfit)))
+    }
+
+    /// The true heading of a raw reading (finite, pitch within 90 degrees)
+    /// through the field model `f` and the table, NaN where the field
+    /// model gives none; with `MISFIT` also [`SensorField::misfit`] (else
+    /// NaN). With AVX2 and FMA where the CPU has them; plain numbers in and
+    /// out, so that path returns in registers.
+    #[inline]
+    fn field_correction<const MISFIT: bool>(
+        &self,
+        f: &SensorField,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> (f64, f64) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            return unsafe { self.field_correction_avx2::<MISFIT>(f, mag, roll_deg, pitch_deg) };
+        }
+        self.field_correction_scalar::<MISFIT>(f, mag, roll_deg, pitch_deg)
+    }
+
+    /// [`TrainedModel::field_correction`] without vector instructions, out
+    /// of line so that the caller stays small where AVX2 serves.
+    #[inline(never)]
+    fn field_correction_scalar<const MISFIT: bool>(
+        &self,
+        f: &SensorField,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> (f64, f64) {
+        self.field_correction_code::<MISFIT, false>(f, mag, roll_deg, pitch_deg)
+    }
+
+    /// [`TrainedModel::field_correction`] compiled for AVX2 and FMA: the
+    /// tilt's vector polynomial inlined, `atan2` fused.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn field_correction_avx2<const MISFIT: bool>(
+        &self,
+        f: &SensorField,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> (f64, f64) {
+        self.field_correction_code::<MISFIT, true>(f, mag, roll_deg, pitch_deg)
+    }
+
+    /// [`TrainedModel::field_correction`], its `atan2` fused where `FUSED`.
+    #[inline(always)]
+    fn field_correction_code<const MISFIT: bool, const FUSED: bool>(
+        &self,
+        f: &SensorField,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> (f64, f64) {
+        let (heading, misfit) = f.reading_heading::<MISFIT, FUSED>(mag, roll_deg, pitch_deg);
+        if !heading.is_finite() {
+            return (f64::NAN, misfit);
+        }
+        (self.table.eval(heading), misfit)
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees
@@ -451,7 +519,7 @@ mod tests {
                     .unwrap();
                 let f = model.field.as_ref().unwrap();
                 let (heading, scalar_misfit) =
-                    f.reading_heading_code::<true, false>(x.mag, x.roll_deg, x.pitch_deg);
+                    f.reading_heading::<true, false>(x.mag, x.roll_deg, x.pitch_deg);
                 let b = model.table.eval(heading);
                 worst = worst.max(wrap_180(a - b).abs());
                 assert!((misfit.unwrap() - scalar_misfit).abs() < 1e-12);
@@ -472,7 +540,7 @@ mod tests {
                     .field
                     .as_ref()
                     .unwrap()
-                    .reading_heading_code::<false, false>(huge, 1.0, 2.0),
+                    .reading_heading::<false, false>(huge, 1.0, 2.0),
             );
             assert_eq!(a.is_ok(), b.0.is_finite(), "{a:?} {b:?}");
             // Rolls beyond the vector reduction's range take the scalar path.

@@ -158,44 +158,10 @@ impl SensorField {
 
     /// The true heading, degrees, of a raw reading (finite, pitch within
     /// 90 degrees) before the table's correction, and with `MISFIT` its
-    /// [`SensorField::misfit`] (NaN without): what `correct_mag` computes,
-    /// with AVX2 and FMA where the CPU has them. Plain numbers in and out,
-    /// so the fast path passes them in registers.
-    #[inline]
-    pub(crate) fn reading_heading<const MISFIT: bool>(
-        &self,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> (f64, f64) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            return unsafe { self.reading_heading_avx2::<MISFIT>(mag, roll_deg, pitch_deg) };
-        }
-        self.reading_heading_code::<MISFIT, false>(mag, roll_deg, pitch_deg)
-    }
-
-    /// [`SensorField::reading_heading`] compiled for AVX2 and FMA: the
-    /// tilt's vector polynomial inlined, `atan2` fused.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn reading_heading_avx2<const MISFIT: bool>(
-        &self,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> (f64, f64) {
-        self.reading_heading_code::<MISFIT, true>(mag, roll_deg, pitch_deg)
-    }
-
-    /// [`SensorField::reading_heading`], its `atan2` fused where `FUSED`.
+    /// [`SensorField::misfit`] (NaN without); its `atan2` fused where
+    /// `FUSED` (code compiled with FMA).
     #[inline(always)]
-    pub(crate) fn reading_heading_code<const MISFIT: bool, const FUSED: bool>(
+    pub(crate) fn reading_heading<const MISFIT: bool, const FUSED: bool>(
         &self,
         mag: [f64; 3],
         roll_deg: f64,
