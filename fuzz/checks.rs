@@ -303,6 +303,28 @@ pub fn c_calls(data: &[u8]) {
                     if st != MAGCAL_STATUS_OK {
                         assert_eq!(report, before);
                     }
+                    // The last training's outcome: a status a training
+                    // gives, its message, and no more trainings than were
+                    // called (these configs schedule none).
+                    let (mut last, mut text, mut count) = (-1, null(), u64::MAX);
+                    let st = magcal_last_training(cal, &mut last, &mut text, &mut count);
+                    assert_eq!(st == MAGCAL_STATUS_OK, !cal.is_null());
+                    if st == MAGCAL_STATUS_OK {
+                        assert!(
+                            [
+                                MAGCAL_STATUS_OK,
+                                MAGCAL_STATUS_INSUFFICIENT_DATA,
+                                MAGCAL_STATUS_TRAINING_FAILED
+                            ]
+                            .contains(&last),
+                            "{last}"
+                        );
+                        let text = CStr::from_ptr(text).to_bytes();
+                        assert_eq!(last == MAGCAL_STATUS_OK, text.is_empty());
+                        assert!(count <= trainings as u64);
+                    } else {
+                        assert_eq!((last, count), (-1, u64::MAX));
+                    }
                 }
                 11 => {
                     let len = input.u8() as usize % 40;

@@ -178,9 +178,20 @@ typedef struct MagcalConfig {
    */
   uint32_t harmonic_order;
   /**
+   * Self-scheduled retraining, 0..=10000000 samples; 0 (the default) is
+   * off. Otherwise every `retrain_every`-th sample added since the last
+   * training (called or scheduled) or `magcal_clear_samples` trains the
+   * calibrator within that add, as `magcal_train` would. The add still
+   * returns `MAGCAL_STATUS_OK` and keeps its sample whatever the
+   * training does; a refused training keeps the previous model, and
+   * `magcal_last_training` gives its status and message. The add that
+   * trains takes as long as a training.
+   */
+  uint64_t retrain_every;
+  /**
    * Space for fields of later versions: must be zero.
    */
-  uint64_t reserved[16];
+  uint64_t reserved[15];
 } MagcalConfig;
 
 /**
@@ -535,6 +546,31 @@ MagcalStatus magcal_train(struct MagcalCalibrator *cal,
  */
 MagcalStatus magcal_get_report(const struct MagcalCalibrator *cal,
                                struct MagcalReport *report);
+
+/**
+ * The outcome of the most recent training, called (`magcal_train`) or
+ * scheduled (`MagcalConfig.retrain_every`): `*status` gets its status,
+ * `MAGCAL_STATUS_OK` when it succeeded or none has run (then
+ * `magcal_get_report` gives its report), else the status `magcal_train`
+ * would have returned (`INSUFFICIENT_DATA`, `TRAINING_FAILED`), and the
+ * previous model, if any, is still in use. `*message` (if not NULL) gets
+ * its message, `""` on success; the string belongs to the handle and
+ * stays valid until the next call that changes it (an add, `train`,
+ * `clear_samples`, `free`). `*trainings` (if not NULL) gets the number
+ * of trainings run so far, successful or not: a number that moved tells
+ * that a scheduled training ran.
+ *
+ * Errors: `NULL_POINTER` (`cal`, `status`).
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `status` NULL or writable;
+ * `message` NULL or writable storage for a pointer; `trainings` NULL or
+ * writable.
+ */
+MagcalStatus magcal_last_training(const struct MagcalCalibrator *cal,
+                                  MagcalStatus *status,
+                                  const char **message,
+                                  uint64_t *trainings);
 
 /**
  * Corrects one compass heading (any finite degrees) into a true heading in

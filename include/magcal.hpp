@@ -227,6 +227,12 @@ public:
         report.struct_size = sizeof(MagcalReport);
         return magcal_train(handle_, &report);
     }
+    /// last_training() into `status`, `message` (the handle's string, valid
+    /// until the next non-const call) and `trainings`.
+    MagcalStatus try_last_training(MagcalStatus &status, const char *&message,
+                                   std::uint64_t &trainings) const noexcept {
+        return magcal_last_training(handle_, &status, &message, &trainings);
+    }
     /// report() into `report` (NOT_TRAINED).
     MagcalStatus try_report(MagcalReport &report) const noexcept {
         report.struct_size = sizeof(MagcalReport);
@@ -358,6 +364,26 @@ public:
         MagcalReport report = MAGCAL_REPORT_INIT;
         detail::check(try_train(report));
         return report;
+    }
+
+    /// The most recent training, called (train()) or scheduled
+    /// (MagcalConfig.retrain_every).
+    struct LastTraining {
+        /// MAGCAL_STATUS_OK when it succeeded or none has run; else why it
+        /// refused (the previous model stays in use).
+        MagcalStatus status;
+        /// Its message, "" on success.
+        std::string message;
+        /// Trainings run so far, successful or not.
+        std::uint64_t trainings;
+    };
+    /// The outcome of the most recent training (magcal_last_training).
+    LastTraining last_training() const {
+        MagcalStatus status = MAGCAL_STATUS_OK;
+        const char *message = nullptr;
+        std::uint64_t trainings = 0;
+        detail::check(try_last_training(status, message, trainings));
+        return LastTraining{status, message, trainings};
     }
 
     /// The report of the model in use. Throws Error (NOT_TRAINED).

@@ -38,6 +38,32 @@ pub struct Calibrator {
     config: Config,
     window: SampleWindow,
     model: Option<(TrainedModel, TrainReport)>,
+    /// Samples added since the last training or clearing, for
+    /// [`Config::retrain_every`].
+    added_since_training: u32,
+    /// Trainings run, called or scheduled, successful or not.
+    trainings: u64,
+    /// The error of the most recent training, if it failed.
+    last_training_error: Option<TrainingError>,
+}
+
+/// A training's error, kept by the calibrator. [`Error`] is not `Clone`
+/// (its `Io` variant), and a training never gives `Io`; a copy keeps the
+/// kind and the message.
+#[derive(Debug)]
+struct TrainingError(Error);
+
+impl Clone for TrainingError {
+    fn clone(&self) -> Self {
+        TrainingError(match &self.0 {
+            Error::InvalidArgument(m) => Error::InvalidArgument(m.clone()),
+            Error::NotTrained => Error::NotTrained,
+            Error::InsufficientData(m) => Error::InsufficientData(m.clone()),
+            Error::TrainingFailed(m) => Error::TrainingFailed(m.clone()),
+            Error::Io(e) => Error::Io(std::io::Error::new(e.kind(), e.to_string())),
+            Error::Format(m) => Error::Format(m.clone()),
+        })
+    }
 }
 
 impl Calibrator {
@@ -48,12 +74,31 @@ impl Calibrator {
             window: SampleWindow::new(config.max_samples as usize),
             config,
             model: None,
+            added_since_training: 0,
+            trainings: 0,
+            last_training_error: None,
         })
     }
 
     /// The configuration.
     pub fn config(&self) -> &Config {
         &self.config
+    }
+
+    /// Puts a sample into the window and, when [`Config::retrain_every`]
+    /// asks for it, trains. The sample stays added whatever the training
+    /// does: its error is kept for [`Calibrator::last_training_error`].
+    fn push(&mut self, sample: Sample) {
+        self.window.push(sample);
+        let every = self.config.retrain_every;
+        if every == 0 {
+            return;
+        }
+        self.added_since_training = self.added_since_training.saturating_add(1);
+        if self.added_since_training >= every {
+            // The outcome is recorded by train itself.
+            let _ = self.train();
+        }
     }
 
     /// Adds a (compass heading, reference heading) pair, both in degrees; any
@@ -66,7 +111,7 @@ impl Calibrator {
     ) -> Result<(), Error> {
         check_finite("compass_heading_deg", compass_heading_deg)?;
         check_finite("reference_heading_deg", reference_heading_deg)?;
-        self.window.push(Sample {
+        self.push(Sample {
             compass_deg: wrap_360(compass_heading_deg),
             reference_deg: Some(wrap_360(reference_heading_deg)),
             field: None,
@@ -77,7 +122,9 @@ impl Calibrator {
 
     /// Adds many (compass, reference) pairs at once, oldest first. All or
     /// nothing: if any value is not finite, or the lengths differ, no
-    /// sample is added.
+    /// sample is added. A self-scheduled retraining
+    /// ([`Config::retrain_every`]) runs where its count falls within the
+    /// batch, as one add at a time would.
     pub fn add_samples(&mut self, compass_deg: &[f64], reference_deg: &[f64]) -> Result<(), Error> {
         if compass_deg.len() != reference_deg.len() {
             return Err(Error::InvalidArgument(format!(
@@ -109,7 +156,7 @@ impl Calibrator {
         check_finite("reference_heading_deg", reference_heading_deg)?;
         let field = level(mag, roll_deg, pitch_deg)?;
         let compass = heading_of(field)?;
-        self.window.push(Sample {
+        self.push(Sample {
             compass_deg: compass,
             reference_deg: Some(wrap_360(reference_heading_deg)),
             field: Some(FieldReading {
@@ -147,7 +194,7 @@ impl Calibrator {
     ) -> Result<(), Error> {
         let field = level(mag, roll_deg, pitch_deg)?;
         let compass = heading_of(field)?;
-        self.window.push(Sample {
+        self.push(Sample {
             compass_deg: compass,
             reference_deg: None,
             field: Some(FieldReading {
@@ -171,9 +218,28 @@ impl Calibrator {
         self.window.iter()
     }
 
-    /// Drops every sample; a trained model stays usable.
+    /// Drops every sample; a trained model stays usable. A self-scheduled
+    /// retraining ([`Config::retrain_every`]) counts its samples afresh.
     pub fn clear_samples(&mut self) {
         self.window.clear();
+        self.added_since_training = 0;
+    }
+
+    /// Trainings run so far, called ([`Calibrator::train`]) or scheduled
+    /// ([`Config::retrain_every`]), successful or not: a count that moves
+    /// tells that a training ran.
+    pub fn trainings(&self) -> u64 {
+        self.trainings
+    }
+
+    /// The error of the most recent training, called or scheduled, if it
+    /// failed; `None` when it succeeded or none has run. A failed training
+    /// keeps the previous model in use ([`Calibrator::report`] is still
+    /// its report); this says why the newest samples did not calibrate (a
+    /// gap in their headings, a signature change whose newest regime does
+    /// not calibrate yet, ...).
+    pub fn last_training_error(&self) -> Option<&Error> {
+        self.last_training_error.as_ref().map(|e| &e.0)
     }
 
     /// True once a training has succeeded (or a model was loaded).
@@ -215,9 +281,23 @@ impl Calibrator {
     /// sectors, and refuses, with a reason, a calibration that cannot be
     /// trusted. On success the new model replaces the old and the samples
     /// training rejected are marked ([`Sample::rejected`]); on failure the
-    /// old model (if any) stays in use.
+    /// old model (if any) stays in use. Either way the outcome is
+    /// recorded ([`Calibrator::last_training_error`],
+    /// [`Calibrator::trainings`]) and a self-scheduled retraining
+    /// ([`Config::retrain_every`]) counts its samples from here.
     pub fn train(&mut self) -> Result<TrainReport, Error> {
-        let trained = pipeline::train(&self.window, &self.config)?;
+        self.added_since_training = 0;
+        self.trainings = self.trainings.saturating_add(1);
+        let trained = match pipeline::train(&self.window, &self.config) {
+            Ok(trained) => trained,
+            Err(e) => {
+                let kept = TrainingError(e);
+                let returned = kept.clone().0;
+                self.last_training_error = Some(kept);
+                return Err(returned);
+            }
+        };
+        self.last_training_error = None;
         for (sample, rejected) in self.window.iter_mut().zip(trained.rejected) {
             sample.rejected = rejected;
         }

@@ -81,12 +81,29 @@ pub struct Config {
     pub model: ModelKind,
     /// Order of the harmonic model, 1..=32 (used by [`ModelKind::Harmonic`]).
     pub harmonic_order: u32,
+    /// Self-scheduled retraining, 0..=10,000,000 samples; 0 (the default)
+    /// is off. Otherwise every `retrain_every`-th sample added since the
+    /// last training (called or scheduled) or since the window was cleared
+    /// trains the calibrator within that add, as [`Calibrator::train`]
+    /// would. The add itself succeeds and keeps its sample whatever the
+    /// training does; a refused training keeps the previous model, and
+    /// its error is [`Calibrator::last_training_error`]. The add that
+    /// trains takes as long as a training.
+    ///
+    /// [`Calibrator::train`]: crate::Calibrator::train
+    /// [`Calibrator::last_training_error`]: crate::Calibrator::last_training_error
+    #[serde(default)]
+    pub retrain_every: u32,
 }
 
 /// Most hidden neurons a network may have.
 pub(crate) const MAX_HIDDEN_NEURONS: u32 = 64;
 /// Highest order of the harmonic model.
 pub(crate) const MAX_HARMONIC_ORDER: u32 = 32;
+
+/// Longest self-scheduled retraining period, samples: as long as the
+/// longest window.
+pub(crate) const MAX_RETRAIN_EVERY: u32 = 10_000_000;
 
 /// Default seed: the bytes of "magcal".
 pub const DEFAULT_SEED: u64 = 0x6d61_6763_616c;
@@ -104,6 +121,7 @@ impl Default for Config {
             robust: true,
             model: ModelKind::Auto,
             harmonic_order: 4,
+            retrain_every: 0,
         }
     }
 }
@@ -151,6 +169,12 @@ impl Config {
                 self.harmonic_order
             ));
         }
+        if self.retrain_every > MAX_RETRAIN_EVERY {
+            return bad(format!(
+                "retrain_every must be 0 (off) or up to {MAX_RETRAIN_EVERY} samples, got {}",
+                self.retrain_every
+            ));
+        }
         Ok(())
     }
 
@@ -190,7 +214,7 @@ mod tests {
             ..Config::default()
         };
         assert_eq!(harmonic.min_samples(), 9);
-        let cases: [fn(&mut Config); 11] = [
+        let cases: [fn(&mut Config); 12] = [
             |c| c.harmonic_order = 0,
             |c| c.harmonic_order = 33,
             |c| c.hidden_neurons = 0,
@@ -202,6 +226,7 @@ mod tests {
             |c| c.weight_decay = -1.0,
             |c| c.max_gap_deg = 0.0,
             |c| c.max_gap_deg = 181.0,
+            |c| c.retrain_every = 10_000_001,
         ];
         for set in cases {
             let mut c = Config::default();

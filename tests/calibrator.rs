@@ -526,3 +526,128 @@ fn a_changed_magnetic_signature_is_followed_not_outvoted() {
         .fold(0.0, f64::max);
     assert!(worst < 1.0, "worst error {worst}");
 }
+
+#[test]
+fn a_self_scheduled_retraining_follows_the_vehicle_and_a_refusal_loses_nothing() {
+    // The scenario of the test above, with the library training itself
+    // every 96 samples instead of the user calling train.
+    let old = errors();
+    let new = SensorErrors {
+        bias_x: 0.0,
+        bias_y: 0.15,
+        ..old
+    };
+    let mut rng = Rng::new(5);
+    let mut reading = |e: &SensorErrors, t: f64| {
+        let extra = [0.035 * rng.normal(), 0.035 * rng.normal()];
+        e.compass_of(e.measure(t, extra))
+    };
+    let mut cal = Calibrator::new(Config {
+        retrain_every: 96,
+        ..Config::default()
+    })
+    .unwrap();
+    assert_eq!(cal.trainings(), 0);
+    assert!(cal.last_training_error().is_none());
+    for i in 0..576 {
+        let t = i as f64 * 360.0 / 576.0;
+        // Every add succeeds and keeps its sample, whatever the training
+        // it set off did.
+        cal.add_sample(reading(&old, t), t).unwrap();
+        assert_eq!(cal.sample_count(), i + 1);
+        assert_eq!(cal.trainings(), (i as u64 + 1) / 96, "after {} adds", i + 1);
+        if i == 95 {
+            // A quarter of the circle: refused, and the reason kept.
+            match cal.last_training_error() {
+                Some(Error::InsufficientData(m)) => assert!(m.contains("gap"), "{m}"),
+                other => panic!("{other:?}"),
+            }
+            assert!(!cal.is_trained());
+        }
+    }
+    // The sixth scheduled training saw the whole circle.
+    assert!(cal.last_training_error().is_none());
+    assert_eq!(cal.report().unwrap().samples_used, 576);
+    let mut old_model = cal.model().unwrap().clone();
+    let worst = max_error(&cal, &old);
+    assert!(worst < 1.0, "worst error {worst}");
+
+    // A quarter turn after the change the newest samples are outvoted (a
+    // model of the older regime), half a turn after it the scheduled
+    // training finds the change but the newest regime does not calibrate
+    // yet: the previous model stays.
+    for i in 0..192 {
+        let t = i as f64 * 360.0 / 384.0;
+        cal.add_sample(reading(&new, t), t).unwrap();
+        if i == 95 {
+            assert_eq!(cal.trainings(), 7);
+            assert!(cal.last_training_error().is_none());
+            assert!(cal.model() != Some(&old_model));
+            old_model = cal.model().unwrap().clone();
+        }
+    }
+    assert_eq!((cal.trainings(), cal.sample_count()), (8, 768));
+    match cal.last_training_error() {
+        Some(Error::InsufficientData(m)) => {
+            assert!(m.contains("signature seems to have changed"), "{m}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(cal.model() == Some(&old_model), "the model changed");
+    // A full turn after it: the model follows the vehicle as it is now.
+    for i in 192..384 {
+        let t = i as f64 * 360.0 / 384.0;
+        cal.add_sample(reading(&new, t), t).unwrap();
+    }
+    assert_eq!(cal.trainings(), 10);
+    assert!(cal.last_training_error().is_none());
+    let since = cal.report().unwrap().signature_change.expect("change") as usize;
+    assert!((570..=600).contains(&since), "change found at {since}");
+    assert!(max_error(&cal, &new) < 1.0);
+
+    // A called training restarts the count, and so does clearing.
+    cal.train().unwrap();
+    assert_eq!(cal.trainings(), 11);
+    for i in 0..95 {
+        cal.add_sample(reading(&new, i as f64), i as f64).unwrap();
+    }
+    assert_eq!(cal.trainings(), 11);
+    cal.clear_samples();
+    for i in 0..95 {
+        let t = i as f64 * 360.0 / 96.0;
+        cal.add_sample(reading(&new, t), t).unwrap();
+    }
+    assert_eq!(cal.trainings(), 11);
+    cal.add_sample(reading(&new, 356.25), 356.25).unwrap();
+    assert_eq!(cal.trainings(), 12);
+    // A batch trains where the count falls within it.
+    let t: Vec<f64> = (0..200).map(|i| i as f64 * 1.8).collect();
+    let c: Vec<f64> = t.iter().map(|&t| reading(&new, t)).collect();
+    cal.add_samples(&c, &t).unwrap();
+    assert_eq!((cal.trainings(), cal.sample_count()), (14, 296));
+
+    // The setting is part of the model file; a file written before it
+    // existed loads with it off.
+    let bytes = cal.to_bytes().unwrap();
+    assert_eq!(
+        Calibrator::from_bytes(&bytes)
+            .unwrap()
+            .config()
+            .retrain_every,
+        96
+    );
+    let mut file: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+    let removed = file["config"]
+        .as_object_mut()
+        .unwrap()
+        .remove("retrain_every");
+    assert_eq!(removed, Some(serde_json::json!(96)));
+    let older = serde_json::to_vec(&file).unwrap();
+    assert_eq!(
+        Calibrator::from_bytes(&older)
+            .unwrap()
+            .config()
+            .retrain_every,
+        0
+    );
+}

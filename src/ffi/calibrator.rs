@@ -1,10 +1,10 @@
 //! The `MagcalCalibrator` handle and its functions.
 
-use std::ffi::{c_char, CStr};
+use std::ffi::{c_char, CStr, CString};
 use std::path::Path;
 
 use super::guard::{as_mut, as_ref, as_slice, as_slice_mut, guard, Failure};
-use super::status::MagcalStatus;
+use super::status::{status_of, MagcalStatus, MAGCAL_STATUS_OK};
 use super::types::{read_config, MagcalConfig, MagcalReport, ReportOut};
 use crate::calibrator::Calibrator;
 use crate::config::Config;
@@ -15,6 +15,31 @@ use crate::error::Error;
 /// Create it with `magcal_new` or `magcal_load`, release it with `magcal_free`.
 pub struct MagcalCalibrator {
     inner: Calibrator,
+    /// The message of the most recent training's error ("" for none), for
+    /// `magcal_last_training`; made again after a call that trained.
+    training_message: CString,
+    /// `inner.trainings()` when `training_message` was made.
+    training_message_of: u64,
+}
+
+impl MagcalCalibrator {
+    /// Brings `training_message` up to date after a call that may have
+    /// trained (an add, with `retrain_every`, or `magcal_train`): one
+    /// comparison unless a training ran.
+    fn note_training(&mut self) {
+        let trainings = self.inner.trainings();
+        if trainings != self.training_message_of {
+            let message = self
+                .inner
+                .last_training_error()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            // Interior NULs would cut the C string short; magcal's own
+            // messages carry none.
+            self.training_message = CString::new(message.replace('\0', "\\0")).unwrap_or_default();
+            self.training_message_of = trainings;
+        }
+    }
 }
 
 /// Number of bins `magcal_coverage` fills: one per 10 degrees.
@@ -22,7 +47,11 @@ pub const MAGCAL_COVERAGE_BINS: usize = 36;
 const _: () = assert!(MAGCAL_COVERAGE_BINS == BIN_COUNT);
 
 fn boxed(cal: Calibrator) -> *mut MagcalCalibrator {
-    Box::into_raw(Box::new(MagcalCalibrator { inner: cal }))
+    Box::into_raw(Box::new(MagcalCalibrator {
+        training_message_of: cal.trainings(),
+        inner: cal,
+        training_message: CString::default(),
+    }))
 }
 
 /// # Safety
@@ -112,6 +141,7 @@ pub unsafe extern "C" fn magcal_add_sample(
         let cal = unsafe { as_mut(cal, "cal") }?;
         cal.inner
             .add_sample(compass_heading_deg, reference_heading_deg)?;
+        cal.note_training();
         Ok(())
     })
 }
@@ -141,6 +171,7 @@ pub unsafe extern "C" fn magcal_add_samples(
         // SAFETY: as above.
         let reference = unsafe { as_slice(reference_deg, n, "reference_deg") }?;
         cal.inner.add_samples(compass, reference)?;
+        cal.note_training();
         Ok(())
     })
 }
@@ -170,6 +201,7 @@ pub unsafe extern "C" fn magcal_add_mag_sample(
         let cal = unsafe { as_mut(cal, "cal") }?;
         cal.inner
             .add_mag_sample([mx, my, mz], roll_deg, pitch_deg, reference_heading_deg)?;
+        cal.note_training();
         Ok(())
     })
 }
@@ -208,6 +240,7 @@ pub unsafe extern "C" fn magcal_add_field_sample(
         let cal = unsafe { as_mut(cal, "cal") }?;
         cal.inner
             .add_field_sample([mx, my, mz], roll_deg, pitch_deg)?;
+        cal.note_training();
         Ok(())
     })
 }
@@ -267,7 +300,9 @@ pub unsafe extern "C" fn magcal_train(
             // its struct_size.
             Some(unsafe { ReportOut::new(report) }?)
         };
-        let r = cal.inner.train()?;
+        let trained = cal.inner.train();
+        cal.note_training();
+        let r = trained?;
         if let Some(out) = out {
             out.write(&r);
         }
@@ -298,6 +333,52 @@ pub unsafe extern "C" fn magcal_get_report(
         // struct_size.
         let out = unsafe { ReportOut::new(report) }?;
         out.write(cal.inner.report().ok_or(Error::NotTrained)?);
+        Ok(())
+    })
+}
+
+/// The outcome of the most recent training, called (`magcal_train`) or
+/// scheduled (`MagcalConfig.retrain_every`): `*status` gets its status,
+/// `MAGCAL_STATUS_OK` when it succeeded or none has run (then
+/// `magcal_get_report` gives its report), else the status `magcal_train`
+/// would have returned (`INSUFFICIENT_DATA`, `TRAINING_FAILED`), and the
+/// previous model, if any, is still in use. `*message` (if not NULL) gets
+/// its message, `""` on success; the string belongs to the handle and
+/// stays valid until the next call that changes it (an add, `train`,
+/// `clear_samples`, `free`). `*trainings` (if not NULL) gets the number
+/// of trainings run so far, successful or not: a number that moved tells
+/// that a scheduled training ran.
+///
+/// Errors: `NULL_POINTER` (`cal`, `status`).
+///
+/// # Safety
+/// `cal` must be NULL or a live handle; `status` NULL or writable;
+/// `message` NULL or writable storage for a pointer; `trainings` NULL or
+/// writable.
+#[no_mangle]
+pub unsafe extern "C" fn magcal_last_training(
+    cal: *const MagcalCalibrator,
+    status: *mut MagcalStatus,
+    message: *mut *const c_char,
+    trainings: *mut u64,
+) -> MagcalStatus {
+    guard(|| {
+        // SAFETY: the caller guarantees a live handle.
+        let cal = unsafe { as_ref(cal, "cal") }?;
+        // SAFETY: the caller guarantees `status` is NULL or writable.
+        let status = unsafe { as_mut(status, "status") }?;
+        *status = cal
+            .inner
+            .last_training_error()
+            .map_or(MAGCAL_STATUS_OK, status_of);
+        // SAFETY: the caller guarantees `message` is NULL or writable.
+        if let Some(message) = unsafe { message.as_mut() } {
+            *message = cal.training_message.as_ptr();
+        }
+        // SAFETY: the caller guarantees `trainings` is NULL or writable.
+        if let Some(trainings) = unsafe { trainings.as_mut() } {
+            *trainings = cal.inner.trainings();
+        }
         Ok(())
     })
 }

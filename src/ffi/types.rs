@@ -20,7 +20,7 @@
 use std::mem::{offset_of, size_of};
 
 use super::guard::Failure;
-use crate::config::{Config, ModelKind};
+use crate::config::{Config, ModelKind, MAX_RETRAIN_EVERY};
 use crate::error::Error;
 use crate::report::{FieldVariant, TrainReport};
 
@@ -58,8 +58,17 @@ pub struct MagcalConfig {
     pub model: u32,
     /// Order of the harmonic model, 1..=32 (default 4).
     pub harmonic_order: u32,
+    /// Self-scheduled retraining, 0..=10000000 samples; 0 (the default) is
+    /// off. Otherwise every `retrain_every`-th sample added since the last
+    /// training (called or scheduled) or `magcal_clear_samples` trains the
+    /// calibrator within that add, as `magcal_train` would. The add still
+    /// returns `MAGCAL_STATUS_OK` and keeps its sample whatever the
+    /// training does; a refused training keeps the previous model, and
+    /// `magcal_last_training` gives its status and message. The add that
+    /// trains takes as long as a training.
+    pub retrain_every: u64,
     /// Space for fields of later versions: must be zero.
-    pub reserved: [u64; 16],
+    pub reserved: [u64; 15],
 }
 
 /// A robust, regularised logsig network on (cos h, sin h): the paper's
@@ -110,8 +119,8 @@ const MODEL_CODES: [(ModelKind, u32); 6] = [
 ];
 
 /// The smallest `struct_size` any version accepts: the fields of 0.2.0,
-/// without the reserved space.
-const CONFIG_MIN_SIZE: usize = offset_of!(MagcalConfig, reserved);
+/// without the reserved space (which began where `retrain_every` is).
+const CONFIG_MIN_SIZE: usize = offset_of!(MagcalConfig, retrain_every);
 /// The smallest report any version fills: the fields of 0.2.0.
 const REPORT_MIN_SIZE: usize = offset_of!(MagcalReport, reserved);
 // New fields take reserved space: the struct's size never changes.
@@ -134,7 +143,8 @@ impl From<&Config> for MagcalConfig {
             robust: c.robust as u32,
             model: model_code(c.model),
             harmonic_order: c.harmonic_order,
-            reserved: [0; 16],
+            retrain_every: u64::from(c.retrain_every),
+            reserved: [0; 15],
         }
     }
 }
@@ -166,6 +176,15 @@ impl TryFrom<&MagcalConfig> for Config {
                     c.model
                 ))
             })?;
+        let retrain_every = u32::try_from(c.retrain_every)
+            .ok()
+            .filter(|&n| n <= MAX_RETRAIN_EVERY)
+            .ok_or_else(|| {
+                Error::InvalidArgument(format!(
+                    "retrain_every must be 0 (off) or up to {MAX_RETRAIN_EVERY} samples, got {}",
+                    c.retrain_every
+                ))
+            })?;
         let config = Config {
             hidden_neurons: c.hidden_neurons,
             seed: c.seed,
@@ -177,6 +196,7 @@ impl TryFrom<&MagcalConfig> for Config {
             robust,
             model,
             harmonic_order: c.harmonic_order,
+            retrain_every,
         };
         config.validate()?;
         Ok(config)

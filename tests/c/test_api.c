@@ -252,6 +252,7 @@ static void test_config_and_new(void) {
     CHECK(def.weight_decay == 1.0);
     CHECK(def.max_gap_deg == 45.0);
     CHECK(def.robust == 1);
+    CHECK(def.retrain_every == 0);
 
     /* NULL config means the defaults. */
     CHECK_STATUS(magcal_new(NULL, &cal), MAGCAL_STATUS_OK);
@@ -293,6 +294,8 @@ static void test_config_and_new(void) {
     BAD_CONFIG(weight_decay, -1.0);
     BAD_CONFIG(weight_decay, NAN);
     BAD_CONFIG(weight_decay, INFINITY);
+    BAD_CONFIG(retrain_every, 10000001);
+    BAD_CONFIG(retrain_every, (uint64_t)1 << 32);
 #undef BAD_CONFIG
 
     /* The range limits themselves are accepted. */
@@ -1580,6 +1583,98 @@ static void test_add_samples(void) {
     magcal_free(cal);
 }
 
+/* Adds the samples of truth [from, to) degrees, step 0.5, of the compass
+ * with `bias_x`; 1 if every add succeeded. */
+static int add_arc(MagcalCalibrator *cal, double bias_x, int from, int to) {
+    int i, ok = 1;
+    for (i = 2 * from; i < 2 * to; i++) {
+        double truth = 0.5 * i;
+        ok = ok && magcal_add_sample(cal, compass_at(truth, bias_x) + noise(i), truth) ==
+                       MAGCAL_STATUS_OK;
+    }
+    return ok;
+}
+
+static void test_retrain_every(void) {
+    MagcalConfig def = magcal_config_default();
+    MagcalConfig c = def;
+    MagcalCalibrator *cal;
+    MagcalStatus status = -1;
+    const char *message = NULL;
+    uint64_t trainings = 99;
+    MagcalReport r = MAGCAL_REPORT_INIT, trained = MAGCAL_REPORT_INIT;
+    double t;
+
+    /* The library trains itself every 240 samples. */
+    c.retrain_every = 240;
+    cal = new_or_die(&c);
+    CHECK_STATUS(magcal_last_training(cal, &status, &message, &trainings), MAGCAL_STATUS_OK);
+    CHECK(status == MAGCAL_STATUS_OK && message != NULL && message[0] == '\0');
+    CHECK(trainings == 0);
+
+    /* A third of a turn: the training the 240th add set off refuses (a
+     * gap); the add itself succeeded and kept its sample. */
+    CHECK(add_arc(cal, 0.2, 0, 120));
+    CHECK(magcal_sample_count(cal) == 240);
+    CHECK_STATUS(magcal_last_training(cal, &status, &message, &trainings), MAGCAL_STATUS_OK);
+    CHECK(status == MAGCAL_STATUS_INSUFFICIENT_DATA);
+    CHECK(message != NULL && strstr(message, "gap") != NULL);
+    CHECK(trainings == 1);
+    CHECK_STATUS(magcal_get_report(cal, &r), MAGCAL_STATUS_NOT_TRAINED);
+
+    /* The whole turn: trained by the 720th add, magcal_train never called. */
+    CHECK(add_arc(cal, 0.2, 120, 360));
+    CHECK_STATUS(magcal_last_training(cal, &status, &message, &trainings), MAGCAL_STATUS_OK);
+    CHECK(status == MAGCAL_STATUS_OK && message[0] == '\0' && trainings == 3);
+    CHECK_STATUS(magcal_get_report(cal, &trained), MAGCAL_STATUS_OK);
+    CHECK(trained.samples_used == 720);
+    CHECK_STATUS(magcal_correct(cal, compass_at(123.0, 0.2), &t), MAGCAL_STATUS_OK);
+    CHECK(fabs(wrap_180(t - 123.0)) < 0.5);
+
+    /* A refused scheduled training keeps the model in use. */
+    CHECK_STATUS(magcal_clear_samples(cal), MAGCAL_STATUS_OK);
+    CHECK(add_arc(cal, 0.2, 200, 320));
+    CHECK_STATUS(magcal_last_training(cal, &status, &message, &trainings), MAGCAL_STATUS_OK);
+    CHECK(status == MAGCAL_STATUS_INSUFFICIENT_DATA && trainings == 4);
+    CHECK_STATUS(magcal_get_report(cal, &r), MAGCAL_STATUS_OK);
+    CHECK(reports_equal(&r, &trained));
+    CHECK_STATUS(magcal_correct(cal, compass_at(123.0, 0.2), &t), MAGCAL_STATUS_OK);
+    CHECK(fabs(wrap_180(t - 123.0)) < 0.5);
+    /* A called training is recorded too, and restarts the count. */
+    CHECK_STATUS(magcal_train(cal, NULL), MAGCAL_STATUS_INSUFFICIENT_DATA);
+    CHECK_STATUS(magcal_last_training(cal, &status, NULL, &trainings), MAGCAL_STATUS_OK);
+    CHECK(status == MAGCAL_STATUS_INSUFFICIENT_DATA && trainings == 5);
+    CHECK(add_arc(cal, 0.2, 0, 119));
+    CHECK_STATUS(magcal_last_training(cal, &status, NULL, &trainings), MAGCAL_STATUS_OK);
+    CHECK(trainings == 5);
+
+    /* Only `cal` and `status` are required. */
+    CHECK_STATUS(magcal_last_training(NULL, &status, NULL, NULL), MAGCAL_STATUS_NULL_POINTER);
+    CHECK_MESSAGE("cal");
+    CHECK_STATUS(magcal_last_training(cal, NULL, &message, &trainings),
+                 MAGCAL_STATUS_NULL_POINTER);
+    CHECK_MESSAGE("status");
+    magcal_free(cal);
+
+    /* A program built against 0.2.0 has no retrain_every: its struct ends
+     * where the field begins, and it gets no scheduled training. */
+    {
+        union {
+            MagcalConfig config;
+            unsigned char bytes[sizeof(MagcalConfig)];
+        } older;
+        memset(older.bytes, 0xEE, sizeof older.bytes);
+        c = def;
+        c.struct_size = offsetof(MagcalConfig, retrain_every);
+        memcpy(older.bytes, &c, offsetof(MagcalConfig, retrain_every));
+        CHECK_STATUS(magcal_new(&older.config, &cal), MAGCAL_STATUS_OK);
+        CHECK(add_arc(cal, 0.2, 0, 360));
+        CHECK_STATUS(magcal_last_training(cal, &status, NULL, &trainings), MAGCAL_STATUS_OK);
+        CHECK(trainings == 0);
+        magcal_free(cal);
+    }
+}
+
 int main(int argc, char **argv) {
     MagcalStatus st;
 
@@ -1625,6 +1720,7 @@ int main(int argc, char **argv) {
     test_compass_heading();
     test_structs_can_grow();
     test_field_model();
+    test_retrain_every();
 
     magcal_free(g_trained);
     magcal_free(g_fresh);

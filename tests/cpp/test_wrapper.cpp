@@ -514,6 +514,32 @@ void test_failed_train_keeps_model() {
     CHECK(cal.to_buffer() == model);
 }
 
+void test_retrain_every() {
+    MagcalConfig config = magcal::default_config();
+    CHECK(config.retrain_every == 0);
+    config.retrain_every = 240;
+    magcal::Calibrator cal(config);
+    CHECK(cal.last_training().trainings == 0);
+    for (int i = 0; i < 720; i++) {
+        const double truth = 0.5 * i;
+        cal.add_sample(compass_at(truth) + noise(i), truth);
+        if (i == 239) {
+            // A third of the turn: the scheduled training refused (a gap),
+            // the add did not throw and kept its sample.
+            const magcal::Calibrator::LastTraining last = cal.last_training();
+            CHECK(last.status == MAGCAL_STATUS_INSUFFICIENT_DATA);
+            CHECK(last.message.find("gap") != std::string::npos);
+            CHECK(last.trainings == 1 && cal.sample_count() == 240);
+            EXPECT_ERROR(MAGCAL_STATUS_NOT_TRAINED, cal.report());
+        }
+    }
+    // Trained by the 720th add; train() never called.
+    const magcal::Calibrator::LastTraining last = cal.last_training();
+    CHECK(last.status == MAGCAL_STATUS_OK && last.message.empty() && last.trainings == 3);
+    CHECK(cal.report().samples_used == 720);
+    CHECK(std::fabs(wrap_180(cal.correct(compass_at(123.0)) - 123.0)) < 0.5);
+}
+
 void test_window_and_coverage() {
     MagcalConfig config = magcal::default_config();
     config.max_samples = 100;
@@ -985,6 +1011,7 @@ int main(int argc, char **argv) {
         test_vector_correct(trained);
         test_insufficient_data();
         test_failed_train_keeps_model();
+        test_retrain_every();
         test_window_and_coverage();
         test_rejected();
         test_mag_samples();

@@ -31,10 +31,12 @@ import os as _os
 import threading as _threading
 from array import array as _array
 from ctypes import byref as _byref
+from ctypes import c_char_p as _c_char_p
 from ctypes import c_double as _c_double
 from ctypes import c_size_t as _c_size_t
 from ctypes import c_uint8 as _c_uint8
 from ctypes import c_uint32 as _c_uint32
+from ctypes import c_uint64 as _c_uint64
 from ctypes import c_void_p as _c_void_p
 from ctypes import create_string_buffer as _create_string_buffer
 from dataclasses import dataclass as _dataclass
@@ -356,9 +358,11 @@ class Calibrator:
     default 12), ``seed``, ``max_samples`` (sample window, default 10000),
     ``restarts``, ``max_iterations``, ``weight_decay``, ``max_gap_deg``,
     ``robust`` (bool), ``model`` (``"network"``, ``"harmonic"``,
-    ``"paper_network"``, a :class:`Model` or its int) and
-    ``harmonic_order``. Values out of range raise :class:`MagcalError`
-    (``INVALID_ARGUMENT``).
+    ``"paper_network"``, a :class:`Model` or its int), ``harmonic_order``
+    and ``retrain_every`` (0, the default: off; N: every N-th sample added
+    trains the calibrator, and a refusal keeps the previous model, see
+    :attr:`last_training_error`). Values out of range raise
+    :class:`MagcalError` (``INVALID_ARGUMENT``).
 
     Release the library's memory with :meth:`close` or a ``with`` block
     (garbage collection does it too).
@@ -377,6 +381,7 @@ class Calibrator:
         robust: _Optional[bool] = None,
         model: _Union[str, int, Model, None] = None,
         harmonic_order: _Optional[int] = None,
+        retrain_every: _Optional[int] = None,
     ) -> None:
         self._lock = _HandleLock()
         self._ptr: _Any = None
@@ -392,6 +397,7 @@ class Calibrator:
             "robust": (robust, lambda v, n: _robust(v)),
             "model": (model, lambda v, n: _model(v)),
             "harmonic_order": (harmonic_order, _uint),
+            "retrain_every": (retrain_every, lambda v, n: _uint(v, n, 64)),
         }
         for name, (value, convert) in given.items():
             if value is not None:
@@ -520,6 +526,30 @@ class Calibrator:
         with _Access(self, False) as h:
             _lib.magcal_get_report(h, _byref(report))
         return Report._from_c(report)
+
+    def _last_training(self) -> tuple[int, str, int]:
+        status = _ffi.MagcalStatus()
+        message = _c_char_p()
+        trainings = _c_uint64()
+        with _Access(self, False) as h:
+            _lib.magcal_last_training(h, _byref(status), _byref(message), _byref(trainings))
+            # Copied while the handle is held: the string is the handle's.
+            text = (message.value or b"").decode("utf-8", "replace")
+        return status.value, text, trainings.value
+
+    @property
+    def last_training_error(self) -> _Optional[MagcalError]:
+        """The error of the most recent training, called (:meth:`train`) or
+        scheduled (``retrain_every``), if it failed: a :class:`MagcalError`
+        (not raised); ``None`` when it succeeded or none has run. A failed
+        training keeps the previous model in use."""
+        status, message, _ = self._last_training()
+        return None if status == 0 else MagcalError(status, message)
+
+    @property
+    def trainings(self) -> int:
+        """Trainings run so far, called or scheduled, successful or not."""
+        return self._last_training()[2]
 
     @property
     def is_trained(self) -> bool:

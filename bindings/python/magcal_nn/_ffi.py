@@ -86,7 +86,8 @@ class MagcalConfig(Structure):
         ("robust", c_uint32),
         ("model", c_uint32),
         ("harmonic_order", c_uint32),
-        ("reserved", c_uint64 * 16),
+        ("retrain_every", c_uint64),
+        ("reserved", c_uint64 * 15),
     ]
 
 
@@ -205,6 +206,10 @@ _SIGNATURES: "dict[str, tuple[object, list[object]]]" = {
     "magcal_clear_samples": (MagcalStatus, [CalPtr]),
     "magcal_train": (MagcalStatus, [CalPtr, POINTER(MagcalReport)]),
     "magcal_get_report": (MagcalStatus, [CalPtr, POINTER(MagcalReport)]),
+    "magcal_last_training": (
+        MagcalStatus,
+        [CalPtr, POINTER(MagcalStatus), POINTER(c_char_p), POINTER(c_uint64)],
+    ),
     "magcal_correct": (MagcalStatus, [CalPtr, c_double, c_double_p]),
     "magcal_correct_batch": (
         MagcalStatus,

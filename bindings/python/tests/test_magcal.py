@@ -130,6 +130,8 @@ def _pointer_name(ctype):
     base = ctype.replace("*", "").strip()
     if base == "char" and depth == 1:
         return "c_char_p"  # NUL-terminated strings and byte buffers in
+    if base == "char" and depth == 2:
+        return "LP_c_char_p"  # a string the library hands out
     name = base if base.startswith("Magcal") and base != "MagcalStatus" else _C_TYPES[base]
     return "LP_" * depth + name
 
@@ -191,6 +193,7 @@ def test_config_default_values_are_the_documented_ones():
     assert (c.hidden_neurons, c.max_samples, c.restarts, c.max_iterations) == (12, 10000, 3, 100)
     assert (c.weight_decay, c.max_gap_deg) == (1.0, 45.0)
     assert (c.robust, c.model, c.harmonic_order) == (1, magcal.MODEL_AUTO, 4)
+    assert c.retrain_every == 0
     assert c.struct_size == ctypes.sizeof(_ffi.MagcalConfig) and not any(c.reserved)
 
 
@@ -235,6 +238,34 @@ def test_corrections_within_half_a_degree_including_the_seam(trained):
     assert near_seam.sum() >= 8 and err[near_seam].max() < 0.5
     # Before calibration the compass is off by far more.
     assert np.abs(angle_error(compass, truth)).max() > 10
+
+
+def test_a_scheduled_retraining_trains_within_an_add_and_a_refusal_keeps_the_model():
+    compass, reference = training_set()
+    with magcal.Calibrator(retrain_every=240) as cal:
+        assert (cal.trainings, cal.last_training_error) == (0, None)
+        # A third of the circle: the scheduled training refuses (a gap);
+        # the adds succeed and keep their samples.
+        cal.add_samples(compass[:240], reference[:240])
+        assert (len(cal), cal.trainings, cal.is_trained) == (240, 1, False)
+        error = cal.last_training_error
+        assert isinstance(error, magcal.MagcalError)
+        assert error.status == magcal.Status.INSUFFICIENT_DATA and "gap" in str(error)
+        # The whole circle: trained, train() never called.
+        cal.add_samples(compass[240:], reference[240:])
+        assert (cal.trainings, cal.last_training_error) == (3, None)
+        assert cal.report.samples_used == 720
+        err = angle_error(cal.correct(simulated_compass(123.0)), 123.0)
+        assert abs(err) < 0.5
+        # A refused scheduled training keeps the model in use.
+        before = cal.report
+        cal.clear_samples()
+        for c, r in zip(compass[:240], reference[:240]):
+            cal.add_sample(c, r)
+        assert cal.trainings == 4 and cal.last_training_error is not None
+        assert cal.report == before
+    with pytest.raises(magcal.MagcalError, match="retrain_every"):
+        magcal.Calibrator(retrain_every=10_000_001)
 
 
 def test_report_fields(trained):
