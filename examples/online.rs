@@ -1,28 +1,46 @@
 //! Staying calibrated while the vehicle changes, replayed in time order
-//! (prequential evaluation): every `STEP` seconds the calibrator is trained
-//! again on the last `WINDOW` seconds of referenced samples (its window),
-//! and the next `STEP` seconds are corrected with that model, as they would
-//! be if the reference dropped out then.
+//! (prequential evaluation): the calibrator retrains itself every `STEP`
+//! referenced samples ([`Config::retrain_every`]) on the last `WINDOW` of
+//! them (its window), and every second is corrected, before it is added,
+//! with the model in use then, as it would be if the reference dropped
+//! out at that moment.
 //!
 //! The drive: a simulated car (hard iron 3 times the horizontal field,
-//! 3 degrees of tilt, 5 % of the samples in passing disturbances) for an
-//! hour at 1 Hz, circling once every 150 s, with a device switched on half
-//! way that moves the hard iron by half the horizontal field.
+//! 3 degrees of tilt) for an hour at 1 Hz, circling once every 150 s, with
+//! - a device switched on half way that moves the hard iron by half the
+//!   horizontal field;
+//! - the hard iron drifting slowly (temperature), by a tenth of the
+//!   horizontal field over the hour;
+//! - passing disturbances (a truck, a bridge): 24 stretches of 7 to 8 s,
+//!   5 % of the drive, of up to 0.6 of the horizontal field;
+//! - the reference dropping out twice for five minutes (no referenced
+//!   samples then: nothing is added and nothing retrained; the seconds are
+//!   still scored against the truth with the model from before).
+//!
+//! Beside it, at every refit after the step, a calibrator trained on the
+//! window's samples of the new regime alone (the simulator knows where it
+//! begins) scores the same seconds: what the online refit should match.
 //!
 //! `cargo run --release --example online [OUT_DIR]` prints the table and
 //! writes `online_heading_error.svg` (default `target/figures`): the error
 //! and the reported accuracy over time.
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use magcal::sim::{vehicle_draw, VehicleConfig};
+use magcal::sim::{vehicle_draw, VehicleConfig, VehicleSample};
 use magcal::{wrap_180, Calibrator, Config};
 use plotters::prelude::*;
 
-/// Seconds between refits, and of the window each refit sees.
-const STEP: usize = 60;
-const WINDOW: usize = 600;
+/// Referenced samples between refits, and in the window each refit sees.
+const STEP: u32 = 60;
+const WINDOW: u32 = 600;
+/// Seconds of a full turn of heading.
+const TURN: usize = 150;
+/// Seconds over which the error's median must be back within 1 degree of
+/// the steady level for the calibration to count as recovered.
+const SETTLE: usize = 30;
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -40,11 +58,18 @@ fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-/// One scored second: time, absolute error, reported accuracy.
+/// One scored second: time, absolute error, reported accuracy, and the
+/// error of the new-regime-alone calibration where there is one.
 struct Scored {
     t: usize,
     error: f64,
     accuracy: f64,
+    alone: Option<f64>,
+}
+
+fn error_of(cal: &Calibrator, x: &VehicleSample) -> Result<(f64, f64), magcal::Error> {
+    let (h, a) = cal.correct_mag_with_accuracy(x.mag, x.roll_deg, x.pitch_deg)?;
+    Ok((wrap_180(h - x.true_deg).abs(), a))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -54,46 +79,77 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_else(|| PathBuf::from("target/figures"));
     let seconds = 3600;
     let step_at = seconds / 2;
+    let dropouts = [1140..1440, 2700..3000];
     let cfg = VehicleConfig {
         samples: seconds,
-        turns: seconds as f64 / 150.0,
+        turns: (seconds / TURN) as f64,
         segments: 24,
         hard_iron_step: [0.0, 0.5, 0.0],
         step_at: 0.5,
+        hard_iron_drift: [0.06, -0.08, 0.0],
         ..VehicleConfig::car(3.0, 0.05)
     };
     let drive = vehicle_draw(&cfg, 7).training;
-    let mut cal = Calibrator::new(Config {
-        max_samples: WINDOW as u32,
+    let config = Config {
+        max_samples: WINDOW,
+        retrain_every: STEP,
         ..Config::default()
-    })?;
+    };
+    let mut cal = Calibrator::new(config.clone())?;
+    // The time of each sample in the window, oldest first.
+    let mut times: VecDeque<usize> = VecDeque::new();
+    let mut alone: Option<Calibrator> = None;
     let mut scored = vec![];
     let mut refit_ms = vec![];
     let mut changes = vec![];
-    for block in drive.chunks(STEP).enumerate() {
-        let (k, samples) = block;
+    let mut refused = 0;
+    for (t, x) in drive.iter().enumerate() {
         if cal.is_trained() {
-            for (j, x) in samples.iter().enumerate() {
-                let (h, a) = cal.correct_mag_with_accuracy(x.mag, x.roll_deg, x.pitch_deg)?;
-                scored.push(Scored {
-                    t: k * STEP + j,
-                    error: wrap_180(h - x.true_deg).abs(),
-                    accuracy: a,
-                });
+            let (error, accuracy) = error_of(&cal, x)?;
+            let alone = match &alone {
+                Some(a) => Some(error_of(a, x)?.0),
+                None => None,
+            };
+            scored.push(Scored {
+                t,
+                error,
+                accuracy,
+                alone,
+            });
+        }
+        if dropouts.iter().any(|d| d.contains(&t)) {
+            continue;
+        }
+        let trainings = cal.trainings();
+        let start = Instant::now();
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)?;
+        let elapsed = start.elapsed();
+        times.push_back(t);
+        if times.len() > WINDOW as usize {
+            times.pop_front();
+        }
+        if cal.trainings() == trainings {
+            continue;
+        }
+        // The add trained: a refused training keeps the previous model.
+        refit_ms.push(elapsed.as_secs_f64() * 1e3);
+        if cal.last_training_error().is_some() {
+            refused += 1;
+        } else if let Some(since) = cal.report().and_then(|r| r.signature_change) {
+            changes.push((t + 1, times[since as usize]));
+        }
+        if t >= step_at {
+            // The new regime alone, from the same window.
+            let mut a = Calibrator::new(Config {
+                retrain_every: 0,
+                ..config.clone()
+            })?;
+            for &s in times.iter().filter(|&&s| s >= step_at) {
+                let y = &drive[s];
+                a.add_mag_sample(y.mag, y.roll_deg, y.pitch_deg, y.reference_deg)?;
             }
+            alone = a.train().is_ok().then_some(a);
         }
-        for x in samples {
-            cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)?;
-        }
-        let t = Instant::now();
-        // A refused training keeps the previous model: as a user's would.
-        if let Ok(report) = cal.train() {
-            if let Some(since) = report.signature_change {
-                let at = (k + 1) * STEP - cal.sample_count() + since as usize;
-                changes.push(((k + 1) * STEP, at));
-            }
-        }
-        refit_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
 
     let errors = |f: &dyn Fn(&Scored) -> bool| -> Vec<f64> {
@@ -108,17 +164,53 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .filter(|s| s.error <= 2.0 * s.accuracy)
         .count() as f64
         / scored.len() as f64;
-    // The steady level: the median error of the hour's first half once
-    // calibrated; recovered once a minute's median is back within 1 degree
-    // of it.
-    let steady = median(errors(&|s| s.t >= WINDOW && s.t < step_at));
-    let recovered = scored
-        .chunks(STEP)
-        .find(|c| c[0].t >= step_at && median(c.iter().map(|s| s.error).collect()) <= steady + 1.0)
-        .map(|c| c[0].t + STEP - step_at);
-    println!("magcal online replay: a simulated car, 1 h at 1 Hz, refit every {STEP} s on the last {WINDOW} s");
+    // The steady level: the median error of the hour's first half once a
+    // window is in; recovered from the first second whose next SETTLE
+    // seconds have a median error back within 1 degree of it.
+    let steady = median(errors(&|s| s.t >= WINDOW as usize && s.t < step_at));
+    let after: Vec<&Scored> = scored.iter().filter(|s| s.t >= step_at).collect();
+    let recovered = after
+        .windows(SETTLE)
+        .find(|w| median(w.iter().map(|s| s.error).collect()) <= steady + 1.0)
+        .map(|w| w[0].t - step_at);
+    // Changes found at the step (located within a turn of it), and any
+    // other: a passing disturbance or drift taken for a change.
+    let (at_step, elsewhere): (Vec<_>, Vec<_>) = changes
+        .iter()
+        .partition(|(_, from)| from.abs_diff(step_at) <= TURN);
+    // After the refit that found the change: the online model against the
+    // new regime fitted alone, on the seconds both corrected.
+    let refit_at = at_step.first().map_or(usize::MAX, |(at, _)| *at);
+    let compared: Vec<&Scored> = scored
+        .iter()
+        .filter(|s| s.t >= refit_at && s.alone.is_some())
+        .collect();
+    let first_window = |s: &&&Scored| s.t < step_at + WINDOW as usize;
+    let online_after = median(compared.iter().map(|s| s.error).collect());
+    let alone_after = median(compared.iter().filter_map(|s| s.alone).collect());
+    let online_mixed = median(
+        compared
+            .iter()
+            .filter(first_window)
+            .map(|s| s.error)
+            .collect(),
+    );
+    let alone_mixed = median(
+        compared
+            .iter()
+            .filter(first_window)
+            .filter_map(|s| s.alone)
+            .collect(),
+    );
+
     println!(
-        "hard iron stepped by half the horizontal field at {step_at} s (one turn every 150 s)\n"
+        "magcal online replay: a simulated car, 1 h at 1 Hz, retraining itself every {STEP} \
+         samples on the last {WINDOW}"
+    );
+    println!(
+        "hard iron stepped by half the horizontal field at {step_at} s (one turn every {TURN} s), \
+         drifting by 0.1 over the hour; 5 % passing disturbances; reference out at 1140-1440 s \
+         and 2700-3000 s\n"
     );
     println!("| what | value |");
     println!("|---|---|");
@@ -130,8 +222,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("| median error before the step (steady level) | {steady:.2} deg |");
     println!(
-        "| median error from 10 min after the step | {:.2} deg |",
-        median(errors(&|s| s.t >= step_at + WINDOW))
+        "| median error during the reference dropouts | {:.2} deg |",
+        median(errors(&|s| dropouts.iter().any(|d| d.contains(&s.t))))
+    );
+    println!(
+        "| median error after the refit that found the change, new regime fitted alone | \
+         {online_after:.2}, {alone_after:.2} deg |"
+    );
+    println!(
+        "| the same over the first {WINDOW} s after the step | {online_mixed:.2}, {alone_mixed:.2} deg |"
     );
     println!(
         "| errors within the reported accuracy | {:.1} % |",
@@ -139,15 +238,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("| within twice it | {:.1} % |", 100.0 * within2);
     match recovered {
-        Some(s) => println!("| back within 1 deg of the steady level after the step | {s} s |"),
+        Some(s) => println!(
+            "| back within 1 deg of the steady level after the step | {s} s ({:.1} turns) |",
+            s as f64 / TURN as f64
+        ),
         None => println!("| back within 1 deg of the steady level after the step | never |"),
     }
-    for (trained_at, at) in &changes {
-        println!("| signature change found (training at {trained_at} s) | from {at} s |");
+    for (trained_at, from) in &at_step {
+        println!("| signature change found (training at {trained_at} s) | from {from} s |");
     }
     println!(
-        "| refit of a {WINDOW}-sample window, median | {:.1} ms |",
-        median(refit_ms.clone())
+        "| changes found away from the step (disturbances taken for a change) | {} |",
+        elsewhere.len()
+    );
+    for (trained_at, from) in &elsewhere {
+        println!(
+            "| change found away from the step (training at {trained_at} s) | from {from} s |"
+        );
+    }
+    println!(
+        "| scheduled trainings, refused | {}, {refused} |",
+        refit_ms.len()
+    );
+    println!(
+        "| refit of a {WINDOW}-sample window, median, largest | {:.1}, {:.1} ms |",
+        median(refit_ms.clone()),
+        refit_ms.iter().copied().fold(0.0, f64::max)
     );
 
     std::fs::create_dir_all(&out_dir)?;
@@ -156,8 +272,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "Online replay: heading error and reported accuracy (hard iron steps at 1800 s)",
-            ("sans-serif", 16),
+            "Online replay: heading error and reported accuracy (hard iron steps at 1800 s; \
+             grey: no reference)",
+            ("sans-serif", 15),
         )
         .margin(12)
         .x_label_area_size(36)
@@ -168,6 +285,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .x_desc("time, s")
         .y_desc("degrees")
         .draw()?;
+    chart.draw_series(dropouts.iter().map(|d| {
+        Rectangle::new(
+            [(d.start as f64, 0.0), (d.end as f64, 20.0)],
+            RGBColor(225, 225, 225).filled(),
+        )
+    }))?;
     chart
         .draw_series(scored.iter().map(|s| {
             Circle::new(

@@ -20,9 +20,11 @@
 //! 6. **Cross-validation** over heading sectors and over time
 //!    ([`cross_validation`]).
 //! 7. **Gates after the fit**: kept samples, quality; a signature change
-//!    (the newest samples rejected across a wide range of headings) trains
-//!    the newest regime alone, from its first sample, or refuses while it
-//!    does not calibrate yet, so the previous model stays in use.
+//!    (for a field model, two stretches of the window whose fields miss
+//!    each other, [`field::change_point`]; else the newest samples rejected
+//!    across a wide range of headings) trains the newest regime alone, from
+//!    its first sample, or refuses while it does not calibrate yet, so the
+//!    previous model stays in use.
 //! 8. **Compass headings** (field models that need the tilt): the heading
 //!    network trained on the same samples, for `correct`, where the compass
 //!    heading turns once with the vehicle.
@@ -142,15 +144,17 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
     let noise_deg = fit.sigma.to_degrees();
     gates::kept(window, &fit.weights, config, model.as_ref())?;
     // A changed signature: the newest regime alone, if it calibrates.
-    let change = gates::signature(window, &fit.weights, config).or_else(|| {
-        (config.robust && model.input() == Input::Field)
-            .then(|| {
-                let psi: Vec<f64> = (0..data.len()).map(|i| data.reference_rad(i)).collect();
-                field::change_point(&data.readings, &psi, &fit.weights)
-            })
-            .flatten()
-            .map(|since| gates::field_change(window, since))
-    });
+    // A field model looks in the field first, which places the change to
+    // the sample once both regimes fix a field of their own; the
+    // rejections see it earlier, while the newest samples are outvoted.
+    let change = (config.robust && model.input() == Input::Field)
+        .then(|| {
+            let psi: Vec<f64> = (0..data.len()).map(|i| data.reference_rad(i)).collect();
+            field::change_point(&data.readings, &psi, &fit.weights)
+        })
+        .flatten()
+        .map(|since| gates::field_change(window, since))
+        .or_else(|| gates::signature(window, &fit.weights, config));
     if let Some(change) = change {
         if window.len() > change.count {
             let newest = window.newest(change.count);

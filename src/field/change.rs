@@ -1,43 +1,53 @@
 //! A change of the sensor's field during the window (a device switched on,
-//! equipment moved), found from the field itself: the hard and soft iron
-//! fitted to the newest stretch alone explain it to the noise, while those
-//! fitted to the older samples miss it by far more, at every heading it
-//! covered. A passing disturbance covers too few headings to fix a field
-//! of its own, or too short a stretch.
+//! equipment moved), found from the field itself: split the window in an
+//! older and a newest stretch, each covering enough headings to fix a
+//! field of its own; at a change each stretch's hard and soft iron explain
+//! it to the noise, while either misses the other by far more, at every
+//! heading. The split may lie anywhere in the window, so a change is found
+//! while the newer samples are a minority and still when they are the
+//! majority, and it is placed to the sample. A passing disturbance covers
+//! too few headings to fix a field of its own, and a slow drift misses by
+//! too little.
 //!
 //! The rejection-based test ([`crate::robust::regime`]) sees a change only
 //! while the older samples outvote the newer at their headings; a flexible
 //! model bends towards the newer ones and rejects older ones instead, and
 //! the change goes unseen until the window has turned over.
 
-use super::{SensorField, Variant};
+use nalgebra::{DMatrix, DVector};
+
+use super::{LevelledFieldModel, SensorField, Variant};
 use crate::angle::wrap_pi;
 use crate::coverage::largest_gap_deg;
 use crate::samples::FieldReading;
+use std::ops::Range;
 
-/// The newest stretch must span this much reference heading (degrees) to
-/// fix a field of its own.
+/// Either stretch must span this much reference heading (degrees) to fix
+/// a field of its own.
 const MIN_SPAN_DEG: f64 = 270.0;
-/// ... and hold this share of the window at least, and at most a third of
-/// it: the older stretch must be the clear majority, its fit (tilt terms
-/// included) better determined than the newest's.
-const MIN_SHARE: f64 = 0.05;
-const MAX_SHARE: f64 = 1.0 / 3.0;
-/// Candidate change points tried, evenly between those shares.
-const CANDIDATES: usize = 10;
-/// Fewest kept samples either stretch needs for a field of its own.
+/// Fewest kept samples either stretch needs for a field of its own, and
+/// the least share of the window the newest stretch holds.
 const MIN_SAMPLES: usize = 60;
-/// The older fit must miss the newest stretch by this many times the RMS of
-/// either stretch's own fit, and by `MIN_MISS` radians (about 2 degrees) at
-/// least: an older stretch that is itself a mixture fits itself badly.
+const MIN_SHARE: f64 = 0.05;
+/// Candidate change points: every `1 / GRID` of the window, wherever both
+/// stretches fix a field of their own; the best is then placed to the
+/// sample ([`refine`]).
+const GRID: usize = 40;
+/// Each stretch's fit must miss the other stretch by this many times the
+/// RMS of either stretch's own fit, and by `MIN_MISS` radians (about 2
+/// degrees) at least: a stretch that is itself a mixture fits itself
+/// badly, and a stretch whose tilt terms are poorly determined misses the
+/// other one way only.
 const RATIO: f64 = 3.0;
 const MIN_MISS: f64 = 0.035;
 
 /// The index (oldest first) of the first sample of a newest stretch whose
 /// field differs from the older samples', if there is one: the candidate
-/// where the older fit misses the newest stretch most, relative to the two
-/// stretches' own fits. `weights` (0 = rejected) leave disturbed samples out
-/// of every fit and score.
+/// where the two stretches' fits miss each other most, relative to their
+/// own fits, placed to the sample. The older stretch may be the larger or
+/// the smaller: a change is found while it is in the window, whether the
+/// newer samples are still outvoted or already the majority. `weights`
+/// (0 = rejected) leave disturbed samples out of every fit and score.
 pub(crate) fn change_point(
     readings: &[FieldReading],
     psi: &[f64],
@@ -48,55 +58,184 @@ pub(crate) fn change_point(
         .iter()
         .map(|r| super::tilt_terms(r.roll_deg, r.pitch_deg))
         .collect();
-    let variant = Variant::for_tilt(&tilt);
-    let fit = |range: std::ops::Range<usize>| {
-        SensorField::fit(variant, range.map(|i| (readings[i], psi[i], weights[i])))
+    let split = Split {
+        readings,
+        psi,
+        weights,
+        variant: Variant::for_tilt(&tilt),
+        tilt,
     };
-    let rms = |model: &SensorField, range: std::ops::Range<usize>| {
-        let (mut sum, mut count) = (0.0, 0usize);
-        for i in range {
-            if weights[i] > 0.0 {
-                sum += wrap_pi(psi[i] - model.heading_rad(&readings[i])).powi(2);
-                count += 1;
-            }
-        }
-        (sum / count.max(1) as f64).sqrt()
-    };
-    let mut best: Option<(f64, usize)> = None;
-    for k in 0..CANDIDATES {
-        let share = MIN_SHARE + (MAX_SHARE - MIN_SHARE) * k as f64 / (CANDIDATES - 1) as f64;
-        let m = (share * n as f64).round() as usize;
-        if m >= n {
-            continue;
-        }
-        let since = n - m;
-        let span = |range: std::ops::Range<usize>| {
-            let kept: Vec<f64> = range
-                .filter(|&i| weights[i] > 0.0)
-                .map(|i| psi[i].to_degrees())
-                .collect();
-            (kept.len(), 360.0 - largest_gap_deg(kept.iter().copied()))
-        };
-        let (new_kept, new_span) = span(since..n);
-        let (old_kept, old_span) = span(0..since);
-        if new_span < MIN_SPAN_DEG
-            || old_span < MIN_SPAN_DEG
-            || new_kept < MIN_SAMPLES
-            || old_kept < MIN_SAMPLES
-        {
-            continue;
-        }
-        let (Some(newest), Some(older)) = (fit(since..n), fit(0..since)) else {
+    let step = (n / GRID).max(1);
+    let lowest = (MIN_SHARE * n as f64).round() as usize;
+    let mut best: Option<(f64, Fits)> = None;
+    for since in (step..n).step_by(step).filter(|&k| n - k >= lowest) {
+        let Some(fits) = split.fits(since) else {
             continue;
         };
-        let own = rms(&newest, since..n).max(rms(&older, 0..since));
-        let miss = rms(&older, since..n);
-        if miss > RATIO * own && miss > MIN_MISS {
-            let ratio = miss / own.max(1e-9);
-            if best.is_none_or(|(r, _)| ratio > r) {
-                best = Some((ratio, since));
+        if let Some(ratio) = split.ratio(&fits) {
+            if best.as_ref().is_none_or(|(r, _)| ratio > *r) {
+                best = Some((ratio, fits));
             }
         }
     }
-    best.map(|(_, since)| since)
+    let (_, fits) = best?;
+    let placed = refine(&split, &fits, step);
+    // Placed to the sample, the change must still stand on its own.
+    match split.fits(placed) {
+        Some(at) if split.ratio(&at).is_some() => Some(placed),
+        _ => Some(fits.since),
+    }
+}
+
+/// The window's samples, to be split into an older and a newest stretch.
+struct Split<'a> {
+    readings: &'a [FieldReading],
+    psi: &'a [f64],
+    weights: &'a [f64],
+    variant: Variant,
+    /// Each reading's tilt terms.
+    tilt: Vec<[f64; 2]>,
+}
+
+/// The fits of the stretches before and from `since`.
+struct Fits {
+    since: usize,
+    older: SensorField,
+    newest: SensorField,
+}
+
+impl Split<'_> {
+    fn kept(&self, range: Range<usize>) -> impl Iterator<Item = usize> + '_ {
+        range.filter(|&i| self.weights[i] > 0.0)
+    }
+
+    /// The squared heading error of `model` at sample `i`.
+    fn squared(&self, model: &SensorField, i: usize) -> f64 {
+        wrap_pi(self.psi[i] - model.heading_rad(&self.readings[i])).powi(2)
+    }
+
+    fn rms(&self, model: &SensorField, range: Range<usize>) -> f64 {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for i in self.kept(range) {
+            sum += self.squared(model, i);
+            count += 1;
+        }
+        (sum / count.max(1) as f64).sqrt()
+    }
+
+    /// Both stretches' fits, where each fixes a field of its own.
+    fn fits(&self, since: usize) -> Option<Fits> {
+        let n = self.readings.len();
+        for range in [0..since, since..n] {
+            let kept: Vec<f64> = self.kept(range).map(|i| self.psi[i].to_degrees()).collect();
+            if kept.len() < MIN_SAMPLES || 360.0 - largest_gap_deg(kept) < MIN_SPAN_DEG {
+                return None;
+            }
+        }
+        if let Variant::Levelled { tilt } = self.variant {
+            if tilt.iter().any(|&t| t) {
+                return self.levelled_with_common_tilt(since, tilt);
+            }
+        }
+        let fit = |range: Range<usize>| {
+            SensorField::fit(
+                self.variant,
+                range.map(|i| (self.readings[i], self.psi[i], self.weights[i])),
+            )
+        };
+        Some(Fits {
+            since,
+            older: fit(0..since)?,
+            newest: fit(since..n)?,
+        })
+    }
+
+    /// Both stretches' levelled fields `m_h = P u(psi) + q + K t` with
+    /// their own `P` and `q` and one `K`, by weighted least squares: a
+    /// change of the hard iron moves `q` (and the soft iron `P`), not how
+    /// the tilt moves the field, and a stretch of a turn or two sees too
+    /// little of the tilt (a car's rolls and pitches last minutes) to fix
+    /// `K` alone: fitted apart, each stretch's `K` would miss the other's
+    /// tilts without any change.
+    fn levelled_with_common_tilt(&self, since: usize, tilt: [bool; 2]) -> Option<Fits> {
+        let columns: Vec<usize> = (0..2).filter(|&j| tilt[j]).collect();
+        let np = 6 + columns.len();
+        let mut ata = DMatrix::<f64>::zeros(np, np);
+        let mut atx = DVector::<f64>::zeros(np);
+        let mut aty = DVector::<f64>::zeros(np);
+        let mut a = DVector::<f64>::zeros(np);
+        for i in self.kept(0..self.readings.len()) {
+            let w = self.weights[i];
+            let (s, c) = self.psi[i].sin_cos();
+            let o = if i < since { 0 } else { 3 };
+            a.fill(0.0);
+            a[o] = c;
+            a[o + 1] = s;
+            a[o + 2] = 1.0;
+            for (k, &j) in columns.iter().enumerate() {
+                a[6 + k] = self.tilt[i][j];
+            }
+            let m = self.readings[i].levelled;
+            ata.syger(w, &a, &a, 1.0);
+            atx.axpy(w * m.x, &a, 1.0);
+            aty.axpy(w * m.y, &a, 1.0);
+        }
+        let scale = ata.trace().max(f64::MIN_POSITIVE) / np as f64;
+        for k in 0..np {
+            ata[(k, k)] += 1e-12 * scale;
+        }
+        let chol = ata.cholesky()?;
+        let (x, y) = (chol.solve(&atx), chol.solve(&aty));
+        let mut k = [0.0; 4];
+        for (c, &j) in columns.iter().enumerate() {
+            k[j] = x[6 + c];
+            k[2 + j] = y[6 + c];
+        }
+        let stretch = |o: usize| {
+            let model = LevelledFieldModel {
+                p: [x[o], x[o + 1], y[o], y[o + 1]],
+                q: [x[o + 2], y[o + 2]],
+                k,
+            };
+            model.validate().ok().map(|_| SensorField::Levelled(model))
+        };
+        Some(Fits {
+            since,
+            older: stretch(0)?,
+            newest: stretch(3)?,
+        })
+    }
+
+    /// How many times the stretches' fits miss each other by more than
+    /// they miss themselves, if that is a change.
+    fn ratio(&self, f: &Fits) -> Option<f64> {
+        let n = self.readings.len();
+        let own = self
+            .rms(&f.newest, f.since..n)
+            .max(self.rms(&f.older, 0..f.since));
+        let miss = self
+            .rms(&f.older, f.since..n)
+            .min(self.rms(&f.newest, 0..f.since));
+        (miss > RATIO * own && miss > MIN_MISS).then(|| miss / own.max(1e-9))
+    }
+}
+
+/// The change point near `f.since` (within `reach` samples) that the two
+/// fits place best: least squares, the older fit's squared errors before
+/// it plus the newest fit's from it on.
+fn refine(split: &Split<'_>, f: &Fits, reach: usize) -> usize {
+    let n = split.readings.len();
+    let (lo, hi) = (f.since.saturating_sub(reach), (f.since + reach).min(n));
+    // The cost at `s` less the cost at `lo`: moving the change past a kept
+    // sample trades its newest-fit error for its older-fit error.
+    let (mut cost, mut best) = (0.0, (0.0, lo));
+    for s in lo..hi {
+        if split.weights[s] > 0.0 {
+            cost += split.squared(&f.older, s) - split.squared(&f.newest, s);
+        }
+        if cost <= best.0 {
+            best = (cost, s + 1);
+        }
+    }
+    best.1
 }

@@ -53,6 +53,10 @@ pub struct VehicleConfig {
     pub hard_iron_step: [f64; 3],
     /// Where in the drive the hard iron steps, 0 to 1 (beyond 1: never).
     pub step_at: f64,
+    /// A slow drift of the hard iron (temperature), horizontal-field units,
+    /// body axes: it grows linearly from zero at the start of the drive to
+    /// this at its end. Zero in the stock scenarios.
+    pub hard_iron_drift: [f64; 3],
 }
 
 impl VehicleConfig {
@@ -78,6 +82,7 @@ impl VehicleConfig {
             electrics: 0.0,
             hard_iron_step: [0.0; 3],
             step_at: 2.0,
+            hard_iron_drift: [0.0; 3],
         }
     }
 }
@@ -218,6 +223,9 @@ pub fn vehicle_draw(cfg: &VehicleConfig, seed: u64) -> VehicleScenario {
             for (o, b) in own.iter_mut().zip(cfg.hard_iron_step) {
                 *o += b;
             }
+        }
+        for (o, d) in own.iter_mut().zip(cfg.hard_iron_drift) {
+            *o += d * t;
         }
         if disturbed {
             for (o, e) in own.iter_mut().zip(extra) {
