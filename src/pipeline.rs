@@ -150,7 +150,7 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
     let change = (config.robust && model.input() == Input::Field)
         .then(|| {
             let psi: Vec<f64> = (0..data.len()).map(|i| data.reference_rad(i)).collect();
-            field::change_point(&data.readings, &psi, &fit.weights)
+            field::change_point(&data.readings, &psi)
         })
         .flatten()
         .map(|since| gates::field_change(window, since))
