@@ -34,7 +34,7 @@ use magcal::{wrap_180, Calibrator, Config};
 use plotters::prelude::*;
 
 /// Referenced samples between refits, and in the window each refit sees.
-const STEP: u32 = 60;
+const STEP: u32 = 30;
 const WINDOW: u32 = 600;
 /// Seconds of a full turn of heading.
 const TURN: usize = 150;
@@ -138,7 +138,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         } else if let Some(since) = cal.report().and_then(|r| r.signature_change) {
             changes.push((t + 1, times[since as usize]));
         }
-        if t >= step_at {
+        if times.front().is_some_and(|&s| s >= step_at) {
+            // The window holds the new regime alone: the same model.
+            alone = Some(cal.clone());
+        } else if t >= step_at {
             // The new regime alone, from the same window.
             let mut a = Calibrator::new(Config {
                 retrain_every: 0,
@@ -244,8 +247,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ),
         None => println!("| back within 1 deg of the steady level after the step | never |"),
     }
-    for (trained_at, from) in &at_step {
-        println!("| signature change found (training at {trained_at} s) | from {from} s |");
+    if let Some((trained_at, from)) = at_step.first() {
+        println!(
+            "| signature change found | at the {trained_at} s refit, from {from} s (and at the {} \
+             refits after it, from {}) |",
+            at_step.len() - 1,
+            at_step[1..]
+                .iter()
+                .map(|(_, from)| format!("{from} s"))
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     println!(
         "| changes found away from the step (disturbances taken for a change) | {} |",

@@ -135,10 +135,37 @@ fn online_example_replays_a_drive() {
     );
     for line in [
         "| median error before the step (steady level) |",
+        "| median error during the reference dropouts |",
         "| errors within the reported accuracy |",
-        "| back within 1 deg of the steady level after the step |",
+        "| signature change found | at the ",
+        // No passing disturbance (nor the drift) taken for a change.
+        "| changes found away from the step (disturbances taken for a change) | 0 |",
     ] {
         assert!(stdout.contains(line), "{line}\n{stdout}");
     }
+    // The figures in a row, in the order printed.
+    let figures = |row: &str| -> Vec<f64> {
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(row))
+            .unwrap_or_else(|| panic!("no row {row}\n{stdout}"));
+        line[row.len()..]
+            .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .filter_map(|w| w.parse().ok())
+            .collect()
+    };
+    // Issue 13's targets: after the refit, no worse than the new regime
+    // fitted alone plus 0.2 degrees, also while the window still holds
+    // the old regime; back within 1 degree of the steady level within a
+    // turn (150 s) of the step.
+    for row in [
+        "| median error after the refit that found the change, new regime fitted alone |",
+        "| the same over the first 600 s after the step |",
+    ] {
+        let f = figures(row);
+        assert!(f.len() == 2 && f[0] <= f[1] + 0.2, "{row} {f:?}\n{stdout}");
+    }
+    let back = figures("| back within 1 deg of the steady level after the step |");
+    assert!(!back.is_empty() && back[0] <= 150.0, "{back:?}\n{stdout}");
     assert!(out_dir.join("online_heading_error.svg").is_file());
 }
