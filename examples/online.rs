@@ -21,15 +21,20 @@
 //! window's samples of the new regime alone (the simulator knows where it
 //! begins) scores the same seconds: what the online refit should match.
 //!
-//! `cargo run --release --example online [OUT_DIR]` prints the table and
-//! writes `online_heading_error.svg` (default `target/figures`): the error
-//! and the reported accuracy over time.
+//! `cargo run --release --example online [OUT_DIR] [--broad]` prints the
+//! table and writes `online_heading_error.svg` (default `target/figures`):
+//! the error and the reported accuracy over time. With `--broad` it then
+//! replays BROAD's magnet trials 32-36 the same way (`broad_replay`).
 
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use magcal::sim::{vehicle_draw, VehicleConfig, VehicleSample};
+
+#[path = "../tests/common/broad.rs"]
+mod broad;
+use broad::{read, Row};
 use magcal::{wrap_180, Calibrator, Config};
 use plotters::prelude::*;
 
@@ -74,7 +79,8 @@ fn error_of(cal: &Calibrator, x: &VehicleSample) -> Result<(f64, f64), magcal::E
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out_dir = std::env::args()
-        .nth(1)
+        .skip(1)
+        .find(|a| !a.starts_with("--"))
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("target/figures"));
     let seconds = 3600;
@@ -329,5 +335,169 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .draw()?;
     root.present()?;
     println!("\nfigure: {}", path.display());
+    if std::env::args().any(|a| a == "--broad") {
+        broad_replay()?;
+    }
+    Ok(())
+}
+
+/// BROAD samples between refits (5 s at 28.6 Hz) and in the window (40 s:
+/// hand-held motion leaves gaps in shorter windows' headings).
+const BROAD_STEP: u32 = 143;
+const BROAD_WINDOW: u32 = 1144;
+
+/// The BROAD magnet trials (CC-BY-4.0, `tests/data/broad`) replayed the
+/// same way: the motion phase in time order, a refit every `BROAD_STEP`
+/// samples on the last `BROAD_WINDOW`. A magnet is fixed to the board 1 to
+/// 5 cm from the sensor while the board rests, and removed while it moves
+/// (the field's deviation from the undisturbed one says when): two
+/// signature changes, the second in the replay, with an optical reference.
+fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/broad");
+    println!(
+        "\nBROAD trials 32-36, the motion phase replayed: a refit every {BROAD_STEP} samples (5 s) \
+         on the last {BROAD_WINDOW} (40 s); the magnet is removed during the motion\n"
+    );
+    println!(
+        "| trial | field deviation with the magnet, uT | RMS error | median, magnet on / off | magnet removed at | change found | \
+         back within 1 deg after the removal | median after the refit; magnet-off fitted alone |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for trial in [
+        "32_disturbed_attached_magnet_1cm",
+        "33_disturbed_attached_magnet_2cm",
+        "34_disturbed_attached_magnet_3cm",
+        "35_disturbed_attached_magnet_4cm",
+        "36_disturbed_attached_magnet_5cm",
+    ] {
+        let rows: Vec<Row> = read(&dir.join(format!("{trial}.csv")))?
+            .into_iter()
+            .filter(|r| r.moving)
+            .collect();
+        // The magnet is off from the first second (a centred median of
+        // 29 samples) whose field deviation falls below half the motion's
+        // 90th percentile, for good.
+        let mut deviations: Vec<f64> = rows.iter().map(|r| r.deviation).collect();
+        let on_level = quantile(deviations.clone(), 0.9);
+        deviations.sort_by(f64::total_cmp);
+        let smoothed: Vec<f64> = (0..rows.len())
+            .map(|i| {
+                median(
+                    rows[i.saturating_sub(14)..(i + 15).min(rows.len())]
+                        .iter()
+                        .map(|r| r.deviation)
+                        .collect(),
+                )
+            })
+            .collect();
+        let removed = smoothed
+            .iter()
+            .rposition(|&d| d > 0.5 * on_level)
+            .map_or(rows.len(), |k| k + 1);
+        let config = Config {
+            model: magcal::ModelKind::Field,
+            max_samples: BROAD_WINDOW,
+            retrain_every: BROAD_STEP,
+            ..Config::default()
+        };
+        let mut cal = Calibrator::new(config.clone())?;
+        let mut alone: Option<Calibrator> = None;
+        let mut scored: Vec<(usize, f64, Option<f64>)> = vec![];
+        let mut changes = vec![];
+        let error = |cal: &Calibrator, r: &Row| -> Result<f64, magcal::Error> {
+            Ok(wrap_180(cal.correct_mag(r.mag, r.roll, r.pitch)? - r.heading).abs())
+        };
+        for (k, r) in rows.iter().enumerate() {
+            if cal.is_trained() {
+                let a = match &alone {
+                    Some(a) => Some(error(a, r)?),
+                    None => None,
+                };
+                scored.push((k, error(&cal, r)?, a));
+            }
+            let trainings = cal.trainings();
+            cal.add_mag_sample(r.mag, r.roll, r.pitch, r.heading)?;
+            if cal.trainings() == trainings || cal.last_training_error().is_some() {
+                continue;
+            }
+            let window_start = (k + 1).saturating_sub(cal.sample_count());
+            if let Some(since) = cal.report().and_then(|r| r.signature_change) {
+                changes.push((k + 1, window_start + since as usize));
+            }
+            if k >= removed {
+                let mut a = Calibrator::new(Config {
+                    retrain_every: 0,
+                    ..config.clone()
+                })?;
+                for y in &rows[window_start.max(removed)..=k] {
+                    a.add_mag_sample(y.mag, y.roll, y.pitch, y.heading)?;
+                }
+                alone = a.train().is_ok().then_some(a);
+            }
+        }
+        let t = |k: usize| rows[k.min(rows.len() - 1)].t - rows[0].t;
+        let all: Vec<f64> = scored.iter().map(|s| s.1).collect();
+        let rms = (all.iter().map(|e| e * e).sum::<f64>() / all.len().max(1) as f64).sqrt();
+        let warm = BROAD_WINDOW as usize;
+        let on = median(
+            scored
+                .iter()
+                .filter(|s| s.0 >= warm && s.0 < removed)
+                .map(|s| s.1)
+                .collect(),
+        );
+        let off: Vec<&(usize, f64, Option<f64>)> =
+            scored.iter().filter(|s| s.0 >= removed).collect();
+        let off_median = median(off.iter().map(|s| s.1).collect());
+        // Back within 1 degree of the magnet-on level: from the first
+        // sample whose next 5 s have a median error within it (a shorter
+        // stretch of hand-held motion sees too few headings).
+        let back = off
+            .windows(BROAD_STEP as usize)
+            .find(|w| median(w.iter().map(|s| s.1).collect()) <= on + 1.0)
+            .map(|w| format!("{:.1} s", t(w[0].0) - t(removed)));
+        let found = changes
+            .iter()
+            .find(|(_, from)| from.abs_diff(removed) <= BROAD_STEP as usize);
+        let after_refit: Vec<&&(usize, f64, Option<f64>)> = off
+            .iter()
+            .filter(|s| found.is_some_and(|(at, _)| s.0 >= *at) && s.2.is_some())
+            .collect();
+        println!(
+            "| {} | {on_level:.0} | {rms:.1} deg | {on:.1} / {off_median:.1} deg | {:.1} s | {} | {} | {} |",
+            &trial[..2],
+            t(removed),
+            {
+                let elsewhere: Vec<String> = changes
+                    .iter()
+                    .filter(|(_, from)| from.abs_diff(removed) > BROAD_STEP as usize)
+                    .map(|(at, from)| format!("at {:.1} s from {:.1} s", t(*at), t(*from)))
+                    .collect();
+                let elsewhere = if elsewhere.is_empty() {
+                    "none elsewhere".to_string()
+                } else {
+                    format!("elsewhere: {}", elsewhere.join(", "))
+                };
+                match found {
+                    Some((at, from)) => format!(
+                        "at the {:.1} s refit, from {:.1} s; {elsewhere}",
+                        t(*at),
+                        t(*from)
+                    ),
+                    None => format!("not at the removal; {elsewhere}"),
+                }
+            },
+            back.unwrap_or_else(|| "never".into()),
+            if after_refit.is_empty() {
+                "-".into()
+            } else {
+                format!(
+                    "{:.1}; {:.1} deg",
+                    median(after_refit.iter().map(|s| s.1).collect()),
+                    median(after_refit.iter().filter_map(|s| s.2).collect())
+                )
+            }
+        );
+    }
     Ok(())
 }

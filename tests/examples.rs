@@ -169,3 +169,41 @@ fn online_example_replays_a_drive() {
     assert!(!back.is_empty() && back[0] <= 150.0, "{back:?}\n{stdout}");
     assert!(out_dir.join("online_heading_error.svg").is_file());
 }
+
+/// `cargo run --example online -- OUT_DIR --broad`: BROAD's magnet trials
+/// replayed the same way; the magnet's removal is found, and placed, in
+/// the trials whose magnet moves the heading most.
+#[test]
+fn online_example_replays_the_broad_magnet_trials() {
+    let out_dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("online_example_broad");
+    let out = Command::new(env!("CARGO"))
+        .args(["run", "--quiet", "--example", "online", "--manifest-path"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml"))
+        .arg("--")
+        .arg(&out_dir)
+        .arg("--broad")
+        .output()
+        .expect("cargo run");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for trial in ["32", "33", "34"] {
+        let row = stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("| {trial} |")))
+            .unwrap_or_else(|| panic!("no row for trial {trial}\n{stdout}"));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        // | trial | deviation | RMS | medians | removed at | change found | ...
+        let removed: f64 = cells[5].trim_end_matches(" s").parse().unwrap();
+        let from: f64 = cells[6]
+            .split("from ")
+            .nth(1)
+            .and_then(|f| f.split(" s").next())
+            .and_then(|f| f.parse().ok())
+            .unwrap_or_else(|| panic!("removal not found: {row}"));
+        assert!((from - removed).abs() < 2.0, "{row}");
+    }
+}
