@@ -30,6 +30,12 @@ use crate::trained::TrainedModel;
 /// assert!((cal.correct(compass).unwrap() - 100.0).abs() < 0.1);
 /// ```
 ///
+/// Trained by [`Calibrator::train`], or by the adds themselves every
+/// [`Config::retrain_every`] samples: a calibrator fed in time order then
+/// keeps a model for the vehicle as it is now, and
+/// [`Calibrator::last_training_error`] says why the latest training, if
+/// it refused, kept the previous model.
+///
 /// Thread safety: `&self` methods (`correct`, `save`, ...) may run from
 /// many threads at once; `&mut self` methods need exclusive access, as Rust
 /// enforces.
