@@ -1,28 +1,51 @@
 //! Staying calibrated while the vehicle changes, replayed in time order
-//! (prequential evaluation): every `STEP` seconds the calibrator is trained
-//! again on the last `WINDOW` seconds of referenced samples (its window),
-//! and the next `STEP` seconds are corrected with that model, as they would
-//! be if the reference dropped out then.
+//! (prequential evaluation): the calibrator retrains itself every `STEP`
+//! referenced samples ([`Config::retrain_every`]) on the last `WINDOW` of
+//! them (its window), and every second is corrected, before it is added,
+//! with the model in use then, as it would be if the reference dropped
+//! out at that moment.
 //!
 //! The drive: a simulated car (hard iron 3 times the horizontal field,
-//! 3 degrees of tilt, 5 % of the samples in passing disturbances) for an
-//! hour at 1 Hz, circling once every 150 s, with a device switched on half
-//! way that moves the hard iron by half the horizontal field.
+//! 3 degrees of tilt) for an hour at 1 Hz, circling once every 150 s, with
+//! - a device switched on half way that moves the hard iron by half the
+//!   horizontal field;
+//! - the hard iron drifting slowly (temperature), by a tenth of the
+//!   horizontal field over the hour;
+//! - passing disturbances (a truck, a bridge): 24 stretches of 7 to 8 s,
+//!   5 % of the drive, of up to 0.6 of the horizontal field;
+//! - the reference dropping out twice for five minutes (no referenced
+//!   samples then: nothing is added and nothing retrained; the seconds are
+//!   still scored against the truth with the model from before).
 //!
-//! `cargo run --release --example online [OUT_DIR]` prints the table and
-//! writes `online_heading_error.svg` (default `target/figures`): the error
-//! and the reported accuracy over time.
+//! Beside it, at every refit after the step, a calibrator trained on the
+//! window's samples of the new regime alone (the simulator knows where it
+//! begins) scores the same seconds: what the online refit should match.
+//!
+//! `cargo run --release --example online [OUT_DIR] [--broad]` prints the
+//! table and writes `online_heading_error.svg` (default `target/figures`):
+//! the error and the reported accuracy over time. With `--broad` it then
+//! replays BROAD's magnet trials 32-36 the same way (`broad_replay`).
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use magcal::sim::{vehicle_draw, VehicleConfig};
+use magcal::sim::{vehicle_draw, VehicleConfig, VehicleSample};
+
+#[path = "../tests/common/broad.rs"]
+mod broad;
+use broad::{read, Row};
 use magcal::{wrap_180, Calibrator, Config};
 use plotters::prelude::*;
 
-/// Seconds between refits, and of the window each refit sees.
-const STEP: usize = 60;
-const WINDOW: usize = 600;
+/// Referenced samples between refits, and in the window each refit sees.
+const STEP: u32 = 30;
+const WINDOW: u32 = 600;
+/// Seconds of a full turn of heading.
+const TURN: usize = 150;
+/// Seconds over which the error's median must be back within 1 degree of
+/// the steady level for the calibration to count as recovered.
+const SETTLE: usize = 30;
 
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
@@ -40,60 +63,102 @@ fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-/// One scored second: time, absolute error, reported accuracy.
+/// One scored second: time, absolute error, reported accuracy, and the
+/// error of the new-regime-alone calibration where there is one.
 struct Scored {
     t: usize,
     error: f64,
     accuracy: f64,
+    alone: Option<f64>,
+}
+
+fn error_of(cal: &Calibrator, x: &VehicleSample) -> Result<(f64, f64), magcal::Error> {
+    let (h, a) = cal.correct_mag_with_accuracy(x.mag, x.roll_deg, x.pitch_deg)?;
+    Ok((wrap_180(h - x.true_deg).abs(), a))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out_dir = std::env::args()
-        .nth(1)
+        .skip(1)
+        .find(|a| !a.starts_with("--"))
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("target/figures"));
     let seconds = 3600;
     let step_at = seconds / 2;
+    let dropouts = [1140..1440, 2700..3000];
     let cfg = VehicleConfig {
         samples: seconds,
-        turns: seconds as f64 / 150.0,
+        turns: (seconds / TURN) as f64,
         segments: 24,
         hard_iron_step: [0.0, 0.5, 0.0],
         step_at: 0.5,
+        hard_iron_drift: [0.06, -0.08, 0.0],
         ..VehicleConfig::car(3.0, 0.05)
     };
     let drive = vehicle_draw(&cfg, 7).training;
-    let mut cal = Calibrator::new(Config {
-        max_samples: WINDOW as u32,
+    let config = Config {
+        max_samples: WINDOW,
+        retrain_every: STEP,
         ..Config::default()
-    })?;
+    };
+    let mut cal = Calibrator::new(config.clone())?;
+    // The time of each sample in the window, oldest first.
+    let mut times: VecDeque<usize> = VecDeque::new();
+    let mut alone: Option<Calibrator> = None;
     let mut scored = vec![];
     let mut refit_ms = vec![];
     let mut changes = vec![];
-    for block in drive.chunks(STEP).enumerate() {
-        let (k, samples) = block;
+    let mut refused = 0;
+    for (t, x) in drive.iter().enumerate() {
         if cal.is_trained() {
-            for (j, x) in samples.iter().enumerate() {
-                let (h, a) = cal.correct_mag_with_accuracy(x.mag, x.roll_deg, x.pitch_deg)?;
-                scored.push(Scored {
-                    t: k * STEP + j,
-                    error: wrap_180(h - x.true_deg).abs(),
-                    accuracy: a,
-                });
+            let (error, accuracy) = error_of(&cal, x)?;
+            let alone = match &alone {
+                Some(a) => Some(error_of(a, x)?.0),
+                None => None,
+            };
+            scored.push(Scored {
+                t,
+                error,
+                accuracy,
+                alone,
+            });
+        }
+        if dropouts.iter().any(|d| d.contains(&t)) {
+            continue;
+        }
+        let trainings = cal.trainings();
+        let start = Instant::now();
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)?;
+        let elapsed = start.elapsed();
+        times.push_back(t);
+        if times.len() > WINDOW as usize {
+            times.pop_front();
+        }
+        if cal.trainings() == trainings {
+            continue;
+        }
+        // The add trained: a refused training keeps the previous model.
+        refit_ms.push(elapsed.as_secs_f64() * 1e3);
+        if cal.last_training_error().is_some() {
+            refused += 1;
+        } else if let Some(since) = cal.report().and_then(|r| r.signature_change) {
+            changes.push((t + 1, times[since as usize]));
+        }
+        if times.front().is_some_and(|&s| s >= step_at) {
+            // The window holds the new regime alone: the same model.
+            alone = Some(cal.clone());
+        } else if t >= step_at {
+            // The new regime alone, from the same window.
+            let mut a = Calibrator::new(Config {
+                retrain_every: 0,
+                ..config.clone()
+            })?;
+            for &s in times.iter().filter(|&&s| s >= step_at) {
+                let y = &drive[s];
+                a.add_mag_sample(y.mag, y.roll_deg, y.pitch_deg, y.reference_deg)?;
             }
+            alone = a.train().is_ok().then_some(a);
         }
-        for x in samples {
-            cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)?;
-        }
-        let t = Instant::now();
-        // A refused training keeps the previous model: as a user's would.
-        if let Ok(report) = cal.train() {
-            if let Some(since) = report.signature_change {
-                let at = (k + 1) * STEP - cal.sample_count() + since as usize;
-                changes.push(((k + 1) * STEP, at));
-            }
-        }
-        refit_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
 
     let errors = |f: &dyn Fn(&Scored) -> bool| -> Vec<f64> {
@@ -108,17 +173,53 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .filter(|s| s.error <= 2.0 * s.accuracy)
         .count() as f64
         / scored.len() as f64;
-    // The steady level: the median error of the hour's first half once
-    // calibrated; recovered once a minute's median is back within 1 degree
-    // of it.
-    let steady = median(errors(&|s| s.t >= WINDOW && s.t < step_at));
-    let recovered = scored
-        .chunks(STEP)
-        .find(|c| c[0].t >= step_at && median(c.iter().map(|s| s.error).collect()) <= steady + 1.0)
-        .map(|c| c[0].t + STEP - step_at);
-    println!("magcal online replay: a simulated car, 1 h at 1 Hz, refit every {STEP} s on the last {WINDOW} s");
+    // The steady level: the median error of the hour's first half once a
+    // window is in; recovered from the first second whose next SETTLE
+    // seconds have a median error back within 1 degree of it.
+    let steady = median(errors(&|s| s.t >= WINDOW as usize && s.t < step_at));
+    let after: Vec<&Scored> = scored.iter().filter(|s| s.t >= step_at).collect();
+    let recovered = after
+        .windows(SETTLE)
+        .find(|w| median(w.iter().map(|s| s.error).collect()) <= steady + 1.0)
+        .map(|w| w[0].t - step_at);
+    // Changes found at the step (located within a turn of it), and any
+    // other: a passing disturbance or drift taken for a change.
+    let (at_step, elsewhere): (Vec<_>, Vec<_>) = changes
+        .iter()
+        .partition(|(_, from)| from.abs_diff(step_at) <= TURN);
+    // After the refit that found the change: the online model against the
+    // new regime fitted alone, on the seconds both corrected.
+    let refit_at = at_step.first().map_or(usize::MAX, |(at, _)| *at);
+    let compared: Vec<&Scored> = scored
+        .iter()
+        .filter(|s| s.t >= refit_at && s.alone.is_some())
+        .collect();
+    let first_window = |s: &&&Scored| s.t < step_at + WINDOW as usize;
+    let online_after = median(compared.iter().map(|s| s.error).collect());
+    let alone_after = median(compared.iter().filter_map(|s| s.alone).collect());
+    let online_mixed = median(
+        compared
+            .iter()
+            .filter(first_window)
+            .map(|s| s.error)
+            .collect(),
+    );
+    let alone_mixed = median(
+        compared
+            .iter()
+            .filter(first_window)
+            .filter_map(|s| s.alone)
+            .collect(),
+    );
+
     println!(
-        "hard iron stepped by half the horizontal field at {step_at} s (one turn every 150 s)\n"
+        "magcal online replay: a simulated car, 1 h at 1 Hz, retraining itself every {STEP} \
+         samples on the last {WINDOW}"
+    );
+    println!(
+        "hard iron stepped by half the horizontal field at {step_at} s (one turn every {TURN} s), \
+         drifting by 0.1 over the hour; 5 % passing disturbances; reference out at 1140-1440 s \
+         and 2700-3000 s\n"
     );
     println!("| what | value |");
     println!("|---|---|");
@@ -130,8 +231,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("| median error before the step (steady level) | {steady:.2} deg |");
     println!(
-        "| median error from 10 min after the step | {:.2} deg |",
-        median(errors(&|s| s.t >= step_at + WINDOW))
+        "| median error during the reference dropouts | {:.2} deg |",
+        median(errors(&|s| dropouts.iter().any(|d| d.contains(&s.t))))
+    );
+    println!(
+        "| median error after the refit that found the change, new regime fitted alone | \
+         {online_after:.2}, {alone_after:.2} deg |"
+    );
+    println!(
+        "| the same over the first {WINDOW} s after the step | {online_mixed:.2}, {alone_mixed:.2} deg |"
     );
     println!(
         "| errors within the reported accuracy | {:.1} % |",
@@ -139,15 +247,43 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     println!("| within twice it | {:.1} % |", 100.0 * within2);
     match recovered {
-        Some(s) => println!("| back within 1 deg of the steady level after the step | {s} s |"),
+        Some(s) => println!(
+            "| back within 1 deg of the steady level after the step | {s} s ({:.1} turns) |",
+            s as f64 / TURN as f64
+        ),
         None => println!("| back within 1 deg of the steady level after the step | never |"),
     }
-    for (trained_at, at) in &changes {
-        println!("| signature change found (training at {trained_at} s) | from {at} s |");
+    if let Some((trained_at, from)) = at_step.first() {
+        println!(
+            "| signature change found | at the {trained_at} s refit, from {from} s (and at the {} \
+             refits after it, from {}) |",
+            at_step.len() - 1,
+            at_step[1..]
+                .iter()
+                .map(|(_, from)| format!("{from} s"))
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
     }
     println!(
-        "| refit of a {WINDOW}-sample window, median | {:.1} ms |",
-        median(refit_ms.clone())
+        "| changes found away from the step (disturbances taken for a change) | {} |",
+        elsewhere.len()
+    );
+    for (trained_at, from) in &elsewhere {
+        println!(
+            "| change found away from the step (training at {trained_at} s) | from {from} s |"
+        );
+    }
+    println!(
+        "| scheduled trainings, refused | {}, {refused} |",
+        refit_ms.len()
+    );
+    println!(
+        "| refit of a {WINDOW}-sample window, median, largest | {:.1}, {:.1} ms |",
+        median(refit_ms.clone()),
+        refit_ms.iter().copied().fold(0.0, f64::max)
     );
 
     std::fs::create_dir_all(&out_dir)?;
@@ -156,8 +292,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            "Online replay: heading error and reported accuracy (hard iron steps at 1800 s)",
-            ("sans-serif", 16),
+            "Online replay: heading error and reported accuracy (hard iron steps at 1800 s; \
+             grey: no reference)",
+            ("sans-serif", 15),
         )
         .margin(12)
         .x_label_area_size(36)
@@ -168,6 +305,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .x_desc("time, s")
         .y_desc("degrees")
         .draw()?;
+    chart.draw_series(dropouts.iter().map(|d| {
+        Rectangle::new(
+            [(d.start as f64, 0.0), (d.end as f64, 20.0)],
+            RGBColor(225, 225, 225).filled(),
+        )
+    }))?;
     chart
         .draw_series(scored.iter().map(|s| {
             Circle::new(
@@ -192,5 +335,169 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .draw()?;
     root.present()?;
     println!("\nfigure: {}", path.display());
+    if std::env::args().any(|a| a == "--broad") {
+        broad_replay()?;
+    }
+    Ok(())
+}
+
+/// BROAD samples between refits (5 s at 28.6 Hz) and in the window (40 s:
+/// hand-held motion leaves gaps in shorter windows' headings).
+const BROAD_STEP: u32 = 143;
+const BROAD_WINDOW: u32 = 1144;
+
+/// The BROAD magnet trials (CC-BY-4.0, `tests/data/broad`) replayed the
+/// same way: the motion phase in time order, a refit every `BROAD_STEP`
+/// samples on the last `BROAD_WINDOW`. A magnet is fixed to the board 1 to
+/// 5 cm from the sensor while the board rests, and removed while it moves
+/// (the field's deviation from the undisturbed one says when): two
+/// signature changes, the second in the replay, with an optical reference.
+fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/broad");
+    println!(
+        "\nBROAD trials 32-36, the motion phase replayed: a refit every {BROAD_STEP} samples (5 s) \
+         on the last {BROAD_WINDOW} (40 s); the magnet is removed during the motion\n"
+    );
+    println!(
+        "| trial | field deviation with the magnet, uT | RMS error | median, magnet on / off | magnet removed at | change found | \
+         back within 1 deg after the removal | median after the refit; magnet-off fitted alone |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for trial in [
+        "32_disturbed_attached_magnet_1cm",
+        "33_disturbed_attached_magnet_2cm",
+        "34_disturbed_attached_magnet_3cm",
+        "35_disturbed_attached_magnet_4cm",
+        "36_disturbed_attached_magnet_5cm",
+    ] {
+        let rows: Vec<Row> = read(&dir.join(format!("{trial}.csv")))?
+            .into_iter()
+            .filter(|r| r.moving)
+            .collect();
+        // The magnet is off from the first second (a centred median of
+        // 29 samples) whose field deviation falls below half the motion's
+        // 90th percentile, for good.
+        let mut deviations: Vec<f64> = rows.iter().map(|r| r.deviation).collect();
+        let on_level = quantile(deviations.clone(), 0.9);
+        deviations.sort_by(f64::total_cmp);
+        let smoothed: Vec<f64> = (0..rows.len())
+            .map(|i| {
+                median(
+                    rows[i.saturating_sub(14)..(i + 15).min(rows.len())]
+                        .iter()
+                        .map(|r| r.deviation)
+                        .collect(),
+                )
+            })
+            .collect();
+        let removed = smoothed
+            .iter()
+            .rposition(|&d| d > 0.5 * on_level)
+            .map_or(rows.len(), |k| k + 1);
+        let config = Config {
+            model: magcal::ModelKind::Field,
+            max_samples: BROAD_WINDOW,
+            retrain_every: BROAD_STEP,
+            ..Config::default()
+        };
+        let mut cal = Calibrator::new(config.clone())?;
+        let mut alone: Option<Calibrator> = None;
+        let mut scored: Vec<(usize, f64, Option<f64>)> = vec![];
+        let mut changes = vec![];
+        let error = |cal: &Calibrator, r: &Row| -> Result<f64, magcal::Error> {
+            Ok(wrap_180(cal.correct_mag(r.mag, r.roll, r.pitch)? - r.heading).abs())
+        };
+        for (k, r) in rows.iter().enumerate() {
+            if cal.is_trained() {
+                let a = match &alone {
+                    Some(a) => Some(error(a, r)?),
+                    None => None,
+                };
+                scored.push((k, error(&cal, r)?, a));
+            }
+            let trainings = cal.trainings();
+            cal.add_mag_sample(r.mag, r.roll, r.pitch, r.heading)?;
+            if cal.trainings() == trainings || cal.last_training_error().is_some() {
+                continue;
+            }
+            let window_start = (k + 1).saturating_sub(cal.sample_count());
+            if let Some(since) = cal.report().and_then(|r| r.signature_change) {
+                changes.push((k + 1, window_start + since as usize));
+            }
+            if k >= removed {
+                let mut a = Calibrator::new(Config {
+                    retrain_every: 0,
+                    ..config.clone()
+                })?;
+                for y in &rows[window_start.max(removed)..=k] {
+                    a.add_mag_sample(y.mag, y.roll, y.pitch, y.heading)?;
+                }
+                alone = a.train().is_ok().then_some(a);
+            }
+        }
+        let t = |k: usize| rows[k.min(rows.len() - 1)].t - rows[0].t;
+        let all: Vec<f64> = scored.iter().map(|s| s.1).collect();
+        let rms = (all.iter().map(|e| e * e).sum::<f64>() / all.len().max(1) as f64).sqrt();
+        let warm = BROAD_WINDOW as usize;
+        let on = median(
+            scored
+                .iter()
+                .filter(|s| s.0 >= warm && s.0 < removed)
+                .map(|s| s.1)
+                .collect(),
+        );
+        let off: Vec<&(usize, f64, Option<f64>)> =
+            scored.iter().filter(|s| s.0 >= removed).collect();
+        let off_median = median(off.iter().map(|s| s.1).collect());
+        // Back within 1 degree of the magnet-on level: from the first
+        // sample whose next 5 s have a median error within it (a shorter
+        // stretch of hand-held motion sees too few headings).
+        let back = off
+            .windows(BROAD_STEP as usize)
+            .find(|w| median(w.iter().map(|s| s.1).collect()) <= on + 1.0)
+            .map(|w| format!("{:.1} s", t(w[0].0) - t(removed)));
+        let found = changes
+            .iter()
+            .find(|(_, from)| from.abs_diff(removed) <= BROAD_STEP as usize);
+        let after_refit: Vec<&&(usize, f64, Option<f64>)> = off
+            .iter()
+            .filter(|s| found.is_some_and(|(at, _)| s.0 >= *at) && s.2.is_some())
+            .collect();
+        println!(
+            "| {} | {on_level:.0} | {rms:.1} deg | {on:.1} / {off_median:.1} deg | {:.1} s | {} | {} | {} |",
+            &trial[..2],
+            t(removed),
+            {
+                let elsewhere: Vec<String> = changes
+                    .iter()
+                    .filter(|(_, from)| from.abs_diff(removed) > BROAD_STEP as usize)
+                    .map(|(at, from)| format!("at {:.1} s from {:.1} s", t(*at), t(*from)))
+                    .collect();
+                let elsewhere = if elsewhere.is_empty() {
+                    "none elsewhere".to_string()
+                } else {
+                    format!("elsewhere: {}", elsewhere.join(", "))
+                };
+                match found {
+                    Some((at, from)) => format!(
+                        "at the {:.1} s refit, from {:.1} s; {elsewhere}",
+                        t(*at),
+                        t(*from)
+                    ),
+                    None => format!("not at the removal; {elsewhere}"),
+                }
+            },
+            back.unwrap_or_else(|| "never".into()),
+            if after_refit.is_empty() {
+                "-".into()
+            } else {
+                format!(
+                    "{:.1}; {:.1} deg",
+                    median(after_refit.iter().map(|s| s.1).collect()),
+                    median(after_refit.iter().filter_map(|s| s.2).collect())
+                )
+            }
+        );
+    }
     Ok(())
 }
