@@ -21,7 +21,8 @@
 //! [`Error`]; the heading maths of the paper's eq. (1) and (2)
 //! ([`compass_heading`], [`level`], [`heading_of`]); and the model file
 //! ([`Calibrator::save`], [`Calibrator::load`]). The C ABI over this API
-//! lives in [`ffi`]; its header is `include/magcal.h`. The paper's
+//! lives in `ffi` (with the `capi` feature); its header is
+//! `include/magcal.h`. The paper's
 //! simulation protocol, for tests, examples and benchmarks, is [`sim`]: it
 //! is not part of calibrating and may change between minor versions.
 #![deny(missing_docs)]
