@@ -33,6 +33,7 @@ use std::time::Instant;
 use magcal::sim::{vehicle_draw, VehicleConfig, VehicleSample};
 
 #[path = "../tests/common/broad.rs"]
+#[allow(dead_code)]
 mod broad;
 use broad::{read, Row};
 use magcal::{wrap_180, Calibrator, Config};
