@@ -134,8 +134,9 @@ pub fn c_calls(data: &[u8]) {
             match op {
                 0 => {
                     let mut cfg = magcal_config_default();
-                    match input.u8() % 8 {
+                    match input.u8() % 9 {
                         0 => {}
+                        7 => cfg.warm_start = input.u32() % 3,
                         1 => cfg.hidden_neurons = input.u32() % 80,
                         2 => cfg.max_samples = input.u32() % 3000,
                         3 => cfg.model = input.u32() % 7,

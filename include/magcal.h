@@ -189,9 +189,21 @@ typedef struct MagcalConfig {
    */
   uint64_t retrain_every;
   /**
+   * 1: start each training's network from the model in use (same kind
+   * and size) instead of the seeded restarts, for online refits; the
+   * model then depends on the trainings before it as well as on the
+   * samples and seed. 0 (the default): every training from scratch.
+   * Other values are invalid.
+   */
+  uint32_t warm_start;
+  /**
+   * Keeps `reserved` aligned: must be zero.
+   */
+  uint32_t reserved_pad;
+  /**
    * Space for fields of later versions: must be zero.
    */
-  uint64_t reserved[15];
+  uint64_t reserved[14];
 } MagcalConfig;
 
 /**

@@ -294,7 +294,8 @@ impl Calibrator {
     pub fn train(&mut self) -> Result<TrainReport, Error> {
         self.added_since_training = 0;
         self.trainings = self.trainings.saturating_add(1);
-        let trained = match pipeline::train(&self.window, &self.config) {
+        let previous = self.model.as_ref().map(|(m, _)| m.correction());
+        let trained = match pipeline::train(&self.window, &self.config, previous) {
             Ok(trained) => trained,
             Err(e) => {
                 let kept = TrainingError(e);

@@ -94,6 +94,15 @@ pub struct Config {
     /// [`Calibrator::last_training_error`]: crate::Calibrator::last_training_error
     #[serde(default)]
     pub retrain_every: u32,
+    /// Start each training's network from the model in use, where it is of
+    /// the same kind and size, instead of the seeded restarts: a refit of a
+    /// window that moved by a few samples (online refits,
+    /// [`Config::retrain_every`]) is a few steps from its optimum. The
+    /// model then depends on the trainings before it as well as on the
+    /// samples and seed (the same sequence of adds and trainings gives the
+    /// same models). Off by default: every training from scratch.
+    #[serde(default)]
+    pub warm_start: bool,
 }
 
 /// Most hidden neurons a network may have.
@@ -122,6 +131,7 @@ impl Default for Config {
             model: ModelKind::Auto,
             harmonic_order: 4,
             retrain_every: 0,
+            warm_start: false,
         }
     }
 }

@@ -41,7 +41,7 @@ use crate::error::Error;
 use crate::field;
 use crate::gates;
 use crate::iron;
-use crate::models::{self, FieldFit, HarmonicFit, Input, Model, TrainData};
+use crate::models::{self, Correction, FieldFit, HarmonicFit, Input, Model, TrainData};
 use crate::report::TrainReport;
 use crate::robust::reweight::{self, Reweighted, SIGMA_FLOOR};
 use crate::robust::{local_residuals, local_spread, mad_sigma, tukey_weight, TUKEY_C};
@@ -76,14 +76,18 @@ pub(crate) struct Trained {
 /// ([`unreferenced`]) calibrates, and the referenced samples fix its
 /// offset. Otherwise training uses the referenced samples, and the others
 /// are neither used nor marked rejected.
-pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, Error> {
+pub(crate) fn train(
+    window: &SampleWindow,
+    config: &Config,
+    previous: Option<&Correction>,
+) -> Result<Trained, Error> {
     let config = &Config {
         model: config.kind_for(window),
         ..config.clone()
     };
     let unreferenced = window.unreferenced();
     if unreferenced == 0 {
-        return train_referenced(window, config);
+        return train_referenced(window, config, previous);
     }
     let referenced = window.referenced();
     let model = models::for_config(config);
@@ -97,7 +101,7 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
             "the {unreferenced} samples carry no reference heading, and only a field model              (ModelKind::Field, MAGCAL_MODEL_FIELD, or the default) calibrates without one"
         )));
     }
-    let mut trained = train_referenced(&referenced, config)?;
+    let mut trained = train_referenced(&referenced, config, previous)?;
     let mut flags = trained.rejected.into_iter();
     trained.rejected = window
         .iter()
@@ -106,9 +110,15 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
     Ok(trained)
 }
 
-/// [`train`] on a window whose samples all carry a reference heading.
-fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, Error> {
-    let mut model = models::for_config(config);
+/// [`train`] on a window whose samples all carry a reference heading, its
+/// network warm-started from `previous` where the configuration asks
+/// ([`Config::warm_start`]).
+fn train_referenced(
+    window: &SampleWindow,
+    config: &Config,
+    previous: Option<&Correction>,
+) -> Result<Trained, Error> {
+    let mut model = models::starting_from(config, previous);
     // 1. Coverage.
     let max_gap_deg = gates::coverage(window, config, model.as_ref())?;
     // 2. The samples in the models' units.
@@ -158,7 +168,8 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
     if let Some(change) = change {
         if window.len() > change.count {
             let newest = window.newest(change.count);
-            let mut trained = train_referenced(&newest, config)
+            // From scratch: the model in use is the older regime's.
+            let mut trained = train_referenced(&newest, config, None)
                 .map_err(|e| gates::changed_signature(&change, window.len(), &e))?;
             trained.report.signature_change = Some(change.since as u32);
             trained.report.samples_dropped = window.dropped().min(u32::MAX as u64) as u32;
@@ -180,7 +191,7 @@ fn train_referenced(window: &SampleWindow, config: &Config) -> Result<Trained, E
             model: ModelKind::Network,
             ..config.clone()
         };
-        if let Ok(t) = train_referenced(window, &heading) {
+        if let Ok(t) = train_referenced(window, &heading, None) {
             correction = correction.with_compass(t.model.correction());
         }
     }
@@ -403,7 +414,7 @@ mod tests {
         let f = |x: f64| 0.3 * x.sin() + 0.1 * (2.0 * x).cos() - 0.05;
         let w = window_from(f, 400, |_| 0.0);
         for (model, tol_deg) in [(ModelKind::Network, 0.1), (ModelKind::Harmonic, 1e-6)] {
-            let t = train(&w, &config(model)).unwrap();
+            let t = train(&w, &config(model), None).unwrap();
             for s in w.iter() {
                 let err = wrap_180(t.model.correct(s.compass_deg).unwrap() - s.reference());
                 assert!(
@@ -436,7 +447,7 @@ mod tests {
             weight_decay: 0.0,
             ..config(ModelKind::PaperNetwork)
         };
-        let t = train(&w, &c).unwrap();
+        let t = train(&w, &c, None).unwrap();
         let err = |x_deg: f64| wrap_180(t.model.correct(x_deg).unwrap() - x_deg - 40.0).abs();
         assert!(
             err(100.0) < 2.0,
@@ -452,8 +463,8 @@ mod tests {
     #[test]
     fn is_deterministic() {
         let w = window_from(|x| 0.2 * (x + 0.3).sin(), 200, |i| (i as f64 * 0.7).sin());
-        let a = train(&w, &config(ModelKind::Network)).unwrap();
-        let b = train(&w, &config(ModelKind::Network)).unwrap();
+        let a = train(&w, &config(ModelKind::Network), None).unwrap();
+        let b = train(&w, &config(ModelKind::Network), None).unwrap();
         assert_eq!(a.model, b.model);
         assert_eq!(a.report, b.report);
     }
@@ -466,7 +477,7 @@ mod tests {
             s.compass_deg = wrap_360(s.compass_deg - 0.4f64.to_degrees());
         }
         for model in [ModelKind::Network, ModelKind::Harmonic] {
-            let t = train(&w, &config(model)).unwrap();
+            let t = train(&w, &config(model), None).unwrap();
             assert!(t.rejected[200..215].iter().all(|&r| r), "{model:?}");
             assert_eq!(t.report.samples_rejected, 15, "{model:?}");
             let x: f64 = 207.0 * 360.0 / 480.0;
@@ -483,10 +494,10 @@ mod tests {
             max_gap_deg: 60.0,
             ..config(ModelKind::Harmonic)
         };
-        let t = train(&w, &c).unwrap();
+        let t = train(&w, &c, None).unwrap();
         assert!(t.report.train_rms_deg < 0.01, "{}", t.report.train_rms_deg);
         let few = window_from(|x| 0.1 * x.cos(), 5, |_| 0.0);
-        let message = match train(&few, &c) {
+        let message = match train(&few, &c, None) {
             Err(Error::InsufficientData(m)) => m,
             other => panic!("{:?}", other.map(|t| t.report)),
         };

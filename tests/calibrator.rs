@@ -651,3 +651,82 @@ fn a_self_scheduled_retraining_follows_the_vehicle_and_a_refusal_loses_nothing()
         0
     );
 }
+
+/// `warm_start`: a refit after the window moved on starts from the model in
+/// use, for the default network and for the field model's network, and
+/// takes fewer iterations to a model as accurate; the same history gives
+/// the same model.
+#[test]
+fn a_warm_start_refits_from_the_model_in_use() {
+    use magcal::sim::{vehicle_draw, VehicleConfig};
+    let paper = paper_draw(&SimConfig::paper(0.125), 21);
+    let car = vehicle_draw(&VehicleConfig::car(3.0, 0.125), 21);
+    type Add<'a> = Box<dyn Fn(&mut Calibrator, usize) + 'a>;
+    type Score<'a> = Box<dyn Fn(&Calibrator) -> f64 + 'a>;
+    let rms = |e: Vec<f64>| (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    let cases: [(&str, usize, Add, Score); 2] = [
+        (
+            "network",
+            paper.training.len(),
+            Box::new(|cal, i| {
+                let x = &paper.training[i];
+                cal.add_sample(x.compass_deg, x.true_deg).unwrap();
+            }),
+            Box::new(|cal| {
+                rms(test_set(&paper.errors, 720, 0.0, &mut Rng::new(5))
+                    .iter()
+                    .map(|x| wrap_180(cal.correct(x.compass_deg).unwrap() - x.true_deg))
+                    .collect())
+            }),
+        ),
+        (
+            "field",
+            car.training.len(),
+            Box::new(|cal, i| {
+                let x = &car.training[i];
+                cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+                    .unwrap();
+            }),
+            Box::new(|cal| {
+                rms(car
+                    .test
+                    .iter()
+                    .map(|x| {
+                        wrap_180(
+                            cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap() - x.true_deg,
+                        )
+                    })
+                    .collect())
+            }),
+        ),
+    ];
+    for (name, n, add, score) in cases {
+        let refit = |warm_start: bool| {
+            let mut cal = Calibrator::new(Config {
+                warm_start,
+                max_samples: (n - 60) as u32,
+                ..Config::default()
+            })
+            .unwrap();
+            (0..n - 60).for_each(|i| add(&mut cal, i));
+            cal.train().unwrap();
+            // The window moves on by 60 samples, and is trained again.
+            (n - 60..n).for_each(|i| add(&mut cal, i));
+            let report = cal.train().unwrap();
+            (report, score(&cal), cal.to_bytes().unwrap())
+        };
+        let (cold, cold_rms, _) = refit(false);
+        let (warm, warm_rms, warm_file) = refit(true);
+        println!(
+            "{name}: cold {} iterations, RMS {cold_rms:.3}; warm {} iterations, RMS {warm_rms:.3}",
+            cold.iterations, warm.iterations
+        );
+        assert!(warm.iterations < cold.iterations, "{name}");
+        assert!((warm_rms - cold_rms).abs() < 0.05, "{name}");
+        assert_eq!(
+            refit(true).2,
+            warm_file,
+            "{name}: the same history, the same model"
+        );
+    }
+}

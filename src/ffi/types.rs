@@ -67,8 +67,16 @@ pub struct MagcalConfig {
     /// `magcal_last_training` gives its status and message. The add that
     /// trains takes as long as a training.
     pub retrain_every: u64,
+    /// 1: start each training's network from the model in use (same kind
+    /// and size) instead of the seeded restarts, for online refits; the
+    /// model then depends on the trainings before it as well as on the
+    /// samples and seed. 0 (the default): every training from scratch.
+    /// Other values are invalid.
+    pub warm_start: u32,
+    /// Keeps `reserved` aligned: must be zero.
+    pub reserved_pad: u32,
     /// Space for fields of later versions: must be zero.
-    pub reserved: [u64; 15],
+    pub reserved: [u64; 14],
 }
 
 /// A robust, regularised logsig network on (cos h, sin h): the paper's
@@ -144,7 +152,9 @@ impl From<&Config> for MagcalConfig {
             model: model_code(c.model),
             harmonic_order: c.harmonic_order,
             retrain_every: u64::from(c.retrain_every),
-            reserved: [0; 15],
+            warm_start: c.warm_start as u32,
+            reserved_pad: 0,
+            reserved: [0; 14],
         }
     }
 }
@@ -153,9 +163,18 @@ impl TryFrom<&MagcalConfig> for Config {
     type Error = Error;
 
     fn try_from(c: &MagcalConfig) -> Result<Self, Error> {
-        if c.reserved.iter().any(|&r| r != 0) {
+        if c.reserved_pad != 0 || c.reserved.iter().any(|&r| r != 0) {
             return Err(unknown_fields("MagcalConfig"));
         }
+        let warm_start = match c.warm_start {
+            0 => false,
+            1 => true,
+            v => {
+                return Err(Error::InvalidArgument(format!(
+                    "warm_start must be 0 or 1, got {v}"
+                )))
+            }
+        };
         let robust = match c.robust {
             0 => false,
             1 => true,
@@ -197,6 +216,7 @@ impl TryFrom<&MagcalConfig> for Config {
             model,
             harmonic_order: c.harmonic_order,
             retrain_every,
+            warm_start,
         };
         config.validate()?;
         Ok(config)

@@ -48,10 +48,11 @@ impl FieldFit {
         }
     }
 
-    /// Hard and soft iron, then the network on the residual.
-    pub(crate) fn with_network(settings: NetworkSettings) -> Self {
+    /// Hard and soft iron, then the network on the residual, warm-started
+    /// from `start` (a previous residual network's weights) where given.
+    pub(crate) fn with_network(settings: NetworkSettings, start: Option<&[f64]>) -> Self {
         FieldFit {
-            network: Some(network::fit(settings)),
+            network: Some(network::fit(settings).starting_from(start)),
             ..Self::linear()
         }
     }
@@ -204,6 +205,13 @@ pub(crate) struct Trained {
     /// the vehicle: what a heading-only calibration gives such a sensor.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     compass: Option<network::Trained>,
+}
+
+impl Trained {
+    /// The residual network's weights, where it has one.
+    pub(crate) fn residual_weights(&self) -> Option<&[f64]> {
+        self.residual.as_ref().map(network::Trained::weights)
+    }
 }
 
 impl Trained {

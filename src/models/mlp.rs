@@ -70,6 +70,11 @@ impl<const D: usize> Mlp<D> {
         &self.theta[b * self.hidden..(b + 1) * self.hidden]
     }
 
+    /// The weights, flat.
+    pub(crate) fn weights(&self) -> &[f64] {
+        &self.theta
+    }
+
     /// The output bias.
     pub(crate) fn output_bias(&self) -> f64 {
         self.theta[(D + 2) * self.hidden]
@@ -288,6 +293,9 @@ pub(crate) struct NetworkSettings {
 pub(crate) struct NetworkFit<E, const D: usize> {
     settings: NetworkSettings,
     theta: Vec<f64>,
+    /// The first fit starts from `theta` (a previous model's weights)
+    /// rather than from the seeded restarts.
+    warm: bool,
     encoding: std::marker::PhantomData<E>,
 }
 
@@ -297,8 +305,21 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
         NetworkFit {
             settings,
             theta: vec![0.0; Mlp::<D>::param_count(settings.hidden)],
+            warm: false,
             encoding: std::marker::PhantomData,
         }
+    }
+
+    /// The fit warm-started from `weights` (a trained network's), where
+    /// they fit this network's size and are finite; else unchanged.
+    pub(crate) fn starting_from(mut self, weights: Option<&[f64]>) -> Self {
+        if let Some(w) = weights {
+            if w.len() == self.theta.len() && w.iter().all(|x| x.is_finite()) {
+                self.theta.copy_from_slice(w);
+                self.warm = true;
+            }
+        }
+        self
     }
 
     /// Per-weight decay: every weight but the output bias (the last one).
@@ -334,6 +355,7 @@ impl<E, const D: usize> Clone for NetworkFit<E, D> {
         NetworkFit {
             settings: self.settings,
             theta: self.theta.clone(),
+            warm: self.warm,
             encoding: std::marker::PhantomData,
         }
     }
@@ -360,6 +382,11 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
         let decay = self.decay();
         let mut rng = Rng::new(s.seed);
         let active = self.rows(data, weights, sigma).strided(FIT_SAMPLES);
+        if self.warm {
+            // From the previous model: a few steps from the optimum.
+            let its = levenberg_marquardt(&active, &mut self.theta, &decay, s.max_iterations).1;
+            return Ok(its);
+        }
         let subset = active.strided(RESTART_SAMPLES);
         let screen = if s.restarts > 1 {
             SCREEN_ITERATIONS.min(s.max_iterations)

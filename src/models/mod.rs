@@ -83,6 +83,17 @@ pub(crate) trait Model {
 
 /// The model a configuration asks for, not yet fitted.
 pub(crate) fn for_config(config: &Config) -> Box<dyn Model> {
+    starting_from(config, None)
+}
+
+/// [`for_config`], its network warm-started from `previous` where the
+/// configuration asks ([`Config::warm_start`]) and the previous model is a
+/// network of the same kind (the default network, or a field model's
+/// residual network).
+pub(crate) fn starting_from(config: &Config, previous: Option<&Correction>) -> Box<dyn Model> {
+    let start = previous
+        .filter(|_| config.warm_start)
+        .and_then(|c| c.network_weights(config.model));
     let networks = mlp::NetworkSettings {
         hidden: config.hidden_neurons as usize,
         restarts: config.restarts as usize,
@@ -92,10 +103,12 @@ pub(crate) fn for_config(config: &Config) -> Box<dyn Model> {
     };
     match config.model {
         // Auto before the samples resolve it: the heading model's needs.
-        ModelKind::Network | ModelKind::Auto => Box::new(network::fit(networks)),
+        ModelKind::Network | ModelKind::Auto => {
+            Box::new(network::fit(networks).starting_from(start))
+        }
         ModelKind::Harmonic => Box::new(HarmonicFit::new(config.harmonic_order as usize)),
         ModelKind::PaperNetwork => Box::new(paper_network::fit(networks)),
-        ModelKind::Field => Box::new(FieldFit::with_network(networks)),
+        ModelKind::Field => Box::new(FieldFit::with_network(networks, start)),
         ModelKind::HardSoftIron => Box::new(FieldFit::linear()),
     }
 }
@@ -145,6 +158,16 @@ enum Stored {
 pub struct Correction(Stored);
 
 impl Correction {
+    /// The weights of the network a model of `kind` would train, where
+    /// this correction has one: a warm start's ([`starting_from`]).
+    fn network_weights(&self, kind: ModelKind) -> Option<&[f64]> {
+        match (&self.0, kind) {
+            (Stored::Network(m), ModelKind::Network) => Some(m.weights()),
+            (Stored::Field(m), ModelKind::Field) => m.residual_weights(),
+            _ => None,
+        }
+    }
+
     fn model(&self) -> &dyn HeadingCorrection {
         match &self.0 {
             Stored::Network(m) => m,

@@ -75,6 +75,11 @@ pub(crate) struct Trained {
 }
 
 impl Trained {
+    /// The network's weights, flat.
+    pub(crate) fn weights(&self) -> &[f64] {
+        self.network.0.weights()
+    }
+
     /// The trained form of `net`.
     pub(crate) fn new(net: &Mlp<2>, offset_deg: f64) -> Self {
         Trained {

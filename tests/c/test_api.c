@@ -253,6 +253,7 @@ static void test_config_and_new(void) {
     CHECK(def.max_gap_deg == 45.0);
     CHECK(def.robust == 1);
     CHECK(def.retrain_every == 0);
+    CHECK(def.warm_start == 0);
 
     /* NULL config means the defaults. */
     CHECK_STATUS(magcal_new(NULL, &cal), MAGCAL_STATUS_OK);
@@ -296,6 +297,7 @@ static void test_config_and_new(void) {
     BAD_CONFIG(weight_decay, INFINITY);
     BAD_CONFIG(retrain_every, 10000001);
     BAD_CONFIG(retrain_every, (uint64_t)1 << 32);
+    BAD_CONFIG(warm_start, 2);
 #undef BAD_CONFIG
 
     /* The range limits themselves are accepted. */

@@ -237,10 +237,10 @@ def _model(value: _Any) -> int:
     return _uint(value, "model")
 
 
-def _robust(value: _Any) -> int:
+def _flag(value: _Any, name: str) -> int:
     if isinstance(value, bool):
         return int(value)
-    return _uint(value, "robust")
+    return _uint(value, name)
 
 
 def _path_bytes(path: _Path) -> bytes:
@@ -359,9 +359,11 @@ class Calibrator:
     ``restarts``, ``max_iterations``, ``weight_decay``, ``max_gap_deg``,
     ``robust`` (bool), ``model`` (``"network"``, ``"harmonic"``,
     ``"paper_network"``, a :class:`Model` or its int), ``harmonic_order``
-    and ``retrain_every`` (0, the default: off; N: every N-th sample added
+    ``retrain_every`` (0, the default: off; N: every N-th sample added
     trains the calibrator, and a refusal keeps the previous model, see
-    :attr:`last_training_error`). Values out of range raise
+    :attr:`last_training_error`) and ``warm_start`` (bool, default off:
+    each training's network starts from the model in use). Values out of
+    range raise
     :class:`MagcalError` (``INVALID_ARGUMENT``).
 
     Release the library's memory with :meth:`close` or a ``with`` block
@@ -382,6 +384,7 @@ class Calibrator:
         model: _Union[str, int, Model, None] = None,
         harmonic_order: _Optional[int] = None,
         retrain_every: _Optional[int] = None,
+        warm_start: _Optional[bool] = None,
     ) -> None:
         self._lock = _HandleLock()
         self._ptr: _Any = None
@@ -394,10 +397,11 @@ class Calibrator:
             "max_iterations": (max_iterations, _uint),
             "weight_decay": (weight_decay, _float_field),
             "max_gap_deg": (max_gap_deg, _float_field),
-            "robust": (robust, lambda v, n: _robust(v)),
+            "robust": (robust, _flag),
             "model": (model, lambda v, n: _model(v)),
             "harmonic_order": (harmonic_order, _uint),
             "retrain_every": (retrain_every, lambda v, n: _uint(v, n, 64)),
+            "warm_start": (warm_start, _flag),
         }
         for name, (value, convert) in given.items():
             if value is not None:

@@ -87,7 +87,9 @@ class MagcalConfig(Structure):
         ("model", c_uint32),
         ("harmonic_order", c_uint32),
         ("retrain_every", c_uint64),
-        ("reserved", c_uint64 * 15),
+        ("warm_start", c_uint32),
+        ("reserved_pad", c_uint32),
+        ("reserved", c_uint64 * 14),
     ]
 
 

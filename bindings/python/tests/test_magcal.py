@@ -193,7 +193,7 @@ def test_config_default_values_are_the_documented_ones():
     assert (c.hidden_neurons, c.max_samples, c.restarts, c.max_iterations) == (12, 10000, 3, 100)
     assert (c.weight_decay, c.max_gap_deg) == (1.0, 45.0)
     assert (c.robust, c.model, c.harmonic_order) == (1, magcal.MODEL_AUTO, 4)
-    assert c.retrain_every == 0
+    assert c.retrain_every == 0 and c.warm_start == 0
     assert c.struct_size == ctypes.sizeof(_ffi.MagcalConfig) and not any(c.reserved)
 
 
@@ -266,6 +266,26 @@ def test_a_scheduled_retraining_trains_within_an_add_and_a_refusal_keeps_the_mod
         assert cal.report == before
     with pytest.raises(magcal.MagcalError, match="retrain_every"):
         magcal.Calibrator(retrain_every=10_000_001)
+
+
+def test_warm_start_refits_from_the_model_in_use():
+    compass, reference = training_set(720)
+    # A window that moved on by a sixth: the newest samples round the circle.
+    more_reference = np.arange(120) * 3.0 + 1.5
+    more_compass = simulated_compass(more_reference)
+    reports = []
+    for warm in (False, True):
+        with magcal.Calibrator(warm_start=warm, max_samples=720) as cal:
+            cal.add_samples(compass, reference)
+            cal.train()
+            cal.add_samples(more_compass, more_reference)
+            reports.append(cal.train())
+    cold, warm_report = reports
+    # The same window, a model as good, in fewer iterations.
+    assert warm_report.iterations < cold.iterations, (warm_report, cold)
+    assert abs(warm_report.train_rms_deg - cold.train_rms_deg) < 0.05
+    with pytest.raises(magcal.MagcalError, match="warm_start"):
+        magcal.Calibrator(warm_start=2)
 
 
 def test_report_fields(trained):
