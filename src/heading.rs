@@ -69,11 +69,7 @@ impl Tilt {
     #[inline(always)]
     pub(crate) fn new(roll_deg: f64, pitch_deg: f64) -> Self {
         #[cfg(target_arch = "x86_64")]
-        if roll_deg.abs() < 1e15
-            && pitch_deg.abs() < 1e15
-            && std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
+        if roll_deg.abs() < 1e15 && pitch_deg.abs() < 1e15 && has_avx2_fma() {
             // SAFETY: the CPU has AVX2 and FMA (checked just above).
             return unsafe { avx2::tilt(roll_deg, pitch_deg) };
         }
@@ -108,6 +104,14 @@ impl Tilt {
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+
+/// Whether the CPU has AVX2 and FMA, what the vector paths of the tilt and
+/// of `correct_mag` need (std caches the answer).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub(crate) fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
 
 /// Heading of a levelled field in `[0, 360)` degrees (eq. 2).
 ///

@@ -316,8 +316,7 @@ impl TrainedModel {
         pitch_deg: f64,
     ) -> (f64, f64) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if crate::heading::has_avx2_fma() {
             // SAFETY: the CPU has AVX2 and FMA (checked just above).
             return unsafe { self.field_correction_avx2::<MISFIT>(f, mag, roll_deg, pitch_deg) };
         }

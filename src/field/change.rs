@@ -16,8 +16,9 @@
 
 use std::ops::Range;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
+use super::levelled::{tilt_terms_of, NormalEquations};
 use super::{LevelledFieldModel, SensorField, Variant};
 use crate::angle::wrap_pi;
 use crate::coverage::largest_gap_deg;
@@ -210,9 +211,7 @@ impl Split<'_> {
     ) -> Option<Fits> {
         let columns: Vec<usize> = (0..2).filter(|&j| tilt[j]).collect();
         let np = 6 + columns.len();
-        let mut ata = DMatrix::<f64>::zeros(np, np);
-        let mut atx = DVector::<f64>::zeros(np);
-        let mut aty = DVector::<f64>::zeros(np);
+        let mut normal = NormalEquations::new(np);
         let mut a = DVector::<f64>::zeros(np);
         for (i, &w) in weights.iter().enumerate() {
             if w == 0.0 {
@@ -228,21 +227,10 @@ impl Split<'_> {
                 a[6 + k] = self.tilt[i][j];
             }
             let m = self.readings[i].levelled;
-            ata.syger(w, &a, &a, 1.0);
-            atx.axpy(w * m.x, &a, 1.0);
-            aty.axpy(w * m.y, &a, 1.0);
+            normal.add(&a, w, [m.x, m.y]);
         }
-        let scale = ata.trace().max(f64::MIN_POSITIVE) / np as f64;
-        for k in 0..np {
-            ata[(k, k)] += 1e-12 * scale;
-        }
-        let chol = ata.cholesky()?;
-        let (x, y) = (chol.solve(&atx), chol.solve(&aty));
-        let mut k = [0.0; 4];
-        for (c, &j) in columns.iter().enumerate() {
-            k[j] = x[6 + c];
-            k[2 + j] = y[6 + c];
-        }
+        let (x, y) = normal.solve()?;
+        let k = tilt_terms_of(&x, &y, &columns, 6);
         let stretch = |o: usize| {
             let model = LevelledFieldModel {
                 p: [x[o], x[o + 1], y[o], y[o + 1]],

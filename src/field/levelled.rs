@@ -44,6 +44,60 @@ pub(crate) struct LevelledFieldModel {
     pub(crate) k: [f64; 4],
 }
 
+/// The weighted normal equations of a levelled fit: the field's x and y
+/// components share one design row `a`.
+pub(crate) struct NormalEquations {
+    ata: DMatrix<f64>,
+    atx: DVector<f64>,
+    aty: DVector<f64>,
+}
+
+impl NormalEquations {
+    /// Empty equations in `np` coefficients.
+    pub(crate) fn new(np: usize) -> Self {
+        NormalEquations {
+            ata: DMatrix::zeros(np, np),
+            atx: DVector::zeros(np),
+            aty: DVector::zeros(np),
+        }
+    }
+
+    /// Adds the row `a` with weight `w` and levelled field `m`.
+    pub(crate) fn add(&mut self, a: &DVector<f64>, w: f64, m: [f64; 2]) {
+        self.ata.syger(w, a, a, 1.0);
+        self.atx.axpy(w * m[0], a, 1.0);
+        self.aty.axpy(w * m[1], a, 1.0);
+    }
+
+    /// The x and y coefficients, the diagonal ridged by 1e-12 of its mean
+    /// (an exactly singular design stays refused); `None` when singular.
+    pub(crate) fn solve(mut self) -> Option<(DVector<f64>, DVector<f64>)> {
+        let np = self.ata.nrows();
+        let scale = self.ata.trace().max(f64::MIN_POSITIVE) / np as f64;
+        for k in 0..np {
+            self.ata[(k, k)] += 1e-12 * scale;
+        }
+        let chol = self.ata.cholesky()?;
+        Some((chol.solve(&self.atx), chol.solve(&self.aty)))
+    }
+}
+
+/// The tilt terms `K` (`[k11, k12, k21, k22]`) of solutions `x` and `y`
+/// whose tilt columns `columns` start at `offset`; the others are 0.
+pub(crate) fn tilt_terms_of(
+    x: &DVector<f64>,
+    y: &DVector<f64>,
+    columns: &[usize],
+    offset: usize,
+) -> [f64; 4] {
+    let mut k = [0.0; 4];
+    for (c, &j) in columns.iter().enumerate() {
+        k[j] = x[offset + c];
+        k[2 + j] = y[offset + c];
+    }
+    k
+}
+
 /// One sample of a field fit: levelled field, `(cos psi, sin psi)` of the
 /// true heading, tilt terms, least-squares weight.
 pub(crate) type FieldRow = ([f64; 2], (f64, f64), [f64; 2], f64);
@@ -59,9 +113,7 @@ impl LevelledFieldModel {
     ) -> Option<LevelledFieldModel> {
         let columns: Vec<usize> = (0..2).filter(|&j| tilt[j]).collect();
         let np = 3 + columns.len();
-        let mut ata = DMatrix::<f64>::zeros(np, np);
-        let mut atx = DVector::<f64>::zeros(np);
-        let mut aty = DVector::<f64>::zeros(np);
+        let mut normal = NormalEquations::new(np);
         let mut a = DVector::<f64>::zeros(np);
         for (m, (c, s), t, w) in rows {
             if w == 0.0 {
@@ -73,25 +125,13 @@ impl LevelledFieldModel {
             for (k, &j) in columns.iter().enumerate() {
                 a[3 + k] = t[j];
             }
-            ata.syger(w, &a, &a, 1.0);
-            atx.axpy(w * m[0], &a, 1.0);
-            aty.axpy(w * m[1], &a, 1.0);
+            normal.add(&a, w, m);
         }
-        let scale = ata.trace().max(f64::MIN_POSITIVE) / np as f64;
-        for k in 0..np {
-            ata[(k, k)] += 1e-12 * scale;
-        }
-        let chol = ata.cholesky()?;
-        let (x, y) = (chol.solve(&atx), chol.solve(&aty));
-        let mut k = [0.0; 4];
-        for (c, &j) in columns.iter().enumerate() {
-            k[j] = x[3 + c];
-            k[2 + j] = y[3 + c];
-        }
+        let (x, y) = normal.solve()?;
         let model = LevelledFieldModel {
             p: [x[0], x[1], y[0], y[1]],
             q: [x[2], y[2]],
-            k,
+            k: tilt_terms_of(&x, &y, &columns, 3),
         };
         model.validate().ok().map(|_| model)
     }
