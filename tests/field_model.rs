@@ -499,6 +499,50 @@ fn a_hard_iron_that_steps_is_found_and_the_newest_regime_fitted() {
 }
 
 #[test]
+fn a_step_in_a_fast_sensors_ten_minutes_is_found_and_placed() {
+    // The same drive at 40 samples a second, a window of ten minutes (24 000
+    // samples): the change search scores its candidates on a thinned window
+    // and places the change on every sample.
+    let rate = 40;
+    let cfg = VehicleConfig {
+        samples: 630 * rate,
+        turns: 4.2,
+        hard_iron_step: [0.0, 0.5, 0.0],
+        step_at: 450.0 / 630.0,
+        ..VehicleConfig::car(3.0, 0.0)
+    };
+    let s = vehicle_draw(&cfg, 8);
+    let mut cal = Calibrator::new(Config {
+        max_samples: 600 * rate as u32,
+        ..Config::default()
+    })
+    .unwrap();
+    let step = 450 * rate;
+    for x in &s.training[..step] {
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+            .unwrap();
+    }
+    assert_eq!(cal.train().unwrap().signature_change, None);
+    for x in &s.training[step..] {
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)
+            .unwrap();
+    }
+    let report = cal.train().unwrap();
+    let since = report.signature_change.expect("the step is found") as usize;
+    // The window's first sample is the drive's 1200th (30 s).
+    let at = since + 30 * rate;
+    println!("step at sample {step}, found at {at}");
+    assert!(at.abs_diff(step) <= 2 * rate, "found at {at}, not {step}");
+    let e: Vec<f64> = s.training[step + 10 * rate..]
+        .iter()
+        .map(|x| wrap_180(cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap() - x.true_deg))
+        .collect();
+    let rms = (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt();
+    println!("after the step: the refit {rms:.2} deg");
+    assert!(rms < 1.5, "{rms}");
+}
+
+#[test]
 fn passing_disturbances_are_not_taken_for_a_change() {
     for (name, cfg) in [
         ("car", VehicleConfig::car(3.0, 0.125)),

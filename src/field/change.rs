@@ -56,6 +56,12 @@ const REACH: usize = 4;
 /// badly, and a slow drift misses by too little.
 const RATIO: f64 = 3.0;
 const MIN_MISS: f64 = 0.035;
+/// Most samples the candidates are scored on: a longer window (ten minutes
+/// of a 40 Hz sensor are 24 000) is thinned evenly to this many at most,
+/// so that the search costs what a window of this size costs, while the
+/// change is still placed on every sample. Neighbouring samples of a fast
+/// sensor repeat each other's heading.
+const MAX_SCORED: usize = 2400;
 
 /// The index (oldest first) of the first sample of a newest stretch whose
 /// field differs from the older samples', if there is one: the candidate
@@ -67,42 +73,55 @@ const MIN_MISS: f64 = 0.035;
 /// regime is the minority, and cannot say which samples are disturbed.
 pub(crate) fn change_point(readings: &[FieldReading], psi: &[f64]) -> Option<usize> {
     let n = readings.len();
-    let tilt: Vec<[f64; 2]> = readings
-        .iter()
-        .map(|r| super::tilt_terms(r.roll_deg, r.pitch_deg))
-        .collect();
-    let split = Split {
-        readings,
-        psi,
-        variant: Variant::for_tilt(&tilt),
-        tilt,
+    let every = n.div_ceil(MAX_SCORED).max(1);
+    let window = Split::new(readings.to_vec(), psi.to_vec(), None);
+    // The candidates are scored on the thinned window, the change placed
+    // on every sample.
+    let thinned;
+    let scored = if every > 1 {
+        thinned = Split::new(
+            readings.iter().step_by(every).copied().collect(),
+            psi.iter().step_by(every).copied().collect(),
+            Some(window.variant),
+        );
+        &thinned
+    } else {
+        &window
     };
-    let step = (n / GRID).max(1);
-    let lowest = (MIN_SHARE * n as f64).round() as usize;
+    let m = scored.readings.len();
+    let step = (m / GRID).max(1);
+    let lowest = (MIN_SHARE * m as f64).round() as usize;
     let mut best: Option<(f64, Fits)> = None;
-    for since in (step..n).step_by(step).filter(|&k| n - k >= lowest) {
-        let Some(fits) = split.fits(since) else {
+    for since in (step..m).step_by(step).filter(|&k| m - k >= lowest) {
+        let Some(fits) = scored.fits(since) else {
             continue;
         };
-        if let Some(ratio) = split.ratio(&fits) {
+        if let Some(ratio) = scored.ratio(&fits) {
             if best.as_ref().is_none_or(|(r, _)| ratio > *r) {
                 best = Some((ratio, fits));
             }
         }
     }
     let (_, fits) = best?;
-    let placed = refine(&split, &fits, REACH * step);
+    let since = fits.since * every;
+    let placed = refine(
+        &window,
+        &fits,
+        scored.noise(&fits),
+        since,
+        REACH * step * every,
+    );
     // Placed to the sample, the change must still stand on its own.
-    match split.fits(placed) {
-        Some(at) if split.ratio(&at).is_some() => Some(placed),
-        _ => Some(fits.since),
+    match window.fits(placed) {
+        Some(at) if window.ratio(&at).is_some() => Some(placed),
+        _ => Some(since),
     }
 }
 
 /// The window's samples, to be split into an older and a newest stretch.
-struct Split<'a> {
-    readings: &'a [FieldReading],
-    psi: &'a [f64],
+struct Split {
+    readings: Vec<FieldReading>,
+    psi: Vec<f64>,
     variant: Variant,
     /// Each reading's tilt terms.
     tilt: Vec<[f64; 2]>,
@@ -123,7 +142,31 @@ impl Fits {
     }
 }
 
-impl Split<'_> {
+impl Split {
+    /// The samples with their tilt terms, in the field form `variant` (by
+    /// default the one their tilts call for).
+    fn new(readings: Vec<FieldReading>, psi: Vec<f64>, variant: Option<Variant>) -> Self {
+        let tilt: Vec<[f64; 2]> = readings
+            .iter()
+            .map(|r| super::tilt_terms(r.roll_deg, r.pitch_deg))
+            .collect();
+        Split {
+            variant: variant.unwrap_or_else(|| Variant::for_tilt(&tilt)),
+            readings,
+            psi,
+            tilt,
+        }
+    }
+
+    /// The noise of the stretches' own fits: the larger RMS of the two,
+    /// radians, at least `SIGMA_FLOOR`.
+    fn noise(&self, f: &Fits) -> f64 {
+        let n = self.readings.len();
+        self.rms(f, &f.older, 0..f.since)
+            .max(self.rms(f, &f.newest, f.since..n))
+            .max(SIGMA_FLOOR)
+    }
+
     /// The heading error of `model` at sample `i`, radians.
     fn residual(&self, model: &SensorField, i: usize) -> f64 {
         wrap_pi(self.psi[i] - model.heading_rad(&self.readings[i]))
@@ -270,21 +313,17 @@ impl Split<'_> {
     }
 }
 
-/// The change point near `f.since` (within `reach` samples) that the two
-/// fits place best: least squares, the older fit's squared errors before
-/// it plus the newest fit's from it on, the latest of equals. Every sample
-/// counts, the stretches' own rejections too (a sample of the other regime
-/// is what a stretch that straddles the change rejects), each error
-/// clipped at Tukey's limit of the stretches' noise so that a passing
-/// disturbance, which neither fit explains, weighs nothing.
-fn refine(split: &Split<'_>, f: &Fits, reach: usize) -> usize {
+/// The change point near `since` (within `reach` samples) that the two
+/// fits of `f` place best: least squares, the older fit's squared errors
+/// before it plus the newest fit's from it on, the latest of equals. Every
+/// sample counts, the stretches' own rejections too (a sample of the other
+/// regime is what a stretch that straddles the change rejects), each error
+/// clipped at Tukey's limit of the stretches' noise `sigma` so that a
+/// passing disturbance, which neither fit explains, weighs nothing.
+fn refine(split: &Split, f: &Fits, sigma: f64, since: usize, reach: usize) -> usize {
     let n = split.readings.len();
-    let sigma = split
-        .rms(f, &f.older, 0..f.since)
-        .max(split.rms(f, &f.newest, f.since..n))
-        .max(SIGMA_FLOOR);
     let clip = (TUKEY_C * sigma).powi(2);
-    let (lo, hi) = (f.since.saturating_sub(reach), (f.since + reach).min(n));
+    let (lo, hi) = (since.saturating_sub(reach), (since + reach).min(n));
     // The cost at `s` less the cost at `lo`: moving the change past a
     // sample trades its newest-fit error for its older-fit error.
     let (mut cost, mut best) = (0.0, (0.0, lo));
