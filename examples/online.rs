@@ -21,6 +21,11 @@
 //! window's samples of the new regime alone (the simulator knows where it
 //! begins) scores the same seconds: what the online refit should match.
 //!
+//! The drive is replayed twice, with each refit from scratch (the default)
+//! and with warm starts ([`Config::warm_start`]: the network starts from
+//! the model in use), a column each. Last, the refit time of a ten-minute
+//! window of a 40 Hz sensor (24 000 samples), both ways.
+//!
 //! `cargo run --release --example online [OUT_DIR] [--broad]` prints the
 //! table and writes `online_heading_error.svg` (default `target/figures`):
 //! the error and the reported accuracy over time. With `--broad` it then
@@ -78,6 +83,201 @@ fn error_of(cal: &Calibrator, x: &VehicleSample) -> Result<(f64, f64), magcal::E
     Ok((wrap_180(h - x.true_deg).abs(), a))
 }
 
+/// What a replay scored, and how its refits went.
+struct Replay {
+    scored: Vec<Scored>,
+    refit_ms: Vec<f64>,
+    /// (the refit's time, the change's first sample's time)
+    changes: Vec<(usize, usize)>,
+    refused: usize,
+}
+
+/// Replays `drive` in time order with `config` (which retrains itself),
+/// skipping the reference during `dropouts`.
+fn replay(
+    drive: &[VehicleSample],
+    dropouts: &[std::ops::Range<usize>],
+    step_at: usize,
+    config: &Config,
+) -> Result<Replay, magcal::Error> {
+    let mut cal = Calibrator::new(config.clone())?;
+    // The time of each sample in the window, oldest first.
+    let mut times: VecDeque<usize> = VecDeque::new();
+    let mut alone: Option<Calibrator> = None;
+    let mut out = Replay {
+        scored: vec![],
+        refit_ms: vec![],
+        changes: vec![],
+        refused: 0,
+    };
+    for (t, x) in drive.iter().enumerate() {
+        if cal.is_trained() {
+            let (error, accuracy) = error_of(&cal, x)?;
+            let alone = match &alone {
+                Some(a) => Some(error_of(a, x)?.0),
+                None => None,
+            };
+            out.scored.push(Scored {
+                t,
+                error,
+                accuracy,
+                alone,
+            });
+        }
+        if dropouts.iter().any(|d| d.contains(&t)) {
+            continue;
+        }
+        let trainings = cal.trainings();
+        let start = Instant::now();
+        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)?;
+        let elapsed = start.elapsed();
+        times.push_back(t);
+        if times.len() > config.max_samples as usize {
+            times.pop_front();
+        }
+        if cal.trainings() == trainings {
+            continue;
+        }
+        // The add trained: a refused training keeps the previous model.
+        out.refit_ms.push(elapsed.as_secs_f64() * 1e3);
+        if cal.last_training_error().is_some() {
+            out.refused += 1;
+        } else if let Some(since) = cal.report().and_then(|r| r.signature_change) {
+            out.changes.push((t + 1, times[since as usize]));
+        }
+        if times.front().is_some_and(|&s| s >= step_at) {
+            // The window holds the new regime alone: the same model.
+            alone = Some(cal.clone());
+        } else if t >= step_at {
+            // The new regime alone, from the same window, from scratch.
+            let mut a = Calibrator::new(Config {
+                retrain_every: 0,
+                warm_start: false,
+                ..config.clone()
+            })?;
+            for &s in times.iter().filter(|&&s| s >= step_at) {
+                let y = &drive[s];
+                a.add_mag_sample(y.mag, y.roll_deg, y.pitch_deg, y.reference_deg)?;
+            }
+            alone = a.train().is_ok().then_some(a);
+        }
+    }
+    Ok(out)
+}
+
+/// A replay's figures, as the table prints them.
+struct Summary {
+    rms: f64,
+    median: f64,
+    p90: f64,
+    steady: f64,
+    dropout: f64,
+    online_after: f64,
+    alone_after: f64,
+    online_mixed: f64,
+    alone_mixed: f64,
+    within: f64,
+    within2: f64,
+    recovered: Option<usize>,
+    /// (refit time, first sample) of the changes found at the step, and
+    /// of any found elsewhere.
+    at_step: Vec<(usize, usize)>,
+    elsewhere: Vec<(usize, usize)>,
+}
+
+impl Summary {
+    fn of(r: &Replay, dropouts: &[std::ops::Range<usize>], step_at: usize) -> Summary {
+        let scored = &r.scored;
+        let errors = |f: &dyn Fn(&Scored) -> bool| -> Vec<f64> {
+            scored.iter().filter(|s| f(s)).map(|s| s.error).collect()
+        };
+        let all = errors(&|_| true);
+        let share = |k: f64| {
+            scored.iter().filter(|s| s.error <= k * s.accuracy).count() as f64 / scored.len() as f64
+        };
+        // The steady level: the median error of the hour's first half once
+        // a window is in; recovered from the first second whose next SETTLE
+        // seconds have a median error back within 1 degree of it.
+        let steady = median(errors(&|s| s.t >= WINDOW as usize && s.t < step_at));
+        let after: Vec<&Scored> = scored.iter().filter(|s| s.t >= step_at).collect();
+        let recovered = after
+            .windows(SETTLE)
+            .find(|w| median(w.iter().map(|s| s.error).collect()) <= steady + 1.0)
+            .map(|w| w[0].t - step_at);
+        // Changes found at the step (located within a turn of it), and any
+        // other: a passing disturbance or drift taken for a change.
+        let (at_step, elsewhere): (Vec<_>, Vec<_>) = r
+            .changes
+            .iter()
+            .partition(|(_, from)| from.abs_diff(step_at) <= TURN);
+        // After the refit that found the change: the online model against
+        // the new regime fitted alone, on the seconds both corrected.
+        let refit_at = at_step.first().map_or(usize::MAX, |(at, _)| *at);
+        let compared: Vec<&Scored> = scored
+            .iter()
+            .filter(|s| s.t >= refit_at && s.alone.is_some())
+            .collect();
+        let first_window: Vec<&&Scored> = compared
+            .iter()
+            .filter(|s| s.t < step_at + WINDOW as usize)
+            .collect();
+        Summary {
+            rms: (all.iter().map(|e| e * e).sum::<f64>() / all.len() as f64).sqrt(),
+            median: median(all.clone()),
+            p90: quantile(all, 0.9),
+            steady,
+            dropout: median(errors(&|s| dropouts.iter().any(|d| d.contains(&s.t)))),
+            online_after: median(compared.iter().map(|s| s.error).collect()),
+            alone_after: median(compared.iter().filter_map(|s| s.alone).collect()),
+            online_mixed: median(first_window.iter().map(|s| s.error).collect()),
+            alone_mixed: median(first_window.iter().filter_map(|s| s.alone).collect()),
+            within: share(1.0),
+            within2: share(2.0),
+            recovered,
+            at_step,
+            elsewhere,
+        }
+    }
+}
+
+/// The refit time of a ten-minute window at `rate` samples a second
+/// (the car of the replay, without the step), milliseconds: the median of
+/// `repeats` refits, each after the window moved on by `STEP` seconds,
+/// from scratch and with warm starts.
+fn refit_times(rate: usize, repeats: usize) -> Result<[f64; 2], magcal::Error> {
+    let window = WINDOW as usize * rate;
+    let seconds = WINDOW as usize + (repeats + 1) * STEP as usize;
+    let cfg = VehicleConfig {
+        samples: seconds * rate,
+        turns: (seconds / TURN) as f64,
+        segments: 4,
+        ..VehicleConfig::car(3.0, 0.05)
+    };
+    let drive = vehicle_draw(&cfg, 11).training;
+    let mut times = [0.0; 2];
+    for (k, warm_start) in [false, true].into_iter().enumerate() {
+        let mut cal = Calibrator::new(Config {
+            max_samples: window as u32,
+            warm_start,
+            ..Config::default()
+        })?;
+        let mut ms = vec![];
+        for (i, x) in drive.iter().enumerate() {
+            cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)?;
+            let added = i + 1;
+            if added >= window && (added - window).is_multiple_of(STEP as usize * rate) {
+                let start = Instant::now();
+                cal.train()?;
+                if added > window {
+                    ms.push(start.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+        }
+        times[k] = median(ms);
+    }
+    Ok(times)
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out_dir = std::env::args()
         .skip(1)
@@ -102,116 +302,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         retrain_every: STEP,
         ..Config::default()
     };
-    let mut cal = Calibrator::new(config.clone())?;
-    // The time of each sample in the window, oldest first.
-    let mut times: VecDeque<usize> = VecDeque::new();
-    let mut alone: Option<Calibrator> = None;
-    let mut scored = vec![];
-    let mut refit_ms = vec![];
-    let mut changes = vec![];
-    let mut refused = 0;
-    for (t, x) in drive.iter().enumerate() {
-        if cal.is_trained() {
-            let (error, accuracy) = error_of(&cal, x)?;
-            let alone = match &alone {
-                Some(a) => Some(error_of(a, x)?.0),
-                None => None,
-            };
-            scored.push(Scored {
-                t,
-                error,
-                accuracy,
-                alone,
-            });
-        }
-        if dropouts.iter().any(|d| d.contains(&t)) {
-            continue;
-        }
-        let trainings = cal.trainings();
-        let start = Instant::now();
-        cal.add_mag_sample(x.mag, x.roll_deg, x.pitch_deg, x.reference_deg)?;
-        let elapsed = start.elapsed();
-        times.push_back(t);
-        if times.len() > WINDOW as usize {
-            times.pop_front();
-        }
-        if cal.trainings() == trainings {
-            continue;
-        }
-        // The add trained: a refused training keeps the previous model.
-        refit_ms.push(elapsed.as_secs_f64() * 1e3);
-        if cal.last_training_error().is_some() {
-            refused += 1;
-        } else if let Some(since) = cal.report().and_then(|r| r.signature_change) {
-            changes.push((t + 1, times[since as usize]));
-        }
-        if times.front().is_some_and(|&s| s >= step_at) {
-            // The window holds the new regime alone: the same model.
-            alone = Some(cal.clone());
-        } else if t >= step_at {
-            // The new regime alone, from the same window.
-            let mut a = Calibrator::new(Config {
-                retrain_every: 0,
-                ..config.clone()
-            })?;
-            for &s in times.iter().filter(|&&s| s >= step_at) {
-                let y = &drive[s];
-                a.add_mag_sample(y.mag, y.roll_deg, y.pitch_deg, y.reference_deg)?;
-            }
-            alone = a.train().is_ok().then_some(a);
-        }
-    }
-
-    let errors = |f: &dyn Fn(&Scored) -> bool| -> Vec<f64> {
-        scored.iter().filter(|s| f(s)).map(|s| s.error).collect()
-    };
-    let all = errors(&|_| true);
-    let rms = (all.iter().map(|e| e * e).sum::<f64>() / all.len() as f64).sqrt();
-    let within =
-        scored.iter().filter(|s| s.error <= s.accuracy).count() as f64 / scored.len() as f64;
-    let within2 = scored
-        .iter()
-        .filter(|s| s.error <= 2.0 * s.accuracy)
-        .count() as f64
-        / scored.len() as f64;
-    // The steady level: the median error of the hour's first half once a
-    // window is in; recovered from the first second whose next SETTLE
-    // seconds have a median error back within 1 degree of it.
-    let steady = median(errors(&|s| s.t >= WINDOW as usize && s.t < step_at));
-    let after: Vec<&Scored> = scored.iter().filter(|s| s.t >= step_at).collect();
-    let recovered = after
-        .windows(SETTLE)
-        .find(|w| median(w.iter().map(|s| s.error).collect()) <= steady + 1.0)
-        .map(|w| w[0].t - step_at);
-    // Changes found at the step (located within a turn of it), and any
-    // other: a passing disturbance or drift taken for a change.
-    let (at_step, elsewhere): (Vec<_>, Vec<_>) = changes
-        .iter()
-        .partition(|(_, from)| from.abs_diff(step_at) <= TURN);
-    // After the refit that found the change: the online model against the
-    // new regime fitted alone, on the seconds both corrected.
-    let refit_at = at_step.first().map_or(usize::MAX, |(at, _)| *at);
-    let compared: Vec<&Scored> = scored
-        .iter()
-        .filter(|s| s.t >= refit_at && s.alone.is_some())
-        .collect();
-    let first_window = |s: &&&Scored| s.t < step_at + WINDOW as usize;
-    let online_after = median(compared.iter().map(|s| s.error).collect());
-    let alone_after = median(compared.iter().filter_map(|s| s.alone).collect());
-    let online_mixed = median(
-        compared
-            .iter()
-            .filter(first_window)
-            .map(|s| s.error)
-            .collect(),
-    );
-    let alone_mixed = median(
-        compared
-            .iter()
-            .filter(first_window)
-            .filter_map(|s| s.alone)
-            .collect(),
-    );
+    let scratch = replay(&drive, &dropouts, step_at, &config)?;
+    let warm = replay(
+        &drive,
+        &dropouts,
+        step_at,
+        &Config {
+            warm_start: true,
+            ..config.clone()
+        },
+    )?;
+    let runs = [&scratch, &warm].map(|r| (r, Summary::of(r, &dropouts, step_at)));
 
     println!(
         "magcal online replay: a simulated car, 1 h at 1 Hz, retraining itself every {STEP} \
@@ -222,70 +323,89 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
          drifting by 0.1 over the hour; 5 % passing disturbances; reference out at 1140-1440 s \
          and 2700-3000 s\n"
     );
-    println!("| what | value |");
-    println!("|---|---|");
-    println!("| RMS error, all scored seconds | {rms:.2} deg |");
-    println!("| median error | {:.2} deg |", median(all.clone()));
-    println!(
-        "| 90th percentile | {:.2} deg |",
-        quantile(all.clone(), 0.9)
+    let row = |what: &str, cell: &dyn Fn(&Replay, &Summary) -> String| {
+        let cells: Vec<String> = runs.iter().map(|(r, s)| cell(r, s)).collect();
+        println!("| {what} | {} |", cells.join(" | "));
+    };
+    println!("| what | from scratch | warm starts |");
+    println!("|---|---|---|");
+    row("RMS error, all scored seconds", &|_, s| {
+        format!("{:.2} deg", s.rms)
+    });
+    row("median error", &|_, s| format!("{:.2} deg", s.median));
+    row("90th percentile", &|_, s| format!("{:.2} deg", s.p90));
+    row("median error before the step (steady level)", &|_, s| {
+        format!("{:.2} deg", s.steady)
+    });
+    row("median error during the reference dropouts", &|_, s| {
+        format!("{:.2} deg", s.dropout)
+    });
+    row(
+        "median error after the refit that found the change, new regime fitted alone",
+        &|_, s| format!("{:.2}, {:.2} deg", s.online_after, s.alone_after),
     );
-    println!("| median error before the step (steady level) | {steady:.2} deg |");
-    println!(
-        "| median error during the reference dropouts | {:.2} deg |",
-        median(errors(&|s| dropouts.iter().any(|d| d.contains(&s.t))))
+    row(
+        &format!("the same over the first {WINDOW} s after the step"),
+        &|_, s| format!("{:.2}, {:.2} deg", s.online_mixed, s.alone_mixed),
     );
-    println!(
-        "| median error after the refit that found the change, new regime fitted alone | \
-         {online_after:.2}, {alone_after:.2} deg |"
+    row("errors within the reported accuracy", &|_, s| {
+        format!("{:.1} %", 100.0 * s.within)
+    });
+    row("within twice it", &|_, s| {
+        format!("{:.1} %", 100.0 * s.within2)
+    });
+    row(
+        "back within 1 deg of the steady level after the step",
+        &|_, s| match s.recovered {
+            Some(t) => format!("{t} s ({:.1} turns)", t as f64 / TURN as f64),
+            None => "never".into(),
+        },
     );
-    println!(
-        "| the same over the first {WINDOW} s after the step | {online_mixed:.2}, {alone_mixed:.2} deg |"
-    );
-    println!(
-        "| errors within the reported accuracy | {:.1} % |",
-        100.0 * within
-    );
-    println!("| within twice it | {:.1} % |", 100.0 * within2);
-    match recovered {
-        Some(s) => println!(
-            "| back within 1 deg of the steady level after the step | {s} s ({:.1} turns) |",
-            s as f64 / TURN as f64
-        ),
-        None => println!("| back within 1 deg of the steady level after the step | never |"),
-    }
-    if let Some((trained_at, from)) = at_step.first() {
-        println!(
-            "| signature change found | at the {trained_at} s refit, from {from} s (and at the {} \
-             refits after it, from {}) |",
-            at_step.len() - 1,
-            at_step[1..]
+    row("signature change found", &|_, s| match s.at_step.first() {
+        Some((trained_at, from)) => format!(
+            "at the {trained_at} s refit, from {from} s (and at the {} refits after it, from {})",
+            s.at_step.len() - 1,
+            s.at_step[1..]
                 .iter()
                 .map(|(_, from)| format!("{from} s"))
                 .collect::<std::collections::BTreeSet<_>>()
                 .into_iter()
                 .collect::<Vec<_>>()
                 .join(", ")
-        );
-    }
-    println!(
-        "| changes found away from the step (disturbances taken for a change) | {} |",
-        elsewhere.len()
+        ),
+        None => "not found".into(),
+    });
+    row(
+        "changes found away from the step (disturbances taken for a change)",
+        &|_, s| {
+            let mut cell = s.elsewhere.len().to_string();
+            for (trained_at, from) in &s.elsewhere {
+                cell += &format!(" (training at {trained_at} s, from {from} s)");
+            }
+            cell
+        },
     );
-    for (trained_at, from) in &elsewhere {
-        println!(
-            "| change found away from the step (training at {trained_at} s) | from {from} s |"
-        );
-    }
-    println!(
-        "| scheduled trainings, refused | {}, {refused} |",
-        refit_ms.len()
+    row("scheduled trainings, refused", &|r, _| {
+        format!("{}, {}", r.refit_ms.len(), r.refused)
+    });
+    row(
+        &format!("refit of a {WINDOW}-sample window, median, largest"),
+        &|r, _| {
+            format!(
+                "{:.1}, {:.1} ms",
+                median(r.refit_ms.clone()),
+                r.refit_ms.iter().copied().fold(0.0, f64::max)
+            )
+        },
     );
+    let fast = refit_times(40, 3)?;
     println!(
-        "| refit of a {WINDOW}-sample window, median, largest | {:.1}, {:.1} ms |",
-        median(refit_ms.clone()),
-        refit_ms.iter().copied().fold(0.0, f64::max)
+        "| refit of ten minutes at 40 Hz ({} samples), median | {:.0} ms | {:.0} ms |",
+        40 * WINDOW,
+        fast[0],
+        fast[1]
     );
+    let scored = &scratch.scored;
 
     std::fs::create_dir_all(&out_dir)?;
     let path = out_dir.join("online_heading_error.svg");

@@ -154,19 +154,36 @@ fn online_example_replays_a_drive() {
             .filter_map(|w| w.parse().ok())
             .collect()
     };
-    // Issue 13's targets: after the refit, no worse than the new regime
-    // fitted alone plus 0.2 degrees, also while the window still holds
-    // the old regime; back within 1 degree of the steady level within a
-    // turn (150 s) of the step.
+    // Issue 13's targets, from scratch and with warm starts (a column
+    // each): after the refit, no worse than the new regime fitted alone
+    // plus 0.2 degrees, also while the window still holds the old regime;
+    // back within 1 degree of the steady level within a turn (150 s) of
+    // the step.
     for row in [
         "| median error after the refit that found the change, new regime fitted alone |",
         "| the same over the first 600 s after the step |",
     ] {
         let f = figures(row);
-        assert!(f.len() == 2 && f[0] <= f[1] + 0.2, "{row} {f:?}\n{stdout}");
+        assert!(
+            f.len() == 4 && f[0] <= f[1] + 0.2 && f[2] <= f[3] + 0.2,
+            "{row} {f:?}\n{stdout}"
+        );
     }
+    // "146 s (1.0 turns) | 146 s (1.0 turns)"
     let back = figures("| back within 1 deg of the steady level after the step |");
-    assert!(!back.is_empty() && back[0] <= 150.0, "{back:?}\n{stdout}");
+    assert!(
+        back.len() == 4 && back[0] <= 150.0 && back[2] <= 150.0,
+        "{back:?}\n{stdout}"
+    );
+    // Both refit times measured: the 600-sample window and 40 Hz's 24 000.
+    assert_eq!(
+        figures("| refit of a 600-sample window, median, largest |").len(),
+        4
+    );
+    assert_eq!(
+        figures("| refit of ten minutes at 40 Hz (24000 samples), median |").len(),
+        2
+    );
     assert!(out_dir.join("online_heading_error.svg").is_file());
 }
 
