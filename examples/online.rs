@@ -61,6 +61,19 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The widest stretch of the circle no heading falls in, degrees.
+fn largest_gap_deg(headings_deg: impl Iterator<Item = f64>) -> f64 {
+    let mut h: Vec<f64> = headings_deg.map(|d| d.rem_euclid(360.0)).collect();
+    h.sort_by(f64::total_cmp);
+    match (h.first(), h.last()) {
+        (Some(first), Some(last)) => h
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(360.0 - last + first, f64::max),
+        _ => 360.0,
+    }
+}
+
 fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -480,10 +493,11 @@ fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
          on the last {BROAD_WINDOW} (40 s); the magnet is removed during the motion\n"
     );
     println!(
-        "| trial | field deviation with the magnet, uT | RMS error | median, magnet on / off | magnet removed at | change found | \
+        "| trial | field deviation with the magnet, uT | RMS error | median, magnet on / off | magnet removed at | \
+         first refit the magnet-free samples could calibrate | change found | \
          back within 1 deg after the removal | median after the refit; magnet-off fitted alone |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for trial in [
         "32_disturbed_attached_magnet_1cm",
         "33_disturbed_attached_magnet_2cm",
@@ -557,6 +571,14 @@ fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         let t = |k: usize| rows[k.min(rows.len() - 1)].t - rows[0].t;
+        // The first refit at which the magnet-free samples alone pass the
+        // coverage gate (no gap wider than `max_gap_deg`): the soonest the
+        // newest regime can calibrate.
+        let coverable = (removed..rows.len())
+            .find(|&k| {
+                largest_gap_deg(rows[removed..=k].iter().map(|r| r.heading)) <= config.max_gap_deg
+            })
+            .map(|k| (k + 1).next_multiple_of(BROAD_STEP as usize));
         let all: Vec<f64> = scored.iter().map(|s| s.1).collect();
         let rms = (all.iter().map(|e| e * e).sum::<f64>() / all.len().max(1) as f64).sqrt();
         let warm = BROAD_WINDOW as usize;
@@ -585,9 +607,10 @@ fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
             .filter(|s| found.is_some_and(|(at, _)| s.0 >= *at) && s.2.is_some())
             .collect();
         println!(
-            "| {} | {on_level:.0} | {rms:.1} deg | {on:.1} / {off_median:.1} deg | {:.1} s | {} | {} | {} |",
+            "| {} | {on_level:.0} | {rms:.1} deg | {on:.1} / {off_median:.1} deg | {:.1} s | {} | {} | {} | {} |",
             &trial[..2],
             t(removed),
+            coverable.map_or("never".into(), |k| format!("{:.1} s", t(k))),
             {
                 let elsewhere: Vec<String> = changes
                     .iter()
