@@ -34,6 +34,8 @@ fn the_field_model_calibrates_a_magnet_fixed_to_the_board() {
     // 4.0, 5.2, 5.9, 5.7, 5.7. Trial 36's magnet (5 uT, a quarter of the
     // horizontal field) stays on for a minute only, so half a minute
     // trains: its gain is smaller.
+    // Every trial's held-out (error, accuracy) pairs, pooled.
+    let mut pooled = vec![];
     for (name, limit, gain) in [
         ("32_disturbed_attached_magnet_1cm.csv", 5.0, 3.0),
         ("33_disturbed_attached_magnet_2cm.csv", 5.5, 3.0),
@@ -76,12 +78,17 @@ fn the_field_model_calibrates_a_magnet_fixed_to_the_board() {
             "{name}: {after:.2} against the compass's {before:.2}"
         );
         // The accuracy each correction reports, on the held-out half.
-        let (w1, w2) = common::accuracy::coverage(test.iter().map(|r| {
-            let (h, a) = cal
-                .correct_mag_with_accuracy(r.mag, r.roll, r.pitch)
-                .unwrap();
-            (wrap_180(h - r.heading).abs(), a)
-        }));
+        let pairs: Vec<(f64, f64)> = test
+            .iter()
+            .map(|r| {
+                let (h, a) = cal
+                    .correct_mag_with_accuracy(r.mag, r.roll, r.pitch)
+                    .unwrap();
+                (wrap_180(h - r.heading).abs(), a)
+            })
+            .collect();
+        let (w1, w2) = common::accuracy::coverage(pairs.iter().copied());
+        pooled.extend(pairs);
         println!(
             "{name}: {:.0} % of the errors within the reported accuracy, {:.0} % within twice it",
             100.0 * w1,
@@ -101,4 +108,16 @@ fn the_field_model_calibrates_a_magnet_fixed_to_the_board() {
         assert!((0.60..=0.85).contains(&w1), "{name}: {w1}");
         assert!((twice..=0.995).contains(&w2), "{name}: {w2}");
     }
+    // Over the five trials, the accuracy is calibrated: issue 13's 60-75 %
+    // within it and 90-97 % within twice it. Each trial's held-out half is
+    // half a minute of hand-held motion, whose errors run in stretches:
+    // one trial's fractions spread by several points about these.
+    let (w1, w2) = common::accuracy::coverage(pooled);
+    println!(
+        "BROAD 32-36 pooled: {:.1} % within the accuracy, {:.1} % within twice it",
+        100.0 * w1,
+        100.0 * w2
+    );
+    assert!((0.60..=0.75).contains(&w1), "pooled {w1}");
+    assert!((0.90..=0.97).contains(&w2), "pooled {w2}");
 }
