@@ -43,6 +43,7 @@ use crate::gates;
 use crate::iron;
 use crate::models::{self, Correction, FieldFit, HarmonicFit, Input, Model, TrainData};
 use crate::report::TrainReport;
+use crate::robust::deviation_change;
 use crate::robust::reweight::{self, Reweighted, SIGMA_FLOOR};
 use crate::robust::{local_residuals, local_spread, mad_sigma, tukey_weight, TUKEY_C};
 use crate::samples::SampleWindow;
@@ -154,13 +155,18 @@ fn train_referenced(
     let noise_deg = fit.sigma.to_degrees();
     gates::kept(window, &fit.weights, config, model.as_ref())?;
     // A changed signature: the newest regime alone, if it calibrates.
-    // A field model looks in the field first, which places the change to
-    // the sample once both regimes fix a field of their own; the
+    // Each stretch fitted on its own first (a field model's hard and soft
+    // iron, a heading model's deviation card), which places the change to
+    // the sample once both regimes fix a model of their own; the
     // rejections see it earlier, while the newest samples are outvoted.
-    let change = (config.robust && model.input() == Input::Field)
+    let change = config
+        .robust
         .then(|| {
             let psi: Vec<f64> = (0..data.len()).map(|i| data.reference_rad(i)).collect();
-            field::change_point(&data.readings, &psi)
+            match model.input() {
+                Input::Field => field::change_point(&data.readings, &psi),
+                Input::Heading => deviation_change::change_point(&data.compass_rad, &psi),
+            }
         })
         .flatten()
         .map(|since| gates::field_change(window, since))

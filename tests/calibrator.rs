@@ -528,6 +528,41 @@ fn a_changed_magnetic_signature_is_followed_not_outvoted() {
 }
 
 #[test]
+fn a_heading_models_change_is_found_once_the_newer_samples_are_the_majority() {
+    // One turn of the older signature, then two turns of the newer: the
+    // newer samples outvote the older at every heading, so the rejections
+    // would mark the older ones disturbed and see no change. Each
+    // stretch's own deviation card finds and places it.
+    let old = errors();
+    let new = SensorErrors {
+        bias_x: 0.0,
+        bias_y: 0.15,
+        ..old
+    };
+    let mut rng = Rng::new(6);
+    let mut reading = |e: &SensorErrors, t: f64| {
+        let extra = [0.035 * rng.normal(), 0.035 * rng.normal()];
+        e.compass_of(e.measure(t, extra))
+    };
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for i in 0..360 {
+        let t = i as f64;
+        cal.add_sample(reading(&old, t), t).unwrap();
+    }
+    for i in 0..600 {
+        let t = (i as f64 * 720.0 / 600.0) % 360.0;
+        cal.add_sample(reading(&new, t), t).unwrap();
+    }
+    let report = cal.train().unwrap();
+    let since = report.signature_change.expect("the change is found") as usize;
+    assert!(since.abs_diff(360) <= 5, "change found at sample {since}");
+    assert_eq!(report.samples_used as usize, 960 - since);
+    assert!(cal.samples().take(since).all(|s| s.rejected));
+    let worst = max_error(&cal, &new);
+    assert!(worst < 1.0, "worst error {worst}");
+}
+
+#[test]
 fn a_self_scheduled_retraining_follows_the_vehicle_and_a_refusal_loses_nothing() {
     // The scenario of the test above, with the library training itself
     // every 96 samples instead of the user calling train.

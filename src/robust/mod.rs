@@ -7,9 +7,14 @@
 //! circle); beside it are the minimal-subset consensus that finds the clean
 //! majority before any fit ([`consensus`]), the reweighting loop that
 //! settles a fit's weights ([`reweight`]), the scan for disturbed stretches
-//! ([`runs`]) and the check for a changed magnetic signature ([`regime`]).
+//! ([`runs`]) and the checks for a changed magnetic signature: each
+//! stretch of the window fitted on its own ([`change`], on the field or on
+//! the compass's deviation card, [`deviation_change`]), and the newest
+//! samples rejected across many headings ([`regime`]).
 
+pub(crate) mod change;
 pub(crate) mod consensus;
+pub(crate) mod deviation_change;
 pub(crate) mod regime;
 pub(crate) mod reweight;
 pub(crate) mod runs;
