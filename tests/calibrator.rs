@@ -563,6 +563,43 @@ fn a_heading_models_change_is_found_once_the_newer_samples_are_the_majority() {
 }
 
 #[test]
+fn passing_disturbances_over_several_turns_are_not_a_heading_models_change() {
+    // Three turns of one signature, an eighth of the samples in passing
+    // disturbances (stretches of 15 samples, up to 0.4 of the field, each
+    // its own direction): no stretch of the window has a deviation card of
+    // its own, and no change is found.
+    let e = errors();
+    for seed in 0..4 {
+        let mut rng = Rng::new(70 + seed);
+        let mut cal = Calibrator::new(Config {
+            max_samples: 1200,
+            ..Config::default()
+        })
+        .unwrap();
+        let mut disturbance = [0.0, 0.0];
+        for i in 0..1200 {
+            let t = (i as f64 * 1080.0 / 1200.0) % 360.0;
+            if i % 120 == 60 {
+                let (a, m) = (rng.uniform() * 360.0, 0.1 + 0.3 * rng.uniform());
+                let (s, c) = a.to_radians().sin_cos();
+                disturbance = [m * c, m * s];
+            } else if i % 120 == 75 {
+                disturbance = [0.0, 0.0];
+            }
+            let extra = [
+                disturbance[0] + 0.035 * rng.normal(),
+                disturbance[1] + 0.035 * rng.normal(),
+            ];
+            cal.add_sample(e.compass_of(e.measure(t, extra)), t)
+                .unwrap();
+        }
+        let report = cal.train().unwrap();
+        assert_eq!(report.signature_change, None, "draw {seed}");
+        assert!(max_error(&cal, &e) < 1.0, "draw {seed}");
+    }
+}
+
+#[test]
 fn a_self_scheduled_retraining_follows_the_vehicle_and_a_refusal_loses_nothing() {
     // The scenario of the test above, with the library training itself
     // every 96 samples instead of the user calling train.
