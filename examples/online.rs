@@ -493,11 +493,12 @@ fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
          on the last {BROAD_WINDOW} (40 s); the magnet is removed during the motion\n"
     );
     println!(
-        "| trial | field deviation with the magnet, uT | RMS error | median, magnet on / off | magnet removed at | \
+        "| trial | field deviation with the magnet, uT | RMS error, 90th percentile | \
+         within the reported accuracy, within twice it | median, magnet on / off | magnet removed at | \
          first refit the magnet-free samples could calibrate | change found | \
          back within 1 deg after the removal | median after the refit; magnet-off fitted alone |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for trial in [
         "32_disturbed_attached_magnet_1cm",
         "33_disturbed_attached_magnet_2cm",
@@ -538,6 +539,8 @@ fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
         let mut cal = Calibrator::new(config.clone())?;
         let mut alone: Option<Calibrator> = None;
         let mut scored: Vec<(usize, f64, Option<f64>)> = vec![];
+        // The accuracy reported with each scored sample.
+        let mut accuracies: Vec<f64> = vec![];
         let mut changes = vec![];
         let error = |cal: &Calibrator, r: &Row| -> Result<f64, magcal::Error> {
             Ok(wrap_180(cal.correct_mag(r.mag, r.roll, r.pitch)? - r.heading).abs())
@@ -548,7 +551,9 @@ fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
                     Some(a) => Some(error(a, r)?),
                     None => None,
                 };
-                scored.push((k, error(&cal, r)?, a));
+                let (h, accuracy) = cal.correct_mag_with_accuracy(r.mag, r.roll, r.pitch)?;
+                scored.push((k, wrap_180(h - r.heading).abs(), a));
+                accuracies.push(accuracy);
             }
             let trainings = cal.trainings();
             cal.add_mag_sample(r.mag, r.roll, r.pitch, r.heading)?;
@@ -581,6 +586,16 @@ fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
             .map(|k| (k + 1).next_multiple_of(BROAD_STEP as usize));
         let all: Vec<f64> = scored.iter().map(|s| s.1).collect();
         let rms = (all.iter().map(|e| e * e).sum::<f64>() / all.len().max(1) as f64).sqrt();
+        let p90 = quantile(all.clone(), 0.9);
+        let within = |k: f64| {
+            100.0
+                * all
+                    .iter()
+                    .zip(&accuracies)
+                    .filter(|(e, a)| **e <= k * **a)
+                    .count() as f64
+                / all.len().max(1) as f64
+        };
         let warm = BROAD_WINDOW as usize;
         let on = median(
             scored
@@ -607,8 +622,10 @@ fn broad_replay() -> Result<(), Box<dyn std::error::Error>> {
             .filter(|s| found.is_some_and(|(at, _)| s.0 >= *at) && s.2.is_some())
             .collect();
         println!(
-            "| {} | {on_level:.0} | {rms:.1} deg | {on:.1} / {off_median:.1} deg | {:.1} s | {} | {} | {} | {} |",
+            "| {} | {on_level:.0} | {rms:.1}, {p90:.1} deg | {:.0} %, {:.0} % | {on:.1} / {off_median:.1} deg | {:.1} s | {} | {} | {} | {} |",
             &trial[..2],
+            within(1.0),
+            within(2.0),
             t(removed),
             coverable.map_or("never".into(), |k| format!("{:.1} s", t(k))),
             {

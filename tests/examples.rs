@@ -213,12 +213,12 @@ fn online_example_replays_the_broad_magnet_trials() {
             .find(|l| l.starts_with(&format!("| {trial} |")))
             .unwrap_or_else(|| panic!("no row for trial {trial}\n{stdout}"));
         let cells: Vec<&str> = row.split('|').map(str::trim).collect();
-        // | trial | deviation | RMS | medians | removed at | could calibrate
-        // from | change found | ...
+        // | trial | deviation | RMS, p90 | within | medians | removed at |
+        // could calibrate from | change found | ...
         let seconds = |cell: &str| -> f64 { cell.trim_end_matches(" s").parse().unwrap() };
-        let removed = seconds(cells[5]);
+        let removed = seconds(cells[6]);
         let after = |key: &str| -> f64 {
-            cells[7]
+            cells[8]
                 .split(key)
                 .nth(1)
                 .and_then(|f| f.split(" s").next())
@@ -228,6 +228,6 @@ fn online_example_replays_the_broad_magnet_trials() {
         // Placed within 2 s, and found at the first refit at which the
         // magnet-free samples alone cover the circle enough to calibrate.
         assert!((after("from ") - removed).abs() < 2.0, "{row}");
-        assert_eq!(after("at the "), seconds(cells[6]), "{row}");
+        assert_eq!(after("at the "), seconds(cells[7]), "{row}");
     }
 }
