@@ -123,14 +123,6 @@ pub(crate) fn sin_cos_deg(deg: f64) -> (f64, f64) {
 /// is preserved.
 #[inline]
 pub(crate) fn atan2(y: f64, x: f64) -> f64 {
-    atan2_with::<false>(y, x)
-}
-
-/// [`atan2`], its polynomial in fused multiply-adds when `FUSED`: for
-/// code compiled with FMA (without it, `mul_add` is a slow library call).
-#[inline(always)]
-pub(crate) fn atan2_with<const FUSED: bool>(y: f64, x: f64) -> f64 {
-    let f = |a: f64, b: f64, c: f64| if FUSED { a.mul_add(b, c) } else { a * b + c };
     const AT: [f64; 11] = [
         0.3333333333333293,
         -0.19999999999876483,
@@ -157,13 +149,9 @@ pub(crate) fn atan2_with<const FUSED: bool>(y: f64, x: f64) -> f64 {
     let t = if den == 0.0 { 0.0 } else { num / den };
     let z = t * t;
     let w = z * z;
-    let s1 = z * f(
-        w,
-        f(w, f(w, f(w, f(w, AT[10], AT[8]), AT[6]), AT[4]), AT[2]),
-        AT[0],
-    );
-    let s2 = w * f(w, f(w, f(w, f(w, AT[9], AT[7]), AT[5]), AT[3]), AT[1]);
-    let mut a = base + f(-t, s1 + s2, t);
+    let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
+    let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
+    let mut a = base + (t - t * (s1 + s2));
     if ay > ax {
         a = std::f64::consts::FRAC_PI_2 - a;
     }

@@ -104,6 +104,8 @@ impl Tilt {
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use avx2::tilt as tilt_avx2;
 
 /// Whether the CPU has AVX2 and FMA, what the vector paths of the tilt and
 /// of `correct_mag` need (std caches the answer).

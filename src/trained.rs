@@ -14,7 +14,7 @@
 use crate::angle::{wrap_180, wrap_360};
 use crate::error::Error;
 use crate::field::SensorField;
-use crate::heading::{heading_of, level, LevelledField};
+use crate::heading::{heading_of, level, LevelledField, Tilt};
 use crate::models::Correction;
 
 /// Nodes of the correction table round the circle.
@@ -148,6 +148,23 @@ impl Table {
         fast_wrap_360(x + (((a * u + b) * u + c) * u + d))
     }
 
+    /// The interpolated value at `t` node steps from the first node (`t`
+    /// in `[0, TABLE_NODES]`; NaN gives NaN), without wrapping; its cubic
+    /// fused where `FUSED` (code compiled with FMA).
+    #[inline(always)]
+    pub(crate) fn eval_units<const FUSED: bool>(&self, t: f64) -> f64 {
+        let f = |a: f64, b: f64, c: f64| if FUSED { a.mul_add(b, c) } else { a * b + c };
+        // The clamp also maps a NaN to 0 (f64::max returns the other
+        // argument).
+        let clamped = t.max(0.0).min((TABLE_NODES - 1) as f64);
+        // SAFETY: `clamped` is finite and in [0, TABLE_NODES - 1].
+        let i = unsafe { clamped.to_int_unchecked::<u32>() } as usize;
+        let u = t - i as f64;
+        // SAFETY: i < TABLE_NODES, the length of `cubics`.
+        let [a, b, c, d] = unsafe { self.cubics.get_unchecked(i) }.0;
+        f(f(f(a, u, b), u, c), u, d)
+    }
+
     /// [`Table::eval`] of every `x_deg[i]` (finite) into `true_deg[i]`
     /// (the same length), bit for bit, four at a time where the CPU can.
     pub(crate) fn eval_batch(&self, x_deg: &[f64], true_deg: &mut [f64]) {
@@ -166,6 +183,9 @@ impl Table {
 
 #[cfg(target_arch = "x86_64")]
 mod simd;
+
+mod field_kernel;
+use field_kernel::FieldKernel;
 
 /// Largest correction, degrees, a loaded model may apply anywhere on the
 /// circle. A correction is an angle: a trained one stays within a half turn
@@ -191,6 +211,8 @@ pub struct TrainedModel {
     /// A field model's correction of the compass heading, where the compass
     /// heading determines the true heading (see [`compass_table`]).
     compass: Option<Table>,
+    /// A field model's `correct_mag`, worked out ahead.
+    kernel: Option<FieldKernel>,
 }
 
 impl TrainedModel {
@@ -202,11 +224,13 @@ impl TrainedModel {
             Some(network) => Some(Table::new(network)),
             None => field.and_then(|f| compass_table(&f, &table)),
         };
+        let kernel = field.as_ref().map(|f| FieldKernel::new(f, &correction));
         TrainedModel {
             field,
             correction,
             table,
             compass,
+            kernel,
         }
     }
 
@@ -224,6 +248,9 @@ impl TrainedModel {
             compass
                 .check(1e6, 1e9)
                 .map_err(|e| format!("compass-heading table: {e}"))?;
+        }
+        if let Some(kernel) = &self.kernel {
+            kernel.check()?;
         }
         Ok(())
     }
@@ -251,7 +278,7 @@ impl TrainedModel {
     /// 2), a field model the heading its hard and soft iron give. Fails for
     /// non-finite numbers, a pitch outside `[-90, 90]`, and (heading models
     /// only) a zero horizontal field.
-    #[inline]
+    #[inline(always)]
     pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
         self.correct_mag_parts::<false>(mag, roll_deg, pitch_deg)
             .map(|(h, _)| h)
@@ -270,28 +297,48 @@ impl TrainedModel {
         self.correct_mag_parts::<true>(mag, roll_deg, pitch_deg)
     }
 
-    #[inline]
+    #[inline(always)]
     fn correct_mag_parts<const MISFIT: bool>(
         &self,
         mag: [f64; 3],
         roll_deg: f64,
         pitch_deg: f64,
     ) -> Result<(f64, Option<f64>), Error> {
-        let Some(f) = &self.field else {
+        let Some(kernel) = &self.kernel else {
             return Ok((
                 self.table
                     .eval(heading_of(level(mag, roll_deg, pitch_deg)?)?),
                 None,
             ));
         };
-        let valid = mag.iter().all(|x| x.is_finite())
-            && roll_deg.is_finite()
-            && (-90.0..=90.0).contains(&pitch_deg);
-        if !valid {
-            // level() says what is wrong.
-            level(mag, roll_deg, pitch_deg)?;
-        }
-        let (heading, misfit) = self.field_correction::<MISFIT>(f, mag, roll_deg, pitch_deg);
+        let heading = match kernel.correct(mag, roll_deg, pitch_deg) {
+            Some(h) => h,
+            None => Self::correct_mag_careful(kernel, mag, roll_deg, pitch_deg)?,
+        };
+        let misfit = match (MISFIT, &self.field) {
+            (true, Some(f)) => {
+                let tilt = Tilt::new(roll_deg, pitch_deg);
+                Some(f.misfit(mag, tilt.level(mag), &tilt))
+            }
+            _ => None,
+        };
+        Ok((heading, misfit))
+    }
+
+    /// A field model's `correct_mag` of the readings its kernel declines:
+    /// the error for numbers that are not valid, else the heading taken
+    /// with care.
+    #[cold]
+    #[inline(never)]
+    fn correct_mag_careful(
+        kernel: &FieldKernel,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Result<f64, Error> {
+        // level() says what is wrong with the numbers.
+        level(mag, roll_deg, pitch_deg)?;
+        let heading = kernel.correct_careful(mag, roll_deg, pitch_deg);
         // A guard, not arithmetic: an extreme reading (finite, but near
         // f64::MAX) can overflow the field model's products.
         if !heading.is_finite() {
@@ -299,74 +346,7 @@ impl TrainedModel {
                 "the reading gives no finite heading through the field model".into(),
             ));
         }
-        Ok((heading, MISFIT.then_some(misfit)))
-    }
-
-    /// The true heading of a raw reading (finite, pitch within 90 degrees)
-    /// through the field model `f` and the table, NaN where the field
-    /// model gives none; with `MISFIT` also [`SensorField::misfit`] (else
-    /// NaN). With AVX2 and FMA where the CPU has them; plain numbers in and
-    /// out, so that path returns in registers.
-    #[inline]
-    fn field_correction<const MISFIT: bool>(
-        &self,
-        f: &SensorField,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> (f64, f64) {
-        #[cfg(target_arch = "x86_64")]
-        if crate::heading::has_avx2_fma() {
-            // SAFETY: the CPU has AVX2 and FMA (checked just above).
-            return unsafe { self.field_correction_avx2::<MISFIT>(f, mag, roll_deg, pitch_deg) };
-        }
-        self.field_correction_scalar::<MISFIT>(f, mag, roll_deg, pitch_deg)
-    }
-
-    /// [`TrainedModel::field_correction`] without vector instructions, out
-    /// of line so that the caller stays small where AVX2 serves.
-    #[inline(never)]
-    fn field_correction_scalar<const MISFIT: bool>(
-        &self,
-        f: &SensorField,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> (f64, f64) {
-        self.field_correction_code::<MISFIT, false>(f, mag, roll_deg, pitch_deg)
-    }
-
-    /// [`TrainedModel::field_correction`] compiled for AVX2 and FMA: the
-    /// tilt's vector polynomial inlined, `atan2` fused.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn field_correction_avx2<const MISFIT: bool>(
-        &self,
-        f: &SensorField,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> (f64, f64) {
-        self.field_correction_code::<MISFIT, true>(f, mag, roll_deg, pitch_deg)
-    }
-
-    /// [`TrainedModel::field_correction`], its `atan2` fused where `FUSED`.
-    #[inline(always)]
-    fn field_correction_code<const MISFIT: bool, const FUSED: bool>(
-        &self,
-        f: &SensorField,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> (f64, f64) {
-        let (heading, misfit) = f.reading_heading::<MISFIT, FUSED>(mag, roll_deg, pitch_deg);
-        if !heading.is_finite() {
-            return (f64::NAN, misfit);
-        }
-        (self.table.eval(heading), misfit)
+        Ok(heading)
     }
 
     /// True heading in `[0, 360)` for a compass heading in degrees
@@ -510,42 +490,59 @@ mod tests {
             let report = cal.train().unwrap();
             assert_eq!(report.field.map(|f| f.variant), Some(form));
             let model = cal.model().unwrap();
-            let mut worst = 0.0f64;
+            let kernel = model.kernel.as_ref().unwrap();
+            let plain = kernel.plain();
+            let f = model.field.as_ref().unwrap();
+            let (mut worst, mut worst_exact) = (0.0f64, 0.0f64);
             for x in &s.test {
-                // The dispatched path, and the scalar one.
+                // The dispatched path, and the plain one.
                 let (a, misfit) = model
                     .correct_mag_parts::<true>(x.mag, x.roll_deg, x.pitch_deg)
                     .unwrap();
-                let f = model.field.as_ref().unwrap();
-                let (heading, scalar_misfit) =
-                    f.reading_heading::<true, false>(x.mag, x.roll_deg, x.pitch_deg);
-                let b = model.table.eval(heading);
+                let b = plain.correct(x.mag, x.roll_deg, x.pitch_deg).unwrap();
                 worst = worst.max(wrap_180(a - b).abs());
-                assert!((misfit.unwrap() - scalar_misfit).abs() < 1e-12);
+                // And the model itself: the field model's heading, the
+                // correction from the network.
+                let tilt = Tilt::new_scalar(x.roll_deg, x.pitch_deg);
+                let levelled = tilt.level(x.mag);
+                let heading = wrap_360(f.heading_of(x.mag, levelled, &tilt).to_degrees());
+                let exact = heading + model.correction_exact_deg(heading);
+                worst_exact = worst_exact.max(wrap_180(a - exact).abs());
+                assert!((misfit.unwrap() - f.misfit(x.mag, levelled, &tilt)).abs() < 1e-12);
             }
             assert!(worst < 1e-9, "{form:?}: {worst} deg");
+            assert!(worst_exact < 1e-6, "{form:?}: {worst_exact} deg");
             for (mag, roll, pitch) in [
                 ([f64::NAN, 1.0, 1.0], 0.0, 0.0),
+                ([1.0, f64::INFINITY, 1.0], 0.0, 0.0),
+                ([1.0, 1.0, -f64::INFINITY], 0.0, 0.0),
                 ([1.0, 1.0, 1.0], f64::INFINITY, 0.0),
+                ([1.0, 1.0, 1.0], f64::NAN, 0.0),
                 ([1.0, 1.0, 1.0], 0.0, 91.0),
+                ([1.0, 1.0, 1.0], 0.0, f64::NAN),
             ] {
                 assert!(model.correct_mag_parts::<false>(mag, roll, pitch).is_err());
+                assert!(plain.correct(mag, roll, pitch).is_none());
             }
             // A huge reading: both paths fail, or both give a heading.
             let huge = [f64::MAX, -f64::MAX, f64::MAX];
             let (a, b) = (
                 model.correct_mag_parts::<false>(huge, 1.0, 2.0),
-                model
-                    .field
-                    .as_ref()
-                    .unwrap()
-                    .reading_heading::<false, false>(huge, 1.0, 2.0),
+                plain.correct_careful(huge, 1.0, 2.0),
             );
-            assert_eq!(a.is_ok(), b.0.is_finite(), "{a:?} {b:?}");
-            // Rolls beyond the vector reduction's range take the scalar path.
+            assert_eq!(a.is_ok(), b.is_finite(), "{a:?} {b:?}");
+            // Rolls beyond the vector reduction's range take the careful
+            // path, and give the heading of the same roll within a turn.
             let x = &s.test[0];
             let turned = model.correct_mag(x.mag, x.roll_deg + 360e15, x.pitch_deg);
             assert!(turned.is_ok_and(|h| (0.0..360.0).contains(&h)));
+            assert!(kernel
+                .correct(x.mag, x.roll_deg + 360e15, x.pitch_deg)
+                .is_none());
+            // A calibrated field of exactly zero: the heading of (1, 0).
+            assert!(plain
+                .correct_careful(x.mag, x.roll_deg, x.pitch_deg)
+                .is_finite());
         }
     }
 

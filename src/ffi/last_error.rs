@@ -8,10 +8,50 @@
 
 use std::cell::{Cell, RefCell};
 use std::ffi::{c_char, CStr, CString};
+use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
+
+/// How many threads hold a message. Zero (a program whose calls succeed)
+/// lets a successful call skip its thread-local storage altogether, which
+/// in a shared library is a call into the dynamic loader. Each thread adds
+/// and removes only its own message, and reads its own updates in order,
+/// so it never reads zero while it holds one (relaxed order suffices).
+static HOLDERS: AtomicUsize = AtomicUsize::new(0);
+
+/// A thread's message; removes itself from [`HOLDERS`] when the thread's
+/// storage is torn down.
+struct Slot(RefCell<Option<CString>>);
+
+impl Slot {
+    /// Replaces the message, counting the thread in or out of [`HOLDERS`].
+    fn replace(&self, message: Option<CString>) -> bool {
+        let Ok(mut slot) = self.0.try_borrow_mut() else {
+            return false;
+        };
+        match (slot.is_some(), message.is_some()) {
+            (false, true) => {
+                HOLDERS.fetch_add(1, Relaxed);
+            }
+            (true, false) => {
+                HOLDERS.fetch_sub(1, Relaxed);
+            }
+            _ => {}
+        }
+        *slot = message;
+        slot.is_some()
+    }
+}
+
+impl Drop for Slot {
+    fn drop(&mut self) {
+        if self.0.get_mut().is_some() {
+            HOLDERS.fetch_sub(1, Relaxed);
+        }
+    }
+}
 
 thread_local! {
     /// `None` is the empty message: a successful call stores nothing.
-    static LAST_ERROR: RefCell<Option<CString>> = const { RefCell::new(None) };
+    static LAST_ERROR: Slot = const { Slot(RefCell::new(None)) };
     /// Whether LAST_ERROR holds a message. A plain `Cell<bool>` has no
     /// destructor, so it is never torn down and touching it registers
     /// nothing: successful calls read only this flag, and a thread that
@@ -34,29 +74,19 @@ pub(crate) fn set(message: &str) {
     // Interior NULs would cut the C string short; they never come from
     // magcal itself, but a path in a message might carry one.
     let c = CString::new(message.replace('\0', "\\0")).ok();
-    let stored = LAST_ERROR
-        .try_with(|e| match e.try_borrow_mut() {
-            Ok(mut slot) => {
-                *slot = c;
-                slot.is_some()
-            }
-            Err(_) => false,
-        })
-        .unwrap_or(false);
+    let stored = LAST_ERROR.try_with(|e| e.replace(c)).unwrap_or(false);
     let _ = HAS_MESSAGE.try_with(|h| h.set(stored));
 }
 
 /// Clears this thread's last error; allocates nothing, and writes nothing
-/// when the message is already empty (the path of every successful call).
+/// when the message is already empty (the path of every successful call,
+/// which reads one shared counter while no thread holds a message).
+#[inline]
 pub(crate) fn clear() {
-    if !HAS_MESSAGE.try_with(Cell::get).unwrap_or(false) {
+    if HOLDERS.load(Relaxed) == 0 || !HAS_MESSAGE.try_with(Cell::get).unwrap_or(false) {
         return;
     }
-    let _ = LAST_ERROR.try_with(|e| {
-        if let Ok(mut slot) = e.try_borrow_mut() {
-            *slot = None;
-        }
-    });
+    let _ = LAST_ERROR.try_with(|e| e.replace(None));
     let _ = HAS_MESSAGE.try_with(|h| h.set(false));
 }
 
@@ -75,7 +105,7 @@ pub extern "C" fn magcal_last_error_message() -> *const c_char {
         return EMPTY.as_ptr();
     }
     LAST_ERROR
-        .try_with(|e| match e.try_borrow() {
+        .try_with(|e| match e.0.try_borrow() {
             Ok(slot) => slot.as_deref().map_or(EMPTY.as_ptr(), CStr::as_ptr),
             Err(_) => EMPTY.as_ptr(),
         })

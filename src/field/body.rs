@@ -123,16 +123,15 @@ impl BodyFieldModel {
 
     /// The true heading (radians) of a reading: the calibrated field
     /// `W m - c`, levelled with the reading's tilt, against the field's own
-    /// declination in the model; its `atan2` fused where `FUSED`
-    /// ([`crate::angle::atan2_with`]).
-    #[inline(always)]
-    pub(crate) fn heading_rad<const FUSED: bool>(&self, mag: [f64; 3], tilt: &Tilt) -> f64 {
+    /// declination in the model.
+    #[inline]
+    pub(crate) fn heading_rad(&self, mag: [f64; 3], tilt: &Tilt) -> f64 {
         let v = self.calibrated(mag);
         // Eq. (1) on the calibrated field: its compass heading is
         // arg(x - i y); the true heading adds the declination arg(nN + i nE).
         let LevelledField { x, y } = tilt.level(v);
         let (n_n, n_e) = (self.n[0], self.n[1]);
-        crate::angle::atan2_with::<FUSED>(x * n_e - y * n_n, x * n_n + y * n_e)
+        crate::angle::atan2(x * n_e - y * n_n, x * n_n + y * n_e)
     }
 
     /// The relative errors of the reading's calibrated field against the

@@ -222,10 +222,9 @@ impl LevelledFieldModel {
     }
 
     /// The true heading (radians) of the levelled field `m` at tilt terms
-    /// `t`: the direction of `P^-1 (m - q - K t)`; its `atan2` fused where
-    /// `FUSED` ([`crate::angle::atan2_with`]).
-    #[inline(always)]
-    pub(crate) fn heading_rad<const FUSED: bool>(&self, m: [f64; 2], t: [f64; 2]) -> f64 {
+    /// `t`: the direction of `P^-1 (m - q - K t)`.
+    #[inline]
+    pub(crate) fn heading_rad(&self, m: [f64; 2], t: [f64; 2]) -> f64 {
         let k = &self.k;
         let dx = m[0] - self.q[0] - k[0] * t[0] - k[1] * t[1];
         let dy = m[1] - self.q[1] - k[2] * t[0] - k[3] * t[1];
@@ -233,7 +232,7 @@ impl LevelledFieldModel {
         // P^-1 (m - q - K t) up to the factor 1 / det, whose sign flips both.
         let (u, v) = (d * dx - b * dy, -c * dx + a * dy);
         let sign = self.det().signum();
-        crate::angle::atan2_with::<FUSED>(sign * v, sign * u)
+        crate::angle::atan2(sign * v, sign * u)
     }
 }
 
@@ -291,7 +290,7 @@ mod tests {
             assert!((a - b).abs() < 1e-9, "{fit:?}");
         }
         for (&p, &mi) in psi.iter().zip(&m) {
-            assert!(wrap_pi(fit.heading_rad::<false>(mi, [0.0; 2]) - p).abs() < 1e-9);
+            assert!(wrap_pi(fit.heading_rad(mi, [0.0; 2]) - p).abs() < 1e-9);
         }
         // The compass heading covers only part of the circle.
         let gap = crate::coverage::largest_gap_deg(m.iter().map(|m| {

@@ -136,50 +136,12 @@ impl SensorField {
     /// levelled field is `levelled` at `tilt`.
     #[inline]
     pub(crate) fn heading_of(&self, mag: [f64; 3], levelled: LevelledField, tilt: &Tilt) -> f64 {
-        self.heading_of_with::<false>(mag, levelled, tilt)
-    }
-
-    /// [`SensorField::heading_of`], fused where `FUSED`
-    /// ([`crate::angle::atan2_with`]).
-    #[inline(always)]
-    pub(crate) fn heading_of_with<const FUSED: bool>(
-        &self,
-        mag: [f64; 3],
-        levelled: LevelledField,
-        tilt: &Tilt,
-    ) -> f64 {
         match self {
             SensorField::Levelled(m) => {
-                m.heading_rad::<FUSED>([levelled.x, levelled.y], [tilt.sin_pitch, tilt.sin_roll])
+                m.heading_rad([levelled.x, levelled.y], [tilt.sin_pitch, tilt.sin_roll])
             }
-            SensorField::Body(m) => m.heading_rad::<FUSED>(mag, tilt),
+            SensorField::Body(m) => m.heading_rad(mag, tilt),
         }
-    }
-
-    /// The true heading, degrees, of a raw reading (finite, pitch within
-    /// 90 degrees) before the table's correction, and with `MISFIT` its
-    /// [`SensorField::misfit`] (NaN without); its `atan2` fused where
-    /// `FUSED` (code compiled with FMA).
-    #[inline(always)]
-    pub(crate) fn reading_heading<const MISFIT: bool, const FUSED: bool>(
-        &self,
-        mag: [f64; 3],
-        roll_deg: f64,
-        pitch_deg: f64,
-    ) -> (f64, f64) {
-        // The tilt's sines and cosines once, for the levelling and the
-        // field model.
-        let tilt = Tilt::new(roll_deg, pitch_deg);
-        let levelled = tilt.level(mag);
-        let heading = self
-            .heading_of_with::<FUSED>(mag, levelled, &tilt)
-            .to_degrees();
-        let misfit = if MISFIT {
-            self.misfit(mag, levelled, &tilt)
-        } else {
-            f64::NAN
-        };
-        (heading, misfit)
     }
 
     /// How far a reading's field lies from the fitted Earth field, relative

@@ -54,7 +54,7 @@ fn term(j: usize) -> __m256d {
 /// The CPU must support AVX2 and FMA.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn tilt(roll_deg: f64, pitch_deg: f64) -> Tilt {
+pub(crate) unsafe fn tilt(roll_deg: f64, pitch_deg: f64) -> Tilt {
     let deg = _mm256_setr_pd(roll_deg, pitch_deg, roll_deg, pitch_deg);
     // The nearest multiple of 90, as in sin_cos_deg: adding 1.5 * 2^52
     // rounds to an integer, which then sits in the mantissa's low bits.
