@@ -7,9 +7,23 @@
 use std::f64::consts::PI;
 
 /// Wraps degrees into `[0, 360)`. Any finite input is accepted.
+#[inline]
 pub fn wrap_360(deg: f64) -> f64 {
+    // Within a turn either side of zero, what rem_euclid computes without
+    // its division (the remainder is the angle itself, exactly): the same
+    // bits, for the differences of two headings the fits wrap by the
+    // thousand.
+    let r = if (-360.0..360.0).contains(&deg) {
+        if deg < 0.0 {
+            deg + 360.0
+        } else {
+            deg
+        }
+    } else {
+        deg.rem_euclid(360.0)
+    };
     // `+ 0.0` turns -0.0 into 0.0, which prints as "0".
-    let r = deg.rem_euclid(360.0) + 0.0;
+    let r = r + 0.0;
     // rem_euclid of a tiny negative number rounds up to exactly 360.0.
     if r >= 360.0 {
         0.0
@@ -107,6 +121,21 @@ pub(crate) fn sin_cos_deg(deg: f64) -> (f64, f64) {
     }
 }
 
+/// fdlibm's `atan` polynomial for `|t| < 7/16` (see [`atan2`]), in `t^2`
+/// (coefficients of `s_atan.c`, under the notice at [`atan2`]).
+pub(crate) const ATAN_COEFFICIENTS: [f64; 11] = [
+    0.3333333333333293,
+    -0.19999999999876483,
+    0.14285714272503466,
+    -0.11111110405462356,
+    0.09090887133436507,
+    -0.0769187620504483,
+    0.06661073137387531,
+    -0.058335701337905735,
+    0.049768779946159324,
+    -0.036531572744216916,
+    0.016285820115365782,
+];
 /// `y.atan2(x)` within an ulp or two of the platform's, without a branch:
 /// a corrected heading is one `atan2` of a calibrated field, and the
 /// library's (correctly rounded, with special-case branches) was 40 % of a
@@ -123,19 +152,6 @@ pub(crate) fn sin_cos_deg(deg: f64) -> (f64, f64) {
 /// is preserved.
 #[inline]
 pub(crate) fn atan2(y: f64, x: f64) -> f64 {
-    const AT: [f64; 11] = [
-        0.3333333333333293,
-        -0.19999999999876483,
-        0.14285714272503466,
-        -0.11111110405462356,
-        0.09090887133436507,
-        -0.0769187620504483,
-        0.06661073137387531,
-        -0.058335701337905735,
-        0.049768779946159324,
-        -0.036531572744216916,
-        0.016285820115365782,
-    ];
     const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
     let (ax, ay) = (x.abs(), y.abs());
     let (small, large) = if ay > ax { (ax, ay) } else { (ay, ax) };
@@ -149,8 +165,9 @@ pub(crate) fn atan2(y: f64, x: f64) -> f64 {
     let t = if den == 0.0 { 0.0 } else { num / den };
     let z = t * t;
     let w = z * z;
-    let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
-    let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
+    let at = &ATAN_COEFFICIENTS;
+    let s1 = z * (at[0] + w * (at[2] + w * (at[4] + w * (at[6] + w * (at[8] + w * at[10])))));
+    let s2 = w * (at[1] + w * (at[3] + w * (at[5] + w * (at[7] + w * at[9]))));
     let mut a = base + (t - t * (s1 + s2));
     if ay > ax {
         a = std::f64::consts::FRAC_PI_2 - a;
@@ -239,6 +256,30 @@ mod tests {
         assert!(atan2(f64::NAN, 1.0).is_nan() && atan2(f64::INFINITY, f64::INFINITY).is_nan());
         assert_eq!(atan2(1.0, f64::INFINITY), 0.0);
         assert_eq!(atan2(0.0, -0.0), PI);
+    }
+
+    #[test]
+    fn wrap_360_gives_the_bits_of_rem_euclid() {
+        let mut rng = crate::rng::Rng::new(9);
+        let check = |x: f64| {
+            let r = x.rem_euclid(360.0) + 0.0;
+            let want = if r >= 360.0 { 0.0 } else { r };
+            assert_eq!(wrap_360(x).to_bits(), want.to_bits(), "{x}");
+        };
+        for _ in 0..100_000 {
+            check(rng.range(-800.0, 800.0));
+        }
+        for x in [
+            -360.0,
+            -359.99999999999994,
+            -1e-300,
+            -0.0,
+            0.0,
+            359.99999999999994,
+            360.0,
+        ] {
+            check(x);
+        }
     }
 
     #[test]

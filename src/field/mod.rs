@@ -22,6 +22,8 @@
 mod body;
 mod change;
 mod levelled;
+#[cfg(target_arch = "x86_64")]
+mod scoring;
 mod shape;
 
 use serde::{Deserialize, Serialize};
@@ -247,6 +249,17 @@ pub(crate) fn consensus_weights(
         seed: SEED,
         tau2: (3.0 * CONSENSUS_SIGMA).powi(2),
     };
+    // The tilt of each reading once, not once per candidate scored; for the
+    // levelled form its fields and tilt terms side by side.
+    let tilts: Vec<Tilt> = readings
+        .iter()
+        .map(|r| Tilt::new(r.roll_deg, r.pitch_deg))
+        .collect();
+    let levelled: Vec<[f64; 2]> = readings
+        .iter()
+        .map(|r| [r.levelled.x, r.levelled.y])
+        .collect();
+    let tilt_terms: Vec<[f64; 2]> = tilts.iter().map(|t| [t.sin_pitch, t.sin_roll]).collect();
     consensus.start_weights(
         n,
         n.div_ceil(SCORED),
@@ -263,9 +276,21 @@ pub(crate) fn consensus_weights(
             )
         },
         |model, stride| {
+            #[cfg(target_arch = "x86_64")]
+            if let (SensorField::Levelled(m), 1) = (model, stride) {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    let mut out = vec![0.0; n];
+                    // SAFETY: the CPU has AVX2 (checked just above).
+                    unsafe { scoring::residuals_avx2(m, &levelled, &tilt_terms, psi, &mut out) };
+                    return out;
+                }
+            }
             (0..n)
                 .step_by(stride)
-                .map(|i| wrap_pi(psi[i] - model.heading_rad(&readings[i])))
+                .map(|i| {
+                    let r = &readings[i];
+                    wrap_pi(psi[i] - model.heading_of(r.mag, r.levelled, &tilts[i]))
+                })
                 .collect()
         },
         floor,
@@ -339,6 +364,49 @@ mod tests {
             (b[0].hypot(b[1]) - 3.0).abs() < 0.6 && (b[2] - 1.0).abs() < 0.6,
             "{b:?}"
         );
+    }
+
+    /// The vector scoring gives the scalar residuals' bits.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_vector_scoring_gives_the_bits_of_the_scalar_one() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = crate::rng::Rng::new(11);
+        for det_sign in [1.0, -1.0] {
+            let model = LevelledFieldModel {
+                p: [1.1 * det_sign, 0.2, -0.1, 0.9],
+                q: [2.5, -1.6],
+                k: [0.3, -0.2, 0.1, 0.4],
+            };
+            let n = 4001;
+            let mut m: Vec<[f64; 2]> = (0..n)
+                .map(|_| [rng.range(-5.0, 5.0), rng.range(-5.0, 5.0)])
+                .collect();
+            let t: Vec<[f64; 2]> = (0..n)
+                .map(|_| [rng.range(-0.1, 0.1), rng.range(-0.1, 0.1)])
+                .collect();
+            let mut psi: Vec<f64> = (0..n).map(|_| rng.range(-7.0, 7.0)).collect();
+            // The hard iron itself (a zero direction), axes, NaN, far out.
+            m[5] = model.q;
+            m[9] = [model.q[0] + 1.0, model.q[1]];
+            m[13] = [f64::NAN, 1.0];
+            psi[17] = 100.0;
+            psi[18] = -0.0;
+            let mut out = vec![0.0; n];
+            // SAFETY: the CPU has AVX2 (checked above).
+            unsafe { scoring::residuals_avx2(&model, &m, &t, &psi, &mut out) };
+            for i in 0..n {
+                let want = wrap_pi(psi[i] - model.heading_rad(m[i], t[i]));
+                assert_eq!(
+                    out[i].to_bits(),
+                    want.to_bits(),
+                    "{i}: {} vs {want}",
+                    out[i]
+                );
+            }
+        }
     }
 
     #[test]
