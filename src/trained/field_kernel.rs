@@ -31,9 +31,9 @@ const QUARTER: usize = TABLE_NODES / 4;
 /// the true heading.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Form {
-    /// The levelled model `m_h = P u(psi) + q + K t`: `(x, y) = A m_h - B t
-    /// - c` with `A = sign(det P) adj P`, `B = A K`, `c = A q`, `t = (sin
-    /// pitch, sin roll)`; rows `[A | B]` row-major.
+    /// The levelled model `m_h = P u(psi) + q + K t`: the direction
+    /// `A m_h - B t - c` with `A = sign(det P) adj P`, `B = A K` and `c =
+    /// A q` (`A` and `B` row-major), `t = (sin pitch, sin roll)`.
     Levelled {
         a: [f64; 4],
         b: [f64; 4],
@@ -219,9 +219,12 @@ impl FieldKernel {
     /// it has none.
     #[inline(always)]
     fn heading<const FUSED: bool>(&self, x: f64, y: f64) -> f64 {
+        let f = |a: f64, b: f64, c: f64| if FUSED { a.mul_add(b, c) } else { a * b + c };
         let r = x / (x.abs() + y.abs());
-        let p = 2.0 - (1.0 + r).copysign(y);
-        fast_wrap_360(self.table.eval_units::<FUSED>(p * QUARTER as f64))
+        // In node steps: QUARTER p = 2 QUARTER - sign(y) QUARTER (1 + r).
+        const Q: f64 = QUARTER as f64;
+        let t = 2.0 * Q - f(r, Q, Q).copysign(y);
+        fast_wrap_360(self.table.eval_units::<FUSED>(t))
     }
 
     /// [`FieldKernel::heading`] of the direction `(x, y)`, `None` where the
