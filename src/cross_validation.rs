@@ -80,8 +80,10 @@ fn folds_rms(
         sigma,
         &fold,
         |_, refitted, held_out| {
-            for &i in held_out {
-                errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
+            let mut r = vec![0.0; held_out.len()];
+            refitted.residuals_at(data, held_out, &mut r);
+            for (&i, r) in held_out.iter().zip(&r) {
+                errors.add(data.sector[i], r.to_degrees());
             }
         },
     );
@@ -111,12 +113,17 @@ fn time_folds_rms(
             for i in (0..data.len()).filter(|&i| fold(i) != k && weights[i] > 0.0) {
                 others[data.sector[i].min(BIN_COUNT - 1)] += 1;
             }
-            for &i in held_out {
-                if others[data.sector[i].min(BIN_COUNT - 1)] >= COVERED {
-                    errors.add(data.sector[i], refitted.residual(data, i).to_degrees());
-                    scored += 1;
-                }
+            let covered: Vec<usize> = held_out
+                .iter()
+                .copied()
+                .filter(|&i| others[data.sector[i].min(BIN_COUNT - 1)] >= COVERED)
+                .collect();
+            let mut r = vec![0.0; covered.len()];
+            refitted.residuals_at(data, &covered, &mut r);
+            for (&i, r) in covered.iter().zip(&r) {
+                errors.add(data.sector[i], r.to_degrees());
             }
+            scored += covered.len();
         },
     );
     (errors.rms(), scored)

@@ -304,7 +304,8 @@ impl Fit {
             self.sigma = reweight::settle(&mut settling, &mut self.weights, rounds);
             self.iterations += settling.iterations;
         } else {
-            let r: Vec<f64> = (0..data.len()).map(|i| model.residual(data, i)).collect();
+            let mut r = vec![0.0; data.len()];
+            model.residuals(data, &mut r);
             self.sigma = mad_sigma(&r, SIGMA_FLOOR);
         }
     }
@@ -319,9 +320,7 @@ struct Settling<'a> {
 
 impl Reweighted for Settling<'_> {
     fn residuals(&self, out: &mut [f64]) {
-        for (i, r) in out.iter_mut().enumerate() {
-            *r = self.model.residual(self.data, i);
-        }
+        self.model.residuals(self.data, out);
     }
 
     fn refit(&mut self, weights: &[f64], sigma: f64) {

@@ -15,10 +15,60 @@ use crate::models::{Model, TrainData};
 use crate::rng::Rng;
 use crate::solve::lm::{levenberg_marquardt, levenberg_marquardt_within, LeastSquares};
 
-/// The paper's eq. (6), `f(v) = 1 / (1 + e^{-v})`.
-#[inline]
+/// The paper's eq. (6), `f(v) = 1 / (1 + e^{-v})`: 0 below -709 (where
+/// `e^{-v}` overflows), 1 above 708 (where it is below half an ulp of 1),
+/// NaN for NaN.
+#[inline(always)]
 pub(crate) fn logsig(a: f64) -> f64 {
-    1.0 / (1.0 + (-a).exp())
+    let x = -a;
+    let z = 1.0 / (1.0 + exp_within(x));
+    if x > EXP_MAX {
+        0.0
+    } else {
+        z
+    }
+}
+
+/// Largest argument [`exp_within`] takes: `e^709` is finite, `2^1023`
+/// its largest power of two.
+const EXP_MAX: f64 = 709.0;
+/// Smallest: `e^-708` is still a normal number.
+const EXP_MIN: f64 = -708.0;
+
+/// `e^x` for `x` in `[EXP_MIN, EXP_MAX]` (clamped there; NaN stays NaN),
+/// within one ulp: fdlibm's `exp` (as musl has it), written without
+/// branches, calls or table so that a loop of them vectorises; libm's
+/// `exp` was a third of the network's training. Plain multiplies and adds
+/// (no fused ones), so every CPU gives the same bits.
+#[inline(always)]
+fn exp_within(x: f64) -> f64 {
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const INV_LN2: f64 = 1.442_695_040_888_963_387_00;
+    // 1.5 * 2^52: adding it rounds to an integer, which then sits in the
+    // low bits of the sum.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    const P1: f64 = 1.666_666_666_666_660_190_37e-1;
+    const P2: f64 = -2.777_777_777_701_559_338_42e-3;
+    const P3: f64 = 6.613_756_321_437_934_361_17e-5;
+    const P4: f64 = -1.653_390_220_546_525_153_90e-6;
+    const P5: f64 = 4.138_136_797_057_238_460_39e-8;
+    // Comparisons rather than f64::clamp, which would turn NaN into a bound.
+    let x = if x > EXP_MAX { EXP_MAX } else { x };
+    let x = if x < EXP_MIN { EXP_MIN } else { x };
+    // x = k ln 2 + r, |r| <= ln 2 / 2; k ln2_hi is exact.
+    let shifted = x * INV_LN2 + ROUND;
+    let k = shifted - ROUND;
+    let hi = x - k * LN2_HI;
+    let lo = k * LN2_LO;
+    let r = hi - lo;
+    // e^r from fdlibm's rational approximation.
+    let rr = r * r;
+    let c = r - rr * (P1 + rr * (P2 + rr * (P3 + rr * (P4 + rr * P5))));
+    let er = 1.0 + (r * c / (2.0 - c) - lo + hi);
+    // 2^k from its exponent bits; k is within -1021..=1023.
+    let k_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    er * f64::from_bits(k_bits.wrapping_add(1023) << 52)
 }
 
 /// A network's weights, flat (see the module doc for the layout).
@@ -119,12 +169,79 @@ fn forward<const D: usize>(theta: &[f64], h: usize, x: &[f64; D], z: &mut [f64])
     y
 }
 
-/// The rows a network fit sees: inputs, targets and row scales
-/// `sqrt(weight) / sigma`.
+/// The network's outputs at the `y.len()` inputs whose coordinates are
+/// the columns `x` (input `d` of row `i` at `x[d][i]`), the hidden
+/// activations into `z` (neuron `k`'s at `z[k * n + i]`, `n = y.len()`):
+/// neuron after neuron over every row, so that each loop runs over rows
+/// independently and vectorises, each row's sums in the order of
+/// [`forward`] (to the bit its result). Four rows at a time where the CPU
+/// has AVX2.
+fn forward_rows<const D: usize>(
+    theta: &[f64],
+    h: usize,
+    x: [&[f64]; D],
+    z: &mut [f64],
+    y: &mut [f64],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, the only feature the function needs.
+        unsafe { forward_rows_avx2(theta, h, x, z, y) };
+        return;
+    }
+    forward_rows_inline(theta, h, x, z, y);
+}
+
+/// [`forward_rows_inline`] compiled for AVX2: the same operations four
+/// lanes wide (no fused multiply-adds), so the same bits.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn forward_rows_avx2<const D: usize>(
+    theta: &[f64],
+    h: usize,
+    x: [&[f64]; D],
+    z: &mut [f64],
+    y: &mut [f64],
+) {
+    forward_rows_inline(theta, h, x, z, y);
+}
+
+#[inline(always)]
+fn forward_rows_inline<const D: usize>(
+    theta: &[f64],
+    h: usize,
+    x: [&[f64]; D],
+    z: &mut [f64],
+    y: &mut [f64],
+) {
+    let n = y.len();
+    let x: [&[f64]; D] = std::array::from_fn(|d| &x[d][..n]);
+    y.fill(theta[(D + 2) * h]);
+    for (k, zk) in z[..h * n].chunks_exact_mut(n.max(1)).enumerate().take(h) {
+        let (w0, b) = (theta[k], theta[D * h + k]);
+        for (i, zi) in zk.iter_mut().enumerate() {
+            let mut a = w0 * x[0][i] + b;
+            for d in 1..D {
+                a += theta[d * h + k] * x[d][i];
+            }
+            *zi = logsig(a);
+        }
+        let v = theta[(D + 1) * h + k];
+        for (yi, zi) in y.iter_mut().zip(zk.iter()) {
+            *yi += v * zi;
+        }
+    }
+}
+
+/// The rows a network fit sees: inputs (one column per input), targets and
+/// row scales `sqrt(weight) / sigma`.
 #[derive(Debug, Clone)]
 struct Rows<const D: usize> {
     hidden: usize,
-    x: Vec<[f64; D]>,
+    x: [Vec<f64>; D],
     target: Vec<f64>,
     scale: Vec<f64>,
 }
@@ -135,13 +252,16 @@ impl<const D: usize> Rows<D> {
         let sigma = sigma / E::RAD_PER_UNIT;
         let mut rows = Rows {
             hidden,
-            x: vec![],
+            x: std::array::from_fn(|_| vec![]),
             target: vec![],
             scale: vec![],
         };
         for (i, &w) in weights.iter().enumerate() {
             if w > 0.0 {
-                rows.x.push(E::input(data, i));
+                let x = E::input(data, i);
+                for d in 0..D {
+                    rows.x[d].push(x[d]);
+                }
                 rows.target.push(E::target(data, i));
                 rows.scale.push(w.sqrt() / sigma);
             }
@@ -149,14 +269,19 @@ impl<const D: usize> Rows<D> {
         rows
     }
 
+    /// The input columns.
+    fn columns(&self) -> [&[f64]; D] {
+        std::array::from_fn(|d| self.x[d].as_slice())
+    }
+
     /// Every k-th row, scaled by `sqrt(k)` so the data term keeps its weight
     /// against the decay; at most about `max` rows.
     fn strided(&self, max: usize) -> Self {
-        let k = self.x.len().div_ceil(max.max(1)).max(1);
+        let k = self.target.len().div_ceil(max.max(1)).max(1);
         let factor = (k as f64).sqrt();
         Rows {
             hidden: self.hidden,
-            x: self.x.iter().step_by(k).copied().collect(),
+            x: std::array::from_fn(|d| self.x[d].iter().step_by(k).copied().collect()),
             target: self.target.iter().step_by(k).copied().collect(),
             scale: self.scale.iter().step_by(k).map(|s| s * factor).collect(),
         }
@@ -167,12 +292,18 @@ impl<const D: usize> Rows<D> {
     /// sensible fit.
     fn fit_output_layer(&self, theta: &mut [f64], decay: f64) {
         let h = self.hidden;
+        let n = self.rows();
         let q = h + 1;
         let mut m = DMatrix::<f64>::zeros(q, q);
         let mut rhs = DVector::<f64>::zeros(q);
+        let mut hidden = vec![0.0; n * h];
+        let mut y = vec![0.0; n];
+        forward_rows(theta, h, self.columns(), &mut hidden, &mut y);
         let mut z = vec![0.0; q];
-        for i in 0..self.x.len() {
-            forward(theta, h, &self.x[i], &mut z[..h]);
+        for i in 0..n {
+            for k in 0..h {
+                z[k] = hidden[k * n + i];
+            }
             z[h] = 1.0;
             let w = self.scale[i] * self.scale[i];
             for r in 0..q {
@@ -196,47 +327,54 @@ impl<const D: usize> Rows<D> {
 }
 
 impl<const D: usize> LeastSquares for Rows<D> {
-    /// The hidden activations, `hidden` per row.
+    /// The hidden activations, neuron after neuron (`rows` per neuron).
     type Cache = Vec<f64>;
 
     fn rows(&self) -> usize {
-        self.x.len()
+        self.target.len()
     }
 
     fn cache(&self) -> Vec<f64> {
-        vec![0.0; self.x.len() * self.hidden]
+        vec![0.0; self.rows() * self.hidden]
     }
 
     fn residuals(&self, theta: &[f64], z: &mut Vec<f64>, r: &mut DVector<f64>) -> f64 {
-        let h = self.hidden;
+        let y = r.as_mut_slice();
+        forward_rows(theta, self.hidden, self.columns(), z, y);
         let mut sum = 0.0;
-        for i in 0..self.x.len() {
-            let f = forward(theta, h, &self.x[i], &mut z[i * h..(i + 1) * h]);
-            let ri = self.scale[i] * (self.target[i] - f);
-            r[i] = ri;
-            sum += ri * ri;
+        for ((ri, &t), &sc) in y.iter_mut().zip(&self.target).zip(&self.scale) {
+            *ri = sc * (t - *ri);
+            sum += *ri * *ri;
         }
         sum
     }
 
     fn jacobian(&self, theta: &[f64], z: &Vec<f64>, jac: &mut DMatrix<f64>) {
         let h = self.hidden;
-        let n = self.x.len();
+        let n = self.rows();
         let (ob, ov, oc) = (D * h, (D + 1) * h, (D + 2) * h);
         assert_eq!(jac.shape(), (n, oc + 1));
-        // Column by column (the matrix is column-major): each hidden unit's
-        // columns are written row after row, not one strided store per
-        // entry.
+        assert_eq!(z.len(), n * h);
+        // Column by column (the matrix is column-major), each a loop over
+        // the rows that vectorises.
         let columns = jac.as_mut_slice();
         for k in 0..h {
-            for (i, (x, &sc)) in self.x.iter().zip(&self.scale).enumerate() {
-                let zk = z[i * h + k];
-                let d = sc * theta[ov + k] * zk * (1.0 - zk);
-                for (dim, xd) in x.iter().enumerate() {
-                    columns[(dim * h + k) * n + i] = d * xd;
+            let zk = &z[k * n..(k + 1) * n];
+            let v = theta[ov + k];
+            let (head, tail) = columns.split_at_mut(ov * n);
+            let bias = &mut head[(ob + k) * n..(ob + k + 1) * n];
+            let out = &mut tail[k * n..(k + 1) * n];
+            for (((b, o), &zi), &sc) in bias.iter_mut().zip(out).zip(zk).zip(&self.scale) {
+                *b = sc * v * zi * (1.0 - zi);
+                *o = sc * zi;
+            }
+            let (inputs, rest) = head.split_at_mut(ob * n);
+            let bias = &rest[k * n..(k + 1) * n];
+            for d in 0..D {
+                let column = &mut inputs[(d * h + k) * n..(d * h + k + 1) * n];
+                for ((c, &b), &xd) in column.iter_mut().zip(bias).zip(&self.x[d]) {
+                    *c = b * xd;
                 }
-                columns[(ob + k) * n + i] = d;
-                columns[(ov + k) * n + i] = sc * zk;
             }
         }
         columns[oc * n..].copy_from_slice(&self.scale);
@@ -443,8 +581,46 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
         E::wrap(E::target(data, i) - y) * E::RAD_PER_UNIT
     }
 
+    fn residuals(&self, data: &TrainData, out: &mut [f64]) {
+        self.residuals_by(data, |j| j, out);
+    }
+
+    fn residuals_at(&self, data: &TrainData, at: &[usize], out: &mut [f64]) {
+        self.residuals_by(data, |j| at[j], out);
+    }
+
     fn correction(&self, offset_deg: f64) -> Result<crate::models::Correction, Error> {
         Ok(E::correction(&self.network()?, offset_deg))
+    }
+}
+
+/// Rows evaluated together by [`NetworkFit::residuals_by`].
+const BLOCK: usize = 256;
+
+impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
+    /// [`Model::residual`] of sample `sample(j)` into `out[j]`, for every
+    /// `j`, a block of rows at a time through [`forward_rows`]: the same
+    /// bits.
+    fn residuals_by(&self, data: &TrainData, sample: impl Fn(usize) -> usize, out: &mut [f64]) {
+        let h = self.settings.hidden;
+        let mut x = [[0.0; BLOCK]; D];
+        let mut z = vec![0.0; BLOCK * h];
+        let mut y = [0.0; BLOCK];
+        for (block, out) in out.chunks_mut(BLOCK).enumerate() {
+            let m = out.len();
+            for j in 0..m {
+                let input = E::input(data, sample(block * BLOCK + j));
+                for d in 0..D {
+                    x[d][j] = input[d];
+                }
+            }
+            let columns: [&[f64]; D] = std::array::from_fn(|d| &x[d][..m]);
+            forward_rows(&self.theta, h, columns, &mut z, &mut y[..m]);
+            for (j, r) in out.iter_mut().enumerate() {
+                let i = sample(block * BLOCK + j);
+                *r = E::wrap(E::target(data, i) - y[j]) * E::RAD_PER_UNIT;
+            }
+        }
     }
 }
 
@@ -472,11 +648,69 @@ mod tests {
         assert_eq!(forward(&net.theta, 3, &x, &mut z), y);
     }
 
+    /// Within an ulp of the library's `exp` (itself within about half
+    /// one of the true value) over the range training sees and beyond.
+    #[test]
+    fn exp_is_within_an_ulp() {
+        let mut rng = Rng::new(4);
+        let mut worst = 0.0f64;
+        for i in 0..200_000 {
+            let x = match i % 4 {
+                0 => rng.range(-1.0, 1.0),
+                1 => rng.range(-40.0, 40.0),
+                2 => rng.range(EXP_MIN, EXP_MAX),
+                _ => (i as f64 - 100_000.0) * 1e-3,
+            };
+            let (got, want) = (exp_within(x), x.exp());
+            let ulp = (want.to_bits() as i64 - got.to_bits() as i64).abs();
+            assert!(ulp <= 1, "exp({x}) = {got}, library {want}");
+            worst = worst.max((got - want).abs() / want);
+        }
+        assert!(worst < 2.3e-16, "{worst}");
+        assert_eq!(exp_within(0.0), 1.0);
+        assert!((exp_within(1.0) - std::f64::consts::E).abs() <= f64::EPSILON * 2.0);
+        assert!(exp_within(f64::NAN).is_nan());
+        assert_eq!(exp_within(1e6), exp_within(EXP_MAX));
+        assert_eq!(exp_within(-1e6), exp_within(EXP_MIN));
+    }
+
     #[test]
     fn logsig_saturates_without_nan() {
         assert_eq!(logsig(-1000.0), 0.0);
         assert_eq!(logsig(1000.0), 1.0);
         assert_eq!(logsig(0.0), 0.5);
+        assert!(logsig(f64::NAN).is_nan());
+        for a in [-30.0, -3.0, -0.1, 0.7, 5.0, 36.0] {
+            let want = 1.0 / (1.0 + (-a as f64).exp());
+            assert!((logsig(a) - want).abs() <= 2.0 * f64::EPSILON * want, "{a}");
+        }
+    }
+
+    /// The rows' vectorised pass gives the bits of the one-row one.
+    #[test]
+    fn forward_rows_is_forward() {
+        let mut rng = Rng::new(6);
+        let h = 7;
+        let theta: Vec<f64> = (0..Mlp::<2>::param_count(h))
+            .map(|_| 3.0 * rng.normal())
+            .collect();
+        for n in [0, 1, 3, 4, 5, 63] {
+            let x: [Vec<f64>; 2] =
+                std::array::from_fn(|_| (0..n).map(|_| rng.range(-1.5, 1.5)).collect());
+            for pass in [forward_rows::<2>, forward_rows_inline::<2>] {
+                let mut z = vec![0.0; n * h];
+                let mut y = vec![0.0; n];
+                pass(&theta, h, [&x[0], &x[1]], &mut z, &mut y);
+                for i in 0..n {
+                    let mut zi = [0.0; 7];
+                    let want = forward(&theta, h, &[x[0][i], x[1][i]], &mut zi);
+                    assert_eq!(y[i].to_bits(), want.to_bits());
+                    for k in 0..h {
+                        assert_eq!(z[k * n + i].to_bits(), zi[k].to_bits());
+                    }
+                }
+            }
+        }
     }
 
     #[test]

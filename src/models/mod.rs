@@ -77,6 +77,23 @@ pub(crate) trait Model {
     /// Residual of sample `i`, radians.
     fn residual(&self, data: &TrainData, i: usize) -> f64;
 
+    /// Every sample's residual, radians, into `out` (one per sample):
+    /// [`Model::residual`] of each, which a model may compute faster
+    /// together (to the same bits).
+    fn residuals(&self, data: &TrainData, out: &mut [f64]) {
+        for (i, r) in out.iter_mut().enumerate() {
+            *r = self.residual(data, i);
+        }
+    }
+
+    /// The residuals of the samples `at`, radians, into `out` (one each),
+    /// as [`Model::residuals`].
+    fn residuals_at(&self, data: &TrainData, at: &[usize], out: &mut [f64]) {
+        for (r, &i) in out.iter_mut().zip(at) {
+            *r = self.residual(data, i);
+        }
+    }
+
     /// The trained correction, its constant part `offset_deg`.
     fn correction(&self, offset_deg: f64) -> Result<Correction, Error>;
 }
