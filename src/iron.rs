@@ -97,6 +97,77 @@ fn residuals(model: &mut IronModel, pairs: &[(f64, f64, f64, f64)]) -> Vec<f64> 
     r
 }
 
+/// `sum min(r^2, tau2)` over the residuals [`residuals`] gives for
+/// `pairs` (and its sign fix of `model`), to the bit, without their
+/// `atan2` where a residual lies surely outside `tau`: there a sample
+/// costs `tau2` whatever its residual, and for most candidates most
+/// samples do. Stops once the sum reaches `bound` (the candidate then
+/// loses the consensus).
+fn truncated_cost(
+    model: &mut IronModel,
+    pairs: &[(f64, f64, f64, f64)],
+    tau2: f64,
+    bound: f64,
+) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    // Each sample's cross and dot products with the predicted field:
+    // its residual is atan2(cross, dot).
+    let parts = |&(cc, sc, c, s): &(f64, f64, f64, f64)| {
+        let (wx, wy) = model.field(c, s);
+        (sc * wx - cc * wy, cc * wx + sc * wy)
+    };
+    // The sign fix counts the residuals inside a quarter turn: those with
+    // a clearly positive dot, and where atan2 could round to a quarter
+    // turn, as atan2 says.
+    let along = pairs
+        .iter()
+        .filter(|p| {
+            let (cross, dot) = parts(p);
+            if cross.abs() < 1e10 * dot.abs() {
+                dot > 0.0
+            } else {
+                cross.atan2(dot).abs() < FRAC_PI_2
+            }
+        })
+        .count();
+    let flip = 2 * along < pairs.len();
+    // A residual surely beyond tau: atan(|cross| / dot) past tau with room
+    // for atan2's rounding, or a dot on the far side (tau is below a
+    // quarter turn). A flipped model's residual is the turned one's.
+    let tau = tau2.sqrt();
+    let beyond = if tau < 1.5 {
+        (tau * (1.0 + 1e-9) + 1e-12).tan()
+    } else {
+        f64::INFINITY
+    };
+    let mut cost = 0.0;
+    for p in pairs {
+        let (cross, dot) = parts(p);
+        let facing = if flip { -dot } else { dot };
+        // (A zero dot with a zero cross is atan2's corner: computed.)
+        let outside = facing < 0.0 || cross.abs() > beyond * facing;
+        let r2 = if outside && beyond.is_finite() {
+            tau2
+        } else {
+            let r = cross.atan2(dot);
+            let r = if flip {
+                crate::angle::wrap_pi(r + PI)
+            } else {
+                r
+            };
+            (r * r).min(tau2)
+        };
+        cost += r2;
+        if cost >= bound {
+            break;
+        }
+    }
+    if flip {
+        model.theta = -model.theta;
+    }
+    cost
+}
+
 /// The consensus model of samples with compass headings `compass` and
 /// reference headings `reference` (radians), refined by Tukey reweighting,
 /// and each sample's weight under it (0 = disturbed). `sigma` is a rough
@@ -136,10 +207,10 @@ pub(crate) fn consensus_weights(
         seed: SEED,
         tau2,
     };
-    let mut model = consensus.best(
+    let mut model = consensus.best_by_cost(
         n,
         |subset| IronModel::fit(subset.iter().map(|&i| (&rows[i], 1.0))),
-        |model| residuals(model, &scored),
+        |model, bound| truncated_cost(model, &scored, tau2, bound),
     )?;
     // The consensus's inliers set the first noise scale; each refit's kept
     // samples the next.

@@ -34,8 +34,25 @@ impl Consensus {
     pub(crate) fn best<M>(
         &self,
         n: usize,
-        mut fit: impl FnMut(&[usize]) -> Option<M>,
+        fit: impl FnMut(&[usize]) -> Option<M>,
         mut residuals: impl FnMut(&mut M) -> Vec<f64>,
+    ) -> Option<M> {
+        let tau2 = self.tau2;
+        self.best_by_cost(n, fit, |m, _| {
+            residuals(m).iter().map(|r| (r * r).min(tau2)).sum()
+        })
+    }
+
+    /// [`Consensus::best`], each candidate scored by `cost(candidate,
+    /// bound)`: its truncated cost, in whatever way the model computes it
+    /// fastest. `bound` is the best cost so far: a candidate that reaches
+    /// it loses, so `cost` may stop there and return any value at least
+    /// `bound`.
+    pub(crate) fn best_by_cost<M>(
+        &self,
+        n: usize,
+        mut fit: impl FnMut(&[usize]) -> Option<M>,
+        mut cost: impl FnMut(&mut M, f64) -> f64,
     ) -> Option<M> {
         if n == 0 {
             return None;
@@ -53,10 +70,8 @@ impl Consensus {
             let Some(mut candidate) = fit(&distinct) else {
                 continue;
             };
-            let cost: f64 = residuals(&mut candidate)
-                .iter()
-                .map(|r| (r * r).min(self.tau2))
-                .sum();
+            let bound = best.as_ref().map_or(f64::INFINITY, |(b, _)| *b);
+            let cost = cost(&mut candidate, bound);
             if best.as_ref().is_none_or(|(b, _)| cost < *b) {
                 best = Some((cost, candidate));
             }
