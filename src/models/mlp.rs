@@ -247,24 +247,34 @@ struct Rows<const D: usize> {
 }
 
 impl<const D: usize> Rows<D> {
-    /// The samples with a positive least-squares weight.
-    fn new<E: Encoding<D>>(data: &TrainData, hidden: usize, weights: &[f64], sigma: f64) -> Self {
+    /// The samples with a positive least-squares weight, every k-th of
+    /// them to at most about `max` rows (as [`Rows::strided`] would take
+    /// them, without a copy of every sample first).
+    fn new<E: Encoding<D>>(
+        data: &TrainData,
+        hidden: usize,
+        weights: &[f64],
+        sigma: f64,
+        max: usize,
+    ) -> Self {
         let sigma = sigma / E::RAD_PER_UNIT;
+        let count = weights.iter().filter(|&&w| w > 0.0).count();
+        let k = count.div_ceil(max.max(1)).max(1);
+        let factor = (k as f64).sqrt();
         let mut rows = Rows {
             hidden,
-            x: std::array::from_fn(|_| vec![]),
-            target: vec![],
-            scale: vec![],
+            x: std::array::from_fn(|_| Vec::with_capacity(count.div_ceil(k))),
+            target: Vec::with_capacity(count.div_ceil(k)),
+            scale: Vec::with_capacity(count.div_ceil(k)),
         };
-        for (i, &w) in weights.iter().enumerate() {
-            if w > 0.0 {
-                let x = E::input(data, i);
-                for d in 0..D {
-                    rows.x[d].push(x[d]);
-                }
-                rows.target.push(E::target(data, i));
-                rows.scale.push(w.sqrt() / sigma);
+        let kept = weights.iter().enumerate().filter(|(_, &w)| w > 0.0);
+        for (i, &w) in kept.step_by(k) {
+            let x = E::input(data, i);
+            for d in 0..D {
+                rows.x[d].push(x[d]);
             }
+            rows.target.push(E::target(data, i));
+            rows.scale.push(w.sqrt() / sigma * factor);
         }
         rows
     }
@@ -467,8 +477,8 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
         d
     }
 
-    fn rows(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Rows<D> {
-        Rows::new::<E>(data, self.settings.hidden, weights, sigma)
+    fn rows(&self, data: &TrainData, weights: &[f64], sigma: f64, max: usize) -> Rows<D> {
+        Rows::new::<E>(data, self.settings.hidden, weights, sigma, max)
     }
 
     /// The fitted network, checked.
@@ -481,7 +491,7 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
     /// A copy refitted for a cross-validation fold: a few iterations from
     /// the current weights, on at most `CV_SAMPLES` samples.
     pub(crate) fn fold(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Self {
-        let rows = self.rows(data, weights, sigma).strided(CV_SAMPLES);
+        let rows = self.rows(data, weights, sigma, CV_SAMPLES);
         let mut fold = self.clone();
         levenberg_marquardt_within(&rows, &mut fold.theta, &self.decay(), CV_ITERATIONS, 1e-3);
         fold
@@ -519,7 +529,7 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
         let s = self.settings;
         let decay = self.decay();
         let mut rng = Rng::new(s.seed);
-        let active = self.rows(data, weights, sigma).strided(FIT_SAMPLES);
+        let active = self.rows(data, weights, sigma, FIT_SAMPLES);
         if self.warm {
             // From the previous model: a few steps from the optimum.
             let its = levenberg_marquardt(&active, &mut self.theta, &decay, s.max_iterations).1;
@@ -555,7 +565,7 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
     }
 
     fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> usize {
-        let active = self.rows(data, weights, sigma).strided(FIT_SAMPLES);
+        let active = self.rows(data, weights, sigma, FIT_SAMPLES);
         let decay = self.decay();
         levenberg_marquardt(
             &active,
