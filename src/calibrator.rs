@@ -219,8 +219,9 @@ impl Calibrator {
         self.window.len()
     }
 
-    /// The samples, oldest first.
-    pub fn samples(&self) -> impl ExactSizeIterator<Item = &Sample> + '_ {
+    /// The samples, oldest first, by value (the window stores them by
+    /// column).
+    pub fn samples(&self) -> impl ExactSizeIterator<Item = Sample> + '_ {
         self.window.iter()
     }
 
@@ -305,9 +306,7 @@ impl Calibrator {
             }
         };
         self.last_training_error = None;
-        for (sample, rejected) in self.window.iter_mut().zip(trained.rejected) {
-            sample.rejected = rejected;
-        }
+        self.window.set_rejected(trained.rejected);
         self.window.reset_dropped();
         self.model = Some((trained.model, trained.report.clone()));
         Ok(trained.report)

@@ -340,18 +340,20 @@ fn report(
     noise_deg: f64,
     cv_rms_deg: f64,
 ) -> TrainReport {
-    let kept: Vec<_> = window
-        .iter()
-        .zip(&fit.weights)
-        .filter(|(_, &w)| w > 0.0)
-        .map(|(s, _)| s)
-        .collect();
+    let kept = || {
+        window
+            .iter()
+            .zip(&fit.weights)
+            .filter(|(_, &w)| w > 0.0)
+            .map(|(s, _)| s)
+    };
+    let kept_count = kept().count();
     let rms_over_kept = |error: &dyn Fn(&crate::samples::Sample) -> f64| {
-        (kept.iter().map(|s| error(s).powi(2)).sum::<f64>() / kept.len().max(1) as f64).sqrt()
+        (kept().map(|s| error(&s).powi(2)).sum::<f64>() / kept_count.max(1) as f64).sqrt()
     };
     TrainReport {
         samples_used: window.len() as u32,
-        samples_rejected: (window.len() - kept.len()) as u32,
+        samples_rejected: (window.len() - kept_count) as u32,
         iterations: fit.iterations.min(u32::MAX as usize) as u32,
         train_rms_deg: rms_over_kept(&|s| {
             let corrected = match (trained.reads_field(), s.field) {
@@ -472,8 +474,8 @@ mod tests {
     fn rejects_a_disturbed_stretch_in_every_robust_model() {
         let f = |x: f64| 0.3 * x.sin();
         let mut w = window_from(f, 480, |_| 0.0);
-        for s in w.iter_mut().skip(200).take(15) {
-            s.compass_deg = wrap_360(s.compass_deg - 0.4f64.to_degrees());
+        for c in w.compass_mut().skip(200).take(15) {
+            *c = wrap_360(*c - 0.4f64.to_degrees());
         }
         for model in [ModelKind::Network, ModelKind::Harmonic] {
             let t = train(&w, &config(model), None).unwrap();

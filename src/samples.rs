@@ -47,36 +47,72 @@ pub struct FieldReading {
     pub levelled: LevelledField,
 }
 
-/// First-in, first-out window of at most `capacity` samples.
+/// First-in, first-out window of at most `capacity` samples, stored by
+/// column: 17 bytes a sample (compass, reference, flags), and a field
+/// reading only for the samples that carry one.
 #[derive(Debug, Clone)]
 pub struct SampleWindow {
-    samples: VecDeque<Sample>,
+    compass_deg: VecDeque<f64>,
+    /// NaN for a sample without a reference (a reference is always finite).
+    reference_deg: VecDeque<f64>,
+    /// [`REJECTED`] and [`HAS_FIELD`] of each sample.
+    flags: VecDeque<u8>,
+    /// The readings of the samples flagged [`HAS_FIELD`], in order.
+    fields: VecDeque<FieldReading>,
     capacity: usize,
     dropped: u64,
 }
+
+/// A sample's flag: the last training rejected it.
+const REJECTED: u8 = 1;
+/// A sample's flag: it carries a field reading.
+const HAS_FIELD: u8 = 2;
 
 impl SampleWindow {
     /// An empty window holding at most `capacity` samples (at least 1).
     pub fn new(capacity: usize) -> Self {
         SampleWindow {
-            samples: VecDeque::new(),
+            compass_deg: VecDeque::new(),
+            reference_deg: VecDeque::new(),
+            flags: VecDeque::new(),
+            fields: VecDeque::new(),
             capacity: capacity.max(1),
             dropped: 0,
         }
     }
 
+    /// An empty window with the capacity and dropped count of `self`.
+    fn emptied(&self, dropped: u64) -> Self {
+        SampleWindow {
+            dropped,
+            ..SampleWindow::new(self.capacity)
+        }
+    }
+
     /// Adds a sample, dropping the oldest when full.
     pub fn push(&mut self, s: Sample) {
-        if self.samples.len() == self.capacity {
-            self.samples.pop_front();
+        if self.len() == self.capacity {
+            self.compass_deg.pop_front();
+            self.reference_deg.pop_front();
+            if self.flags.pop_front().is_some_and(|f| f & HAS_FIELD != 0) {
+                self.fields.pop_front();
+            }
             self.dropped += 1;
         }
-        self.samples.push_back(s);
+        self.compass_deg.push_back(s.compass_deg);
+        self.reference_deg
+            .push_back(s.reference_deg.unwrap_or(f64::NAN));
+        let mut flags = if s.rejected { REJECTED } else { 0 };
+        if let Some(f) = s.field {
+            flags |= HAS_FIELD;
+            self.fields.push_back(f);
+        }
+        self.flags.push_back(flags);
     }
 
     /// Number of samples held.
     pub fn len(&self) -> usize {
-        self.samples.len()
+        self.compass_deg.len()
     }
 
     /// Samples dropped because the window was full, since the last
@@ -92,53 +128,96 @@ impl SampleWindow {
 
     /// Drops every sample.
     pub fn clear(&mut self) {
-        self.samples.clear();
+        *self = self.emptied(self.dropped);
     }
 
     /// Samples without a reference heading.
     pub(crate) fn unreferenced(&self) -> usize {
-        self.samples
-            .iter()
-            .filter(|s| s.reference_deg.is_none())
-            .count()
+        self.reference_deg.iter().filter(|r| r.is_nan()).count()
     }
 
     /// The window of the samples that carry a reference heading, in order,
     /// with the same capacity and dropped count.
     pub(crate) fn referenced(&self) -> SampleWindow {
-        SampleWindow {
-            samples: self
-                .samples
-                .iter()
-                .filter(|s| s.reference_deg.is_some())
-                .copied()
-                .collect(),
-            capacity: self.capacity,
-            dropped: self.dropped,
+        let mut w = self.emptied(self.dropped);
+        for s in self.iter().filter(|s| s.reference_deg.is_some()) {
+            w.push(s);
         }
+        w
     }
 
     /// The window of the newest `count` samples, with the same capacity and
     /// no dropped count.
     pub(crate) fn newest(&self, count: usize) -> SampleWindow {
-        let skip = self.samples.len().saturating_sub(count);
-        SampleWindow {
-            samples: self.samples.iter().skip(skip).copied().collect(),
-            capacity: self.capacity,
-            dropped: 0,
+        let skip = self.len().saturating_sub(count);
+        let mut w = self.emptied(0);
+        for s in self.iter().skip(skip) {
+            w.push(s);
+        }
+        w
+    }
+
+    /// Marks each sample, oldest first, rejected or not (training's
+    /// verdict); samples beyond `rejected` keep their mark.
+    pub(crate) fn set_rejected(&mut self, rejected: impl IntoIterator<Item = bool>) {
+        for (flags, r) in self.flags.iter_mut().zip(rejected) {
+            *flags = (*flags & !REJECTED) | if r { REJECTED } else { 0 };
         }
     }
 
-    /// Oldest first, mutable (training marks rejected samples).
-    pub fn iter_mut(&mut self) -> impl ExactSizeIterator<Item = &mut Sample> + '_ {
-        self.samples.iter_mut()
+    /// The compass headings, oldest first, to change in tests.
+    #[cfg(test)]
+    pub(crate) fn compass_mut(&mut self) -> impl Iterator<Item = &mut f64> + '_ {
+        self.compass_deg.iter_mut()
     }
 
-    /// Oldest first.
-    pub fn iter(&self) -> impl ExactSizeIterator<Item = &Sample> + '_ {
-        self.samples.iter()
+    /// The samples, oldest first.
+    pub fn iter(&self) -> Samples<'_> {
+        Samples {
+            window: self,
+            next: 0,
+            fields: self.fields.iter(),
+        }
     }
 }
+
+/// The samples of a [`SampleWindow`], oldest first, by value.
+#[derive(Debug, Clone)]
+pub struct Samples<'a> {
+    window: &'a SampleWindow,
+    next: usize,
+    fields: std::collections::vec_deque::Iter<'a, FieldReading>,
+}
+
+impl Iterator for Samples<'_> {
+    type Item = Sample;
+
+    #[inline]
+    fn next(&mut self) -> Option<Sample> {
+        let w = self.window;
+        let i = self.next;
+        let flags = *w.flags.get(i)?;
+        self.next += 1;
+        let reference = w.reference_deg[i];
+        Some(Sample {
+            compass_deg: w.compass_deg[i],
+            reference_deg: (!reference.is_nan()).then_some(reference),
+            field: if flags & HAS_FIELD != 0 {
+                self.fields.next().copied()
+            } else {
+                None
+            },
+            rejected: flags & REJECTED != 0,
+        })
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let left = self.window.len() - self.next;
+        (left, Some(left))
+    }
+}
+
+impl ExactSizeIterator for Samples<'_> {}
 
 #[cfg(test)]
 mod tests {
@@ -163,5 +242,39 @@ mod tests {
         assert_eq!(w.dropped(), 0);
         w.clear();
         assert_eq!(w.len(), 0);
+    }
+
+    #[test]
+    fn keeps_fields_rejections_and_missing_references_in_order() {
+        let reading = |x: f64| FieldReading {
+            mag: [x, 0.0, 0.0],
+            roll_deg: 0.0,
+            pitch_deg: 0.0,
+            levelled: crate::heading::level([x, 0.0, 0.0], 0.0, 0.0).unwrap(),
+        };
+        let mut w = SampleWindow::new(4);
+        let all: Vec<Sample> = (0..7)
+            .map(|i| Sample {
+                compass_deg: i as f64,
+                reference_deg: (i % 3 != 1).then_some(10.0 * i as f64),
+                field: (i % 2 == 0).then(|| reading(1.0 + i as f64)),
+                rejected: false,
+            })
+            .collect();
+        for &s in &all {
+            w.push(s);
+        }
+        assert_eq!(w.iter().len(), 4);
+        assert_eq!(w.iter().collect::<Vec<_>>(), all[3..]);
+        w.set_rejected([true, false, true]);
+        let rejected: Vec<bool> = w.iter().map(|s| s.rejected).collect();
+        assert_eq!(rejected, [true, false, true, false]);
+        assert_eq!(w.unreferenced(), 1);
+        let referenced: Vec<f64> = w.referenced().iter().map(|s| s.compass_deg).collect();
+        assert_eq!(referenced, [3.0, 5.0, 6.0]);
+        assert_eq!(
+            w.newest(2).iter().collect::<Vec<_>>()[1].field,
+            all[6].field
+        );
     }
 }
