@@ -53,13 +53,13 @@ impl IronModel {
 
     /// Weighted algebraic least-squares fit: the unit six-vector that
     /// minimises the weighted squared equation errors.
-    fn fit<'a>(weighted_rows: impl IntoIterator<Item = (&'a [f64; 6], f64)>) -> Option<IronModel> {
+    fn fit(weighted_rows: impl IntoIterator<Item = ([f64; 6], f64)>) -> Option<IronModel> {
         let mut ata = Matrix6::<f64>::zeros();
         for (r, w) in weighted_rows {
             if w == 0.0 {
                 continue;
             }
-            let v = Vector6::from_row_slice(r);
+            let v = Vector6::from_row_slice(&r);
             ata += w * v * v.transpose();
         }
         let eig = SymmetricEigen::new(ata);
@@ -193,10 +193,8 @@ pub(crate) fn consensus_weights(
             (ca, sa, cb, sb)
         })
         .collect();
-    let rows: Vec<[f64; 6]> = pairs
-        .iter()
-        .map(|&(cc, sc, c, s)| row(cc, sc, c, s))
-        .collect();
+    // Each sample's equation row, made where it is needed (six products).
+    let row_of = |&(cc, sc, c, s): &(f64, f64, f64, f64)| row(cc, sc, c, s);
     let tau2 = (3.0 * sigma).max(1e-9).powi(2);
     // Candidates are scored on an evenly strided subset of a large window.
     let stride = n.div_ceil(SCORED).max(1);
@@ -209,7 +207,7 @@ pub(crate) fn consensus_weights(
     };
     let mut model = consensus.best_by_cost(
         n,
-        |subset| IronModel::fit(subset.iter().map(|&i| (&rows[i], 1.0))),
+        |subset| IronModel::fit(subset.iter().map(|&i| (row_of(&pairs[i]), 1.0))),
         |model, bound| truncated_cost(model, &scored, tau2, bound),
     )?;
     // The consensus's inliers set the first noise scale; each refit's kept
@@ -221,7 +219,7 @@ pub(crate) fn consensus_weights(
         .collect();
     for round in 0..=REFITS {
         if round > 0 {
-            model = IronModel::fit(rows.iter().zip(weights.iter().copied()))?;
+            model = IronModel::fit(pairs.iter().map(row_of).zip(weights.iter().copied()))?;
         }
         let r = residuals(&mut model, &pairs);
         let s = mad_sigma_kept(&r, &weights, floor);
