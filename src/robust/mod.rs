@@ -87,14 +87,60 @@ pub(crate) fn running_median(
 ) -> Vec<f64> {
     let tau = std::f64::consts::TAU;
     let mut level = vec![f64::NAN; grid];
+    // The samples by the grid interval their angle falls in (a counting
+    // sort), so that each grid point tests only the samples of the
+    // intervals its window can reach, with the exact test below: the same
+    // values, so the same median (an order statistic, whatever their
+    // order). A window of any width, or an angle that is not finite,
+    // falls back to testing every sample.
+    let step = tau / grid as f64;
+    let reach = (half_width / step).ceil() as usize + 1;
+    let interval = |a: f64| ((a.rem_euclid(tau) / step) as usize).min(grid - 1);
+    let bucketed = grid > 0
+        && 2 * reach + 1 < grid
+        && values.len() == angles.len()
+        && angles.len() < u32::MAX as usize
+        && angles.iter().all(|a| a.is_finite());
+    let mut start = vec![0usize; grid + 1];
+    let mut order = vec![];
+    if bucketed {
+        for &a in angles {
+            start[interval(a) + 1] += 1;
+        }
+        for g in 0..grid {
+            start[g + 1] += start[g];
+        }
+        let mut next = start.clone();
+        order = vec![0u32; angles.len()];
+        for (i, &a) in angles.iter().enumerate() {
+            let b = interval(a);
+            order[next[b]] = i as u32;
+            next[b] += 1;
+        }
+    }
     let mut window = Vec::new();
     for (g, l) in level.iter_mut().enumerate() {
         let centre = tau * g as f64 / grid as f64;
-        window.clear();
-        for (&a, &v) in angles.iter().zip(values) {
+        let inside = |a: f64| {
             let d = (a - centre + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI;
-            if d.abs() <= half_width {
-                window.push(v);
+            d.abs() <= half_width
+        };
+        window.clear();
+        if bucketed {
+            for k in 0..2 * reach + 1 {
+                let b = (g + grid + k - reach) % grid;
+                for &i in &order[start[b]..start[b + 1]] {
+                    let i = i as usize;
+                    if inside(angles[i]) {
+                        window.push(values[i]);
+                    }
+                }
+            }
+        } else {
+            for (&a, &v) in angles.iter().zip(values) {
+                if inside(a) {
+                    window.push(v);
+                }
             }
         }
         if !window.is_empty() {
