@@ -128,11 +128,24 @@ pub(crate) fn fit_series(
     weights: &[f64],
     order: usize,
 ) -> Option<Harmonic> {
+    fit_series_strided(cos, sin, target, weights, order, 1)
+}
+
+/// [`fit_series`] on every `stride`-th sample alone (the others weighted
+/// 0, without a copy of the weights that says so).
+fn fit_series_strided(
+    cos: &[f64],
+    sin: &[f64],
+    target: &[f64],
+    weights: &[f64],
+    order: usize,
+    stride: usize,
+) -> Option<Harmonic> {
     let p = 2 * order + 1;
     let mut ata = DMatrix::<f64>::zeros(p, p);
     let mut atb = DVector::<f64>::zeros(p);
     let mut basis = vec![0.0; p];
-    for i in 0..cos.len() {
+    for i in (0..cos.len()).step_by(stride.max(1)) {
         let w = weights[i];
         if w == 0.0 {
             continue;
@@ -177,18 +190,14 @@ impl HarmonicFit {
     /// One solve, on every `stride`-th sample of a large window.
     fn solve(&self, data: &TrainData, weights: &[f64]) -> Option<Harmonic> {
         let stride = data.len().div_ceil(SOLVE_SAMPLES).max(1);
-        let strided;
-        let weights = if stride > 1 {
-            strided = weights
-                .iter()
-                .enumerate()
-                .map(|(i, &w)| if i % stride == 0 { w } else { 0.0 })
-                .collect::<Vec<_>>();
-            &strided
-        } else {
-            weights
-        };
-        fit_series(&data.cos, &data.sin, &data.correction, weights, self.order)
+        fit_series_strided(
+            &data.cos,
+            &data.sin,
+            &data.correction,
+            weights,
+            self.order,
+            stride,
+        )
     }
 }
 
@@ -241,6 +250,16 @@ impl Model for HarmonicFit {
             .as_ref()
             .map_or(0.0, |s| s.eval(data.cos[i], data.sin[i]));
         wrap_pi(data.correction[i] - y)
+    }
+
+    fn residuals(&self, data: &TrainData, out: &mut [f64]) {
+        for (i, r) in out.iter_mut().enumerate() {
+            let y = self
+                .series
+                .as_ref()
+                .map_or(0.0, |s| s.eval(data.cos[i], data.sin[i]));
+            *r = wrap_pi(data.correction[i] - y);
+        }
     }
 
     fn correction(&self, offset_deg: f64) -> Result<Correction, Error> {

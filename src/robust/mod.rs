@@ -50,16 +50,16 @@ pub(crate) fn mad_sigma(residuals: &[f64], floor: f64) -> f64 {
 /// 40 %) and with it the rejection threshold; over the kept ones it stays
 /// the noise's. Falls back to every sample when none is kept.
 pub(crate) fn mad_sigma_kept(residuals: &[f64], weights: &[f64], floor: f64) -> f64 {
-    let kept: Vec<f64> = residuals
+    let mut kept: Vec<f64> = residuals
         .iter()
         .zip(weights)
         .filter(|(_, &w)| w > 0.0)
-        .map(|(&r, _)| r)
+        .map(|(&r, _)| r.abs())
         .collect();
     if kept.is_empty() {
         mad_sigma(residuals, floor)
     } else {
-        mad_sigma(&kept, floor)
+        (MAD_TO_SIGMA * median(&mut kept)).max(floor)
     }
 }
 

@@ -57,17 +57,15 @@ pub(crate) fn flag_runs(
         if m > kept.len() {
             break;
         }
-        let mut means: Vec<f64> = (0..=kept.len() - m)
-            .map(|s| (prefix[s + m] - prefix[s]) / m as f64)
-            .collect();
-        let mut spread: Vec<f64> = means.iter().map(|x| x.abs()).collect();
+        let mean = |s: usize| (prefix[s + m] - prefix[s]) / m as f64;
+        let mut spread: Vec<f64> = (0..=kept.len() - m).map(|s| mean(s).abs()).collect();
         let q = spread.len() / 4;
         spread.select_nth_unstable_by(q, f64::total_cmp);
         let measured = spread[q] / QUARTILE_TO_SIGMA;
         let independent = sigma / (m as f64).sqrt();
         let limit = (RUN_Z * independent.max(measured)).max(MIN_OFFSET_SIGMAS * sigma);
-        for (start, mean) in means.drain(..).enumerate() {
-            let excess = mean.abs() / limit;
+        for start in 0..=kept.len() - m {
+            let excess = mean(start).abs() / limit;
             if excess > 1.0 {
                 candidates.push((excess, start, m));
             }
