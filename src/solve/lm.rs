@@ -44,8 +44,10 @@ fn penalty(theta: &[f64], decay: &[f64]) -> f64 {
 
 /// The normal equations' `J^T J` into `normal` and `J^T r` into `grad`,
 /// reading the Jacobian where it is: no transposed copy of it (an `n x
-/// np` matrix every iteration). Bit for bit what `jac.transpose() * jac`
-/// and `jac.transpose() * r` give (tested), so training is unchanged.
+/// np` matrix every iteration). `J^T J` from its upper triangle
+/// ([`super::gram`]) where the CPU has AVX2 and FMA, else
+/// [`blocked_product`]; `J^T r` bit for bit what `jac.transpose() * r`
+/// gives (tested).
 fn normal_equations(
     jac: &DMatrix<f64>,
     r: &DVector<f64>,
@@ -61,6 +63,17 @@ fn normal_equations(
         grad.fill(0.0);
         return;
     }
+    if !super::gram::gram(jac.as_slice(), n, np, normal.as_mut_slice()) {
+        blocked_product(jac, normal);
+    }
+    products_in_order(jac.as_slice(), r.as_slice(), grad.as_mut_slice());
+}
+
+/// `J^T J` through matrixmultiply's blocked product, three quarters of it
+/// (the rest mirrored): bit for bit what `jac.transpose() * jac` gives
+/// (tested). For `n > 0` rows.
+fn blocked_product(jac: &DMatrix<f64>, normal: &mut DMatrix<f64>) {
+    let (n, np) = jac.shape();
     let columns = jac.as_slice();
     // nalgebra multiplies through matrixmultiply above this size in every
     // dimension, column by column below it.
@@ -90,7 +103,6 @@ fn normal_equations(
             products_in_order(columns, column_j, normal.column_mut(j).as_mut_slice());
         }
     }
-    products_in_order(columns, r.as_slice(), grad.as_mut_slice());
 }
 
 /// Rows `row0..row0 + rows` of `J^T J`, from column `col0` on, into `c`
@@ -303,7 +315,8 @@ mod tests {
     }
 
     /// The normal equations without the transposed copy give the bits of
-    /// the products with it, for the shapes training uses (a network's 49
+    /// the products with it (`J^T J` within rounding where it comes from
+    /// its upper triangle), for the shapes training uses (a network's 49
     /// weights, small problems that skip the blocked product, row counts
     /// that are not multiples of a block) and values of every sign and
     /// scale.
@@ -327,9 +340,14 @@ mod tests {
             let (want_normal, want_grad) = (&jt * &jac, &jt * &r);
             let mut normal = DMatrix::from_element(np, np, f64::NAN);
             let mut grad = DVector::from_element(np, f64::NAN);
-            normal_equations(&jac, &r, &mut normal, &mut grad);
+            blocked_product(&jac, &mut normal);
             for (a, b) in normal.iter().zip(want_normal.iter()) {
                 assert_eq!(a.to_bits(), b.to_bits(), "J^T J, {n} x {np}");
+            }
+            normal_equations(&jac, &r, &mut normal, &mut grad);
+            let scale = jac.abs().transpose() * jac.abs();
+            for ((a, b), s) in normal.iter().zip(want_normal.iter()).zip(scale.iter()) {
+                assert!((a - b).abs() <= 1e-13 * s, "J^T J, {n} x {np}");
             }
             for (a, b) in grad.iter().zip(want_grad.iter()) {
                 assert_eq!(a.to_bits(), b.to_bits(), "J^T r, {n} x {np}");

@@ -1,3 +1,4 @@
 //! Solvers that know nothing of the models they fit.
 
+mod gram;
 pub(crate) mod lm;

@@ -1,0 +1,217 @@
+//! `J^T J` of a column-major Jacobian, the upper triangle only and then
+//! mirrored, straight from J's columns: each entry the dot product of two
+//! contiguous columns, two columns against four at a time in AVX2
+//! registers with fused multiply-adds. Half the products of the full
+//! matrix and no packed copies of J, where the blocked matrix product
+//! computed three quarters of it and packed J twice; it was half of a
+//! network's training. Each entry is summed in a fixed order (four lanes
+//! over the rows, the lanes added pairwise, then the remainder rows), so
+//! the same Jacobian gives the same bits on every CPU that runs this path.
+
+/// `J^T J` (`np x np`, column-major) into `out`, for `columns` holding `J`
+/// column-major (`n` rows, `np` columns), if the CPU has AVX2 and FMA;
+/// `false` (nothing written) otherwise.
+pub(crate) fn gram(columns: &[f64], n: usize, np: usize, out: &mut [f64]) -> bool {
+    assert_eq!(columns.len(), n * np);
+    assert_eq!(out.len(), np * np);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX2 and FMA; the lengths are checked above.
+        unsafe { gram_avx2(columns, n, np, out) };
+        return true;
+    }
+    false
+}
+
+/// Columns of the left block, of the right block.
+const LEFT: usize = 2;
+const RIGHT: usize = 4;
+
+/// # Safety
+/// The CPU has AVX2 and FMA; `columns.len() == n * np`,
+/// `out.len() == np * np`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn gram_avx2(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
+    out.fill(0.0);
+    let mut k0 = 0;
+    while k0 < n {
+        // The last chunk takes what is left below two chunks.
+        let rows = if n - k0 < 2 * CHUNK { n - k0 } else { CHUNK };
+        // SAFETY: as this function's.
+        unsafe { chunk_avx2(columns, n, np, k0, rows, out) };
+        k0 += rows;
+    }
+    // Every entry (a, b) with a <= b was computed once, into row a and
+    // column b; the lower triangle is its mirror.
+    for b in 0..np {
+        for a in b + 1..np {
+            out[a + b * np] = out[b + a * np];
+        }
+    }
+}
+
+/// Rows taken together: a chunk of every column stays in the core's
+/// caches while each block of columns reads it (J of a large window is
+/// tens of megabytes).
+const CHUNK: usize = 512;
+
+/// Rows `k0..k0 + rows` of every upper-triangle entry, added to `out`.
+///
+/// # Safety
+/// As [`gram_avx2`]'s, and `k0 + rows <= n`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn chunk_avx2(
+    columns: &[f64],
+    n: usize,
+    np: usize,
+    k0: usize,
+    rows: usize,
+    out: &mut [f64],
+) {
+    let mut a0 = 0;
+    while a0 < np {
+        let na = (np - a0).min(LEFT);
+        let mut b0 = a0;
+        while b0 < np {
+            let nb = (np - b0).min(RIGHT);
+            // SAFETY: a0 + na <= np and b0 + nb <= np; the CPU has AVX2
+            // and FMA.
+            let at = Block {
+                n,
+                np,
+                a0,
+                b0,
+                k0,
+                rows,
+            };
+            unsafe {
+                match (na, nb) {
+                    (2, 4) => block::<2, 4>(columns, at, out),
+                    (2, 3) => block::<2, 3>(columns, at, out),
+                    (2, 2) => block::<2, 2>(columns, at, out),
+                    (2, _) => block::<2, 1>(columns, at, out),
+                    (_, 4) => block::<1, 4>(columns, at, out),
+                    (_, 3) => block::<1, 3>(columns, at, out),
+                    (_, 2) => block::<1, 2>(columns, at, out),
+                    _ => block::<1, 1>(columns, at, out),
+                }
+            }
+            b0 += RIGHT;
+        }
+        a0 += LEFT;
+    }
+}
+
+/// Where a block lies: `n x np` Jacobian, left columns from `a0`, right
+/// from `b0`, rows `k0..k0 + rows`.
+#[derive(Clone, Copy)]
+struct Block {
+    n: usize,
+    np: usize,
+    a0: usize,
+    b0: usize,
+    k0: usize,
+    rows: usize,
+}
+
+/// The dot products of columns `a0..a0 + NA` with `b0..b0 + NB` over
+/// the block's rows, added to `out[a + b * np]`.
+///
+/// # Safety
+/// The CPU has AVX2 and FMA; `a0 + NA <= np`, `b0 + NB <= np`,
+/// `k0 + rows <= n`, `columns.len() == n * np`, `out.len() == np * np`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn block<const NA: usize, const NB: usize>(columns: &[f64], at: Block, out: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let Block {
+        n,
+        np,
+        a0,
+        b0,
+        k0,
+        rows,
+    } = at;
+    debug_assert!(a0 + NA <= np && b0 + NB <= np && k0 + rows <= n && columns.len() == n * np);
+    let rows_of = |c: usize| &columns[c * n + k0..c * n + k0 + rows];
+    let left: [&[f64]; NA] = std::array::from_fn(|i| rows_of(a0 + i));
+    let right: [&[f64]; NB] = std::array::from_fn(|j| rows_of(b0 + j));
+    let n = rows;
+    let quads = n / 4 * 4;
+    // SAFETY: every load reads rows k..k + 4 <= quads <= rows of a slice
+    // of `rows` values; the CPU has AVX2 and FMA.
+    unsafe {
+        let mut acc = [[_mm256_setzero_pd(); NB]; NA];
+        let mut k = 0;
+        while k < quads {
+            let x: [__m256d; NA] =
+                std::array::from_fn(|i| _mm256_loadu_pd(left[i].as_ptr().add(k)));
+            for j in 0..NB {
+                let y = _mm256_loadu_pd(right[j].as_ptr().add(k));
+                for i in 0..NA {
+                    acc[i][j] = _mm256_fmadd_pd(x[i], y, acc[i][j]);
+                }
+            }
+            k += 4;
+        }
+        for i in 0..NA {
+            for j in 0..NB {
+                let mut lanes = [0.0; 4];
+                _mm256_storeu_pd(lanes.as_mut_ptr(), acc[i][j]);
+                let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+                for r in quads..n {
+                    sum = left[i][r].mul_add(right[j][r], sum);
+                }
+                out[(a0 + i) + (b0 + j) * np] += sum;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Within rounding of the plain product, symmetric, and the same bits
+    /// each time, for the shapes training uses and remainders of every
+    /// size.
+    #[test]
+    fn is_the_product_within_rounding() {
+        let mut rng = crate::rng::Rng::new(12);
+        for (n, np) in [
+            (1, 1),
+            (3, 2),
+            (7, 5),
+            (64, 6),
+            (961, 49),
+            (2003, 37),
+            (4000, 13),
+        ] {
+            let jac: Vec<f64> = (0..n * np)
+                .map(|_| rng.normal() * 10f64.powf(rng.range(-3.0, 3.0)))
+                .collect();
+            let mut out = vec![f64::NAN; np * np];
+            if !gram(&jac, n, np, &mut out) {
+                return;
+            }
+            let mut again = vec![0.0; np * np];
+            gram(&jac, n, np, &mut again);
+            for a in 0..np {
+                for b in 0..np {
+                    let (x, y) = (&jac[a * n..(a + 1) * n], &jac[b * n..(b + 1) * n]);
+                    let want: f64 = x.iter().zip(y).map(|(p, q)| p * q).sum();
+                    let scale: f64 = x.iter().zip(y).map(|(p, q)| (p * q).abs()).sum();
+                    let got = out[a + b * np];
+                    assert!(
+                        (got - want).abs() <= 1e-13 * scale,
+                        "{n} x {np}, ({a}, {b})"
+                    );
+                    assert_eq!(got.to_bits(), out[b + a * np].to_bits());
+                    assert_eq!(got.to_bits(), again[a + b * np].to_bits());
+                }
+            }
+        }
+    }
+}
