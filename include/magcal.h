@@ -144,7 +144,7 @@ typedef struct MagcalConfig {
    */
   uint32_t max_samples;
   /**
-   * Seeded training restarts, 1..=64 (default 3).
+   * Seeded training restarts, 1..=64 (default 2).
    */
   uint32_t restarts;
   /**

@@ -65,7 +65,8 @@ pub struct Config {
     pub seed: u64,
     /// Sample window, 1..=10,000,000; the oldest sample is dropped when full.
     pub max_samples: u32,
-    /// Seeded training restarts, 1..=64; the best penalised loss wins.
+    /// Seeded training restarts, 1..=64 (default 2); the best penalised loss
+    /// wins. A third restart changes no figure of `examples/paper_tables`.
     pub restarts: u32,
     /// Levenberg-Marquardt iterations per restart and reweighting round, 1..=10,000.
     pub max_iterations: u32,
@@ -123,7 +124,7 @@ impl Default for Config {
             hidden_neurons: 12,
             seed: DEFAULT_SEED,
             max_samples: 10_000,
-            restarts: 3,
+            restarts: 2,
             max_iterations: 100,
             weight_decay: 1.0,
             max_gap_deg: 45.0,

@@ -38,7 +38,7 @@ pub struct MagcalConfig {
     pub seed: u64,
     /// Sample window, 1..=10000000 (default 10000); the oldest is dropped.
     pub max_samples: u32,
-    /// Seeded training restarts, 1..=64 (default 3).
+    /// Seeded training restarts, 1..=64 (default 2).
     pub restarts: u32,
     /// Levenberg-Marquardt iterations per restart and round, 1..=10000 (default 100).
     pub max_iterations: u32,

@@ -247,7 +247,7 @@ static void test_config_and_new(void) {
     /* The documented defaults. */
     CHECK(def.hidden_neurons == 12);
     CHECK(def.max_samples == 10000);
-    CHECK(def.restarts == 3);
+    CHECK(def.restarts == 2);
     CHECK(def.max_iterations == 100);
     CHECK(def.weight_decay == 1.0);
     CHECK(def.max_gap_deg == 45.0);

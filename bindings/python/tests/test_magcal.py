@@ -190,7 +190,7 @@ def test_struct_layouts_match_the_header(struct):
 def test_config_default_values_are_the_documented_ones():
     # By value through ctypes: a layout error would scramble these.
     c = _ffi.lib.magcal_config_default()
-    assert (c.hidden_neurons, c.max_samples, c.restarts, c.max_iterations) == (12, 10000, 3, 100)
+    assert (c.hidden_neurons, c.max_samples, c.restarts, c.max_iterations) == (12, 10000, 2, 100)
     assert (c.weight_decay, c.max_gap_deg) == (1.0, 45.0)
     assert (c.robust, c.model, c.harmonic_order) == (1, magcal.MODEL_AUTO, 4)
     assert c.retrain_every == 0 and c.warm_start == 0
@@ -645,7 +645,7 @@ def test_every_config_keyword():
 def test_config_defaults_are_kept():
     compass, reference = training_set()
     with magcal.Calibrator() as a, magcal.Calibrator(
-        hidden_neurons=12, max_samples=10000, restarts=3, max_iterations=100,
+        hidden_neurons=12, max_samples=10000, restarts=2, max_iterations=100,
         weight_decay=1.0, max_gap_deg=45.0, robust=True, model="auto", harmonic_order=4,
     ) as b:
         for cal in (a, b):
