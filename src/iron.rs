@@ -79,10 +79,12 @@ fn row(cc: f64, sc: f64, c: f64, s: f64) -> [f64; 6] {
 
 /// Residuals of every sample, with the model's sign fixed so that most
 /// samples point along, not against, the predicted field.
-fn residuals(model: &mut IronModel, pairs: &[(f64, f64, f64, f64)]) -> Vec<f64> {
+fn residuals(
+    model: &mut IronModel,
+    pairs: impl Iterator<Item = (f64, f64, f64, f64)>,
+) -> Vec<f64> {
     let mut r: Vec<f64> = pairs
-        .iter()
-        .map(|&(cc, sc, c, s)| model.residual(cc, sc, c, s))
+        .map(|(cc, sc, c, s)| model.residual(cc, sc, c, s))
         .collect();
     let along = r
         .iter()
@@ -168,37 +170,37 @@ fn truncated_cost(
     cost
 }
 
-/// The consensus model of samples with compass headings `compass` and
-/// reference headings `reference` (radians), refined by Tukey reweighting,
-/// and each sample's weight under it (0 = disturbed). `sigma` is a rough
-/// noise scale (radians) for the consensus threshold; `floor` the smallest
-/// noise scale assumed. `None` with fewer than ten samples or when no
-/// subset gives a usable model.
+/// The consensus model of samples whose compass headings have cosines
+/// `cos` and sines `sin` and whose reference headings are `reference(i)`
+/// (radians), refined by Tukey reweighting, and each sample's weight under
+/// it (0 = disturbed). `sigma` is a rough noise scale (radians) for the
+/// consensus threshold; `floor` the smallest noise scale assumed. `None`
+/// with fewer than ten samples or when no subset gives a usable model.
 pub(crate) fn consensus_weights(
-    compass: &[f64],
-    reference: &[f64],
+    cos: &[f64],
+    sin: &[f64],
+    reference: impl Fn(usize) -> f64,
     sigma: f64,
     floor: f64,
 ) -> Option<Vec<f64>> {
-    let n = compass.len();
+    let n = cos.len();
     if n < 10 {
         return None;
     }
-    let pairs: Vec<(f64, f64, f64, f64)> = compass
-        .iter()
-        .zip(reference)
-        .map(|(&a, &b)| {
-            let (sa, ca) = a.sin_cos();
-            let (sb, cb) = b.sin_cos();
-            (ca, sa, cb, sb)
+    // The reference's cosine and sine; the compass's are the caller's.
+    let truth: Vec<(f64, f64)> = (0..n)
+        .map(|i| {
+            let (s, c) = reference(i).sin_cos();
+            (c, s)
         })
         .collect();
+    let pair = |i: usize| (cos[i], sin[i], truth[i].0, truth[i].1);
     // Each sample's equation row, made where it is needed (six products).
     let row_of = |&(cc, sc, c, s): &(f64, f64, f64, f64)| row(cc, sc, c, s);
     let tau2 = (3.0 * sigma).max(1e-9).powi(2);
     // Candidates are scored on an evenly strided subset of a large window.
     let stride = n.div_ceil(SCORED).max(1);
-    let scored: Vec<(f64, f64, f64, f64)> = pairs.iter().step_by(stride).copied().collect();
+    let scored: Vec<(f64, f64, f64, f64)> = (0..n).step_by(stride).map(pair).collect();
     let consensus = Consensus {
         subset_size: 5,
         trials: TRIALS,
@@ -207,21 +209,21 @@ pub(crate) fn consensus_weights(
     };
     let mut model = consensus.best_by_cost(
         n,
-        |subset| IronModel::fit(subset.iter().map(|&i| (row_of(&pairs[i]), 1.0))),
+        |subset| IronModel::fit(subset.iter().map(|&i| (row_of(&pair(i)), 1.0))),
         |model, bound| truncated_cost(model, &scored, tau2, bound),
     )?;
     // The consensus's inliers set the first noise scale; each refit's kept
     // samples the next.
-    let r = residuals(&mut model, &pairs);
+    let r = residuals(&mut model, (0..n).map(pair));
     let mut weights: Vec<f64> = r
         .iter()
         .map(|x| if x * x < tau2 { 1.0 } else { 0.0 })
         .collect();
     for round in 0..=REFITS {
         if round > 0 {
-            model = IronModel::fit(pairs.iter().map(row_of).zip(weights.iter().copied()))?;
+            model = IronModel::fit((0..n).map(|i| row_of(&pair(i))).zip(weights.iter().copied()))?;
         }
-        let r = residuals(&mut model, &pairs);
+        let r = residuals(&mut model, (0..n).map(pair));
         let s = mad_sigma_kept(&r, &weights, floor);
         for i in 0..n {
             weights[i] = tukey_weight(r[i], TUKEY_C * s);
@@ -234,6 +236,12 @@ pub(crate) fn consensus_weights(
 mod tests {
     use super::*;
     use crate::sim::{paper_draw, SimConfig};
+
+    /// [`consensus_weights`] of compass and reference headings in radians.
+    fn weights_of(compass: &[f64], reference: &[f64], sigma: f64, floor: f64) -> Option<Vec<f64>> {
+        let (sin, cos): (Vec<f64>, Vec<f64>) = compass.iter().map(|a| a.sin_cos()).unzip();
+        consensus_weights(&cos, &sin, |i| reference[i], sigma, floor)
+    }
 
     #[test]
     fn keeps_the_clean_majority_of_a_heavily_disturbed_draw() {
@@ -249,7 +257,7 @@ mod tests {
             .iter()
             .map(|x| x.reference_deg.to_radians())
             .collect();
-        let w = consensus_weights(&compass, &reference, 0.05, 1e-4).unwrap();
+        let w = weights_of(&compass, &reference, 0.05, 1e-4).unwrap();
         let clean = s.training.iter().filter(|x| !x.disturbed).count();
         let kept_clean = s
             .training
@@ -298,7 +306,7 @@ mod tests {
             );
             reference.push(t.to_radians());
         }
-        let w = consensus_weights(&compass, &reference, 0.01, 1e-9).unwrap();
+        let w = weights_of(&compass, &reference, 0.01, 1e-9).unwrap();
         assert!(w.iter().all(|&w| w > 0.99), "{w:?}");
     }
 }

@@ -236,12 +236,14 @@ fn consensus_start(data: &TrainData) -> Vec<f64> {
         .map(|(s, c)| s.atan2(*c))
         .collect();
     let spread = local_spread(&angles, &data.correction, SIGMA_FLOOR);
-    let reference: Vec<f64> = data
-        .reference_turns
-        .iter()
-        .map(|t| t * std::f64::consts::TAU)
-        .collect();
-    iron::consensus_weights(&data.compass_rad, &reference, spread, SIGMA_FLOOR).unwrap_or_else(
+    iron::consensus_weights(
+        &data.cos,
+        &data.sin,
+        |i| data.reference_rad(i),
+        spread,
+        SIGMA_FLOOR,
+    )
+    .unwrap_or_else(
         || {
             local_residuals(&angles, &data.correction)
                 .iter()
