@@ -41,10 +41,12 @@ const EXP_MIN: f64 = -708.0;
 /// `exp` was a third of the network's training. Plain multiplies and adds
 /// (no fused ones), so every CPU gives the same bits.
 #[inline(always)]
+// fdlibm's constants as it prints them.
+#[allow(clippy::excessive_precision)]
 fn exp_within(x: f64) -> f64 {
     const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
-    const INV_LN2: f64 = 1.442_695_040_888_963_387_00;
+    const INV_LN2: f64 = std::f64::consts::LOG2_E;
     // 1.5 * 2^52: adding it rounds to an integer, which then sits in the
     // low bits of the sum.
     const ROUND: f64 = 6_755_399_441_055_744.0;
@@ -690,8 +692,8 @@ mod tests {
         assert_eq!(logsig(1000.0), 1.0);
         assert_eq!(logsig(0.0), 0.5);
         assert!(logsig(f64::NAN).is_nan());
-        for a in [-30.0, -3.0, -0.1, 0.7, 5.0, 36.0] {
-            let want = 1.0 / (1.0 + (-a as f64).exp());
+        for a in [-30.0f64, -3.0, -0.1, 0.7, 5.0, 36.0] {
+            let want = 1.0 / (1.0 + (-a).exp());
             assert!((logsig(a) - want).abs() <= 2.0 * f64::EPSILON * want, "{a}");
         }
     }

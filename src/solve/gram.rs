@@ -76,8 +76,6 @@ unsafe fn chunk_avx2(
         let mut b0 = a0;
         while b0 < np {
             let nb = (np - b0).min(RIGHT);
-            // SAFETY: a0 + na <= np and b0 + nb <= np; the CPU has AVX2
-            // and FMA.
             let at = Block {
                 n,
                 np,
@@ -86,6 +84,8 @@ unsafe fn chunk_avx2(
                 k0,
                 rows,
             };
+            // SAFETY: a0 + na <= np, b0 + nb <= np and k0 + rows <= n; the
+            // CPU has AVX2 and FMA.
             unsafe {
                 match (na, nb) {
                     (2, 4) => block::<2, 4>(columns, at, out),
