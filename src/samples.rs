@@ -69,6 +69,11 @@ const REJECTED: u8 = 1;
 const HAS_FIELD: u8 = 2;
 
 impl SampleWindow {
+    /// Bytes a sample takes: its compass and reference headings and flags.
+    pub(crate) const BYTES_PER_SAMPLE: usize = 2 * std::mem::size_of::<f64>() + 1;
+    /// Bytes a field reading takes on top, for a sample that carries one.
+    pub(crate) const BYTES_PER_READING: usize = std::mem::size_of::<FieldReading>();
+
     /// An empty window holding at most `capacity` samples (at least 1).
     pub fn new(capacity: usize) -> Self {
         SampleWindow {
