@@ -232,14 +232,14 @@ fn rust_api(quick: bool) {
         "ns",
     );
 
-    let sample = Calibrator::WINDOW_BYTES_PER_SAMPLE;
+    let sample = Calibrator::window_bytes_per_sample();
     let config = magcal::Config::default();
     println!(
         "memory: {sample} bytes per sample in the window ({} KiB for the default {} samples; \
          {} more for a sample's magnetometer reading), model file {} bytes",
         sample * config.max_samples as usize / 1024,
         config.max_samples,
-        Calibrator::WINDOW_BYTES_PER_READING,
+        Calibrator::window_bytes_per_reading(),
         cal.to_bytes().map(|b| b.len()).unwrap_or(0)
     );
 }

@@ -74,12 +74,18 @@ impl Clone for TrainingError {
 
 impl Calibrator {
     /// Bytes the sample window takes per sample (its headings and flags;
-    /// the window's storage grows by doubling).
-    pub const WINDOW_BYTES_PER_SAMPLE: usize = SampleWindow::BYTES_PER_SAMPLE;
+    /// the window's storage grows by doubling). A function, not a
+    /// constant: cbindgen would put an associated constant in the header.
+    pub const fn window_bytes_per_sample() -> usize {
+        SampleWindow::BYTES_PER_SAMPLE
+    }
+
     /// Bytes a sample added with its magnetometer reading
     /// ([`Calibrator::add_mag_sample`], [`Calibrator::add_field_sample`])
     /// takes on top, for the reading.
-    pub const WINDOW_BYTES_PER_READING: usize = SampleWindow::BYTES_PER_READING;
+    pub const fn window_bytes_per_reading() -> usize {
+        SampleWindow::BYTES_PER_READING
+    }
 
     /// A calibrator with no samples and no model.
     pub fn new(config: Config) -> Result<Self, Error> {

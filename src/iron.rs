@@ -79,10 +79,7 @@ fn row(cc: f64, sc: f64, c: f64, s: f64) -> [f64; 6] {
 
 /// Residuals of every sample, with the model's sign fixed so that most
 /// samples point along, not against, the predicted field.
-fn residuals(
-    model: &mut IronModel,
-    pairs: impl Iterator<Item = (f64, f64, f64, f64)>,
-) -> Vec<f64> {
+fn residuals(model: &mut IronModel, pairs: impl Iterator<Item = (f64, f64, f64, f64)>) -> Vec<f64> {
     let mut r: Vec<f64> = pairs
         .map(|(cc, sc, c, s)| model.residual(cc, sc, c, s))
         .collect();
@@ -221,7 +218,11 @@ pub(crate) fn consensus_weights(
         .collect();
     for round in 0..=REFITS {
         if round > 0 {
-            model = IronModel::fit((0..n).map(|i| row_of(&pair(i))).zip(weights.iter().copied()))?;
+            model = IronModel::fit(
+                (0..n)
+                    .map(|i| row_of(&pair(i)))
+                    .zip(weights.iter().copied()),
+            )?;
         }
         let r = residuals(&mut model, (0..n).map(pair));
         let s = mad_sigma_kept(&r, &weights, floor);

@@ -243,14 +243,12 @@ fn consensus_start(data: &TrainData) -> Vec<f64> {
         spread,
         SIGMA_FLOOR,
     )
-    .unwrap_or_else(
-        || {
-            local_residuals(&angles, &data.correction)
-                .iter()
-                .map(|&r| tukey_weight(r, TUKEY_C * spread))
-                .collect()
-        },
-    )
+    .unwrap_or_else(|| {
+        local_residuals(&angles, &data.correction)
+            .iter()
+            .map(|&r| tukey_weight(r, TUKEY_C * spread))
+            .collect()
+    })
 }
 
 /// Stage 3 for field models: the field model's consensus weights (in the
