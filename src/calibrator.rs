@@ -73,6 +73,20 @@ impl Clone for TrainingError {
 }
 
 impl Calibrator {
+    /// Bytes the sample window takes per sample (its headings and flags;
+    /// the window's storage grows by doubling). A function, not a
+    /// constant: cbindgen would put an associated constant in the header.
+    pub const fn window_bytes_per_sample() -> usize {
+        SampleWindow::BYTES_PER_SAMPLE
+    }
+
+    /// Bytes a sample added with its magnetometer reading
+    /// ([`Calibrator::add_mag_sample`], [`Calibrator::add_field_sample`])
+    /// takes on top, for the reading.
+    pub const fn window_bytes_per_reading() -> usize {
+        SampleWindow::BYTES_PER_READING
+    }
+
     /// A calibrator with no samples and no model.
     pub fn new(config: Config) -> Result<Self, Error> {
         config.validate()?;
@@ -219,8 +233,9 @@ impl Calibrator {
         self.window.len()
     }
 
-    /// The samples, oldest first.
-    pub fn samples(&self) -> impl ExactSizeIterator<Item = &Sample> + '_ {
+    /// The samples, oldest first, by value (the window stores them by
+    /// column).
+    pub fn samples(&self) -> impl ExactSizeIterator<Item = Sample> + '_ {
         self.window.iter()
     }
 
@@ -305,9 +320,7 @@ impl Calibrator {
             }
         };
         self.last_training_error = None;
-        for (sample, rejected) in self.window.iter_mut().zip(trained.rejected) {
-            sample.rejected = rejected;
-        }
+        self.window.set_rejected(trained.rejected);
         self.window.reset_dropped();
         self.model = Some((trained.model, trained.report.clone()));
         Ok(trained.report)

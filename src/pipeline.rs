@@ -242,19 +242,19 @@ fn consensus_start(data: &TrainData) -> Vec<f64> {
         .map(|(s, c)| s.atan2(*c))
         .collect();
     let spread = local_spread(&angles, &data.correction, SIGMA_FLOOR);
-    let reference: Vec<f64> = data
-        .reference_turns
-        .iter()
-        .map(|t| t * std::f64::consts::TAU)
-        .collect();
-    iron::consensus_weights(&data.compass_rad, &reference, spread, SIGMA_FLOOR).unwrap_or_else(
-        || {
-            local_residuals(&angles, &data.correction)
-                .iter()
-                .map(|&r| tukey_weight(r, TUKEY_C * spread))
-                .collect()
-        },
+    iron::consensus_weights(
+        &data.cos,
+        &data.sin,
+        |i| data.reference_rad(i),
+        spread,
+        SIGMA_FLOOR,
     )
+    .unwrap_or_else(|| {
+        local_residuals(&angles, &data.correction)
+            .iter()
+            .map(|&r| tukey_weight(r, TUKEY_C * spread))
+            .collect()
+    })
 }
 
 /// Stage 3 for field models: the field model's consensus weights (in the
@@ -310,7 +310,8 @@ impl Fit {
             self.sigma = reweight::settle(&mut settling, &mut self.weights, rounds);
             self.iterations += settling.iterations;
         } else {
-            let r: Vec<f64> = (0..data.len()).map(|i| model.residual(data, i)).collect();
+            let mut r = vec![0.0; data.len()];
+            model.residuals(data, &mut r);
             self.sigma = mad_sigma(&r, SIGMA_FLOOR);
         }
     }
@@ -325,9 +326,7 @@ struct Settling<'a> {
 
 impl Reweighted for Settling<'_> {
     fn residuals(&self, out: &mut [f64]) {
-        for (i, r) in out.iter_mut().enumerate() {
-            *r = self.model.residual(self.data, i);
-        }
+        self.model.residuals(self.data, out);
     }
 
     fn refit(&mut self, weights: &[f64], sigma: f64) {
@@ -347,18 +346,20 @@ fn report(
     noise_deg: f64,
     cv_rms_deg: f64,
 ) -> TrainReport {
-    let kept: Vec<_> = window
-        .iter()
-        .zip(&fit.weights)
-        .filter(|(_, &w)| w > 0.0)
-        .map(|(s, _)| s)
-        .collect();
+    let kept = || {
+        window
+            .iter()
+            .zip(&fit.weights)
+            .filter(|(_, &w)| w > 0.0)
+            .map(|(s, _)| s)
+    };
+    let kept_count = kept().count();
     let rms_over_kept = |error: &dyn Fn(&crate::samples::Sample) -> f64| {
-        (kept.iter().map(|s| error(s).powi(2)).sum::<f64>() / kept.len().max(1) as f64).sqrt()
+        (kept().map(|s| error(&s).powi(2)).sum::<f64>() / kept_count.max(1) as f64).sqrt()
     };
     TrainReport {
         samples_used: window.len() as u32,
-        samples_rejected: (window.len() - kept.len()) as u32,
+        samples_rejected: (window.len() - kept_count) as u32,
         iterations: fit.iterations.min(u32::MAX as usize) as u32,
         train_rms_deg: rms_over_kept(&|s| {
             let corrected = match (trained.reads_field(), s.field) {
@@ -479,8 +480,8 @@ mod tests {
     fn rejects_a_disturbed_stretch_in_every_robust_model() {
         let f = |x: f64| 0.3 * x.sin();
         let mut w = window_from(f, 480, |_| 0.0);
-        for s in w.iter_mut().skip(200).take(15) {
-            s.compass_deg = wrap_360(s.compass_deg - 0.4f64.to_degrees());
+        for c in w.compass_mut().skip(200).take(15) {
+            *c = wrap_360(*c - 0.4f64.to_degrees());
         }
         for model in [ModelKind::Network, ModelKind::Harmonic] {
             let t = train(&w, &config(model), None).unwrap();
