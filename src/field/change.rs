@@ -2,6 +2,8 @@
 //! stretch's hard and soft iron, a change of which is what a device
 //! switched on or equipment moved makes.
 
+use std::borrow::Cow;
+
 use nalgebra::DVector;
 
 use super::levelled::{tilt_terms_of, NormalEquations};
@@ -14,19 +16,24 @@ use crate::samples::FieldReading;
 /// field differs from the older samples', if there is one
 /// ([`change::change_point`]).
 pub(crate) fn change_point(readings: &[FieldReading], psi: &[f64]) -> Option<usize> {
-    change::change_point(&Split::new(readings.to_vec(), psi.to_vec(), None))
+    change::change_point(&Split::new(
+        Cow::Borrowed(readings),
+        Cow::Borrowed(psi),
+        None,
+    ))
 }
 
-/// The window's samples, to be split into an older and a newest stretch.
-struct Split {
-    readings: Vec<FieldReading>,
-    psi: Vec<f64>,
+/// The window's samples, to be split into an older and a newest stretch:
+/// borrowed, or owned when thinned.
+struct Split<'a> {
+    readings: Cow<'a, [FieldReading]>,
+    psi: Cow<'a, [f64]>,
     variant: Variant,
     /// Each reading's tilt terms.
     tilt: Vec<[f64; 2]>,
 }
 
-impl Stretches for Split {
+impl Stretches for Split<'_> {
     type Fit = SensorField;
 
     fn len(&self) -> usize {
@@ -72,10 +79,14 @@ impl Stretches for Split {
     }
 }
 
-impl Split {
+impl<'a> Split<'a> {
     /// The samples with their tilt terms, in the field form `variant` (by
     /// default the one their tilts call for).
-    fn new(readings: Vec<FieldReading>, psi: Vec<f64>, variant: Option<Variant>) -> Self {
+    fn new(
+        readings: Cow<'a, [FieldReading]>,
+        psi: Cow<'a, [f64]>,
+        variant: Option<Variant>,
+    ) -> Self {
         let tilt: Vec<[f64; 2]> = readings
             .iter()
             .map(|r| super::tilt_terms(r.roll_deg, r.pitch_deg))

@@ -5,6 +5,8 @@
 //! flexible enough to follow the newer samples once they are the majority;
 //! a deviation card per stretch is not, and says where the change is.
 
+use std::borrow::Cow;
+
 use nalgebra::{SMatrix, SVector};
 
 use super::change::{self, Stretches};
@@ -23,36 +25,34 @@ const TERMS: usize = 2 * ORDER + 1;
 /// ([`change::change_point`]). `compass` and `reference` are the samples'
 /// headings in radians, oldest first.
 pub(crate) fn change_point(compass: &[f64], reference: &[f64]) -> Option<usize> {
-    change::change_point(&Deviations::new(compass.to_vec(), reference.to_vec()))
+    change::change_point(&Deviations {
+        compass: Cow::Borrowed(compass),
+        reference: Cow::Borrowed(reference),
+    })
 }
 
-/// The window's samples with each one's deviation-card terms.
-struct Deviations {
-    compass: Vec<f64>,
-    reference: Vec<f64>,
-    terms: Vec<SVector<f64, TERMS>>,
+/// The window's samples, borrowed (or, thinned, owned): a window of a
+/// million samples is searched without a copy or a row of terms per sample.
+struct Deviations<'a> {
+    compass: Cow<'a, [f64]>,
+    reference: Cow<'a, [f64]>,
 }
 
-impl Deviations {
-    fn new(compass: Vec<f64>, reference: Vec<f64>) -> Self {
-        let terms = compass
-            .iter()
-            .map(|&c| {
-                let mut t = SVector::<f64, TERMS>::zeros();
-                t[0] = 1.0;
-                for k in 1..=ORDER {
-                    let (s, co) = (k as f64 * c).sin_cos();
-                    t[2 * k - 1] = co;
-                    t[2 * k] = s;
-                }
-                t
-            })
-            .collect();
-        Deviations {
-            compass,
-            reference,
-            terms,
+impl Deviations<'_> {
+    /// Sample `i`'s deviation-card terms: a constant, then `cos k c` and
+    /// `sin k c` for each order, by the angle-addition recurrence from one
+    /// `sin_cos`.
+    fn terms(&self, i: usize) -> SVector<f64, TERMS> {
+        let (s1, c1) = self.compass[i].sin_cos();
+        let mut t = SVector::<f64, TERMS>::zeros();
+        t[0] = 1.0;
+        let (mut c, mut s) = (c1, s1);
+        for k in 1..=ORDER {
+            t[2 * k - 1] = c;
+            t[2 * k] = s;
+            (c, s) = (c * c1 - s * s1, s * c1 + c * s1);
         }
+        t
     }
 
     /// The weighted least-squares deviation card of the samples `range`.
@@ -60,16 +60,16 @@ impl Deviations {
         let mut ata = SMatrix::<f64, TERMS, TERMS>::zeros();
         let mut atb = SVector::<f64, TERMS>::zeros();
         for i in range.filter(|&i| weights[i] > 0.0) {
-            let t = &self.terms[i];
+            let t = self.terms(i);
             let d = wrap_pi(self.reference[i] - self.compass[i]);
-            ata.ger(weights[i], t, t, 1.0);
-            atb.axpy(weights[i] * d, t, 1.0);
+            ata.ger(weights[i], &t, &t, 1.0);
+            atb.axpy(weights[i] * d, &t, 1.0);
         }
         ata.cholesky().map(|c| c.solve(&atb))
     }
 }
 
-impl Stretches for Deviations {
+impl Stretches for Deviations<'_> {
     type Fit = SVector<f64, TERMS>;
 
     fn len(&self) -> usize {
@@ -81,7 +81,7 @@ impl Stretches for Deviations {
     }
 
     fn residual(&self, card: &Self::Fit, i: usize) -> f64 {
-        wrap_pi(self.reference[i] - self.compass[i] - card.dot(&self.terms[i]))
+        wrap_pi(self.reference[i] - self.compass[i] - card.dot(&self.terms(i)))
     }
 
     fn fit_stretches(&self, since: usize, weights: &[f64]) -> Option<[Self::Fit; 2]> {
@@ -99,7 +99,6 @@ impl Stretches for Deviations {
         Deviations {
             compass: self.compass.iter().step_by(every).copied().collect(),
             reference: self.reference.iter().step_by(every).copied().collect(),
-            terms: self.terms.iter().step_by(every).copied().collect(),
         }
     }
 }
