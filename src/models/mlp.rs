@@ -186,11 +186,36 @@ fn forward_rows<const D: usize>(
     y: &mut [f64],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, the only feature the function needs.
-        unsafe { forward_rows_avx2(theta, h, x, z, y) };
-        return;
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, the only feature the function
+            // needs.
+            unsafe { forward_rows_avx512(theta, h, x, z, y) };
+            return;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, the only feature the function needs.
+            unsafe { forward_rows_avx2(theta, h, x, z, y) };
+            return;
+        }
     }
+    forward_rows_inline(theta, h, x, z, y);
+}
+
+/// [`forward_rows_inline`] compiled for AVX-512: eight lanes, the same
+/// operations lane by lane, so the same bits.
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn forward_rows_avx512<const D: usize>(
+    theta: &[f64],
+    h: usize,
+    x: [&[f64]; D],
+    z: &mut [f64],
+    y: &mut [f64],
+) {
     forward_rows_inline(theta, h, x, z, y);
 }
 
@@ -709,10 +734,26 @@ mod tests {
         for n in [0, 1, 3, 4, 5, 63] {
             let x: [Vec<f64>; 2] =
                 std::array::from_fn(|_| (0..n).map(|_| rng.range(-1.5, 1.5)).collect());
-            for pass in [forward_rows::<2>, forward_rows_inline::<2>] {
+            // The dispatched pass (AVX-512 where the CPU has it), AVX2
+            // where it has that, and the plain one.
+            #[cfg(target_arch = "x86_64")]
+            let avx2 = std::arch::is_x86_feature_detected!("avx2");
+            #[cfg(not(target_arch = "x86_64"))]
+            let avx2 = false;
+            for pass in 0..3 {
                 let mut z = vec![0.0; n * h];
                 let mut y = vec![0.0; n];
-                pass(&theta, h, [&x[0], &x[1]], &mut z, &mut y);
+                let columns = [x[0].as_slice(), x[1].as_slice()];
+                match pass {
+                    0 => forward_rows::<2>(&theta, h, columns, &mut z, &mut y),
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: the CPU has AVX2.
+                    1 if avx2 => unsafe {
+                        forward_rows_avx2::<2>(&theta, h, columns, &mut z, &mut y)
+                    },
+                    1 => continue,
+                    _ => forward_rows_inline::<2>(&theta, h, columns, &mut z, &mut y),
+                }
                 for i in 0..n {
                     let mut zi = [0.0; 7];
                     let want = forward(&theta, h, &[x[0][i], x[1][i]], &mut zi);

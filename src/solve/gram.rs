@@ -7,6 +7,10 @@
 //! network's training. Each entry is summed in a fixed order (four lanes
 //! over the rows, the lanes added pairwise, then the remainder rows), so
 //! the same Jacobian gives the same bits on every CPU that runs this path.
+//! Where the CPU has AVX-512, each register holds two entries' four lanes
+//! and a block covers four columns against eight: the same sums, twice
+//! the entries a fused multiply-add (a quarter less time on the
+//! development machine, whose AVX-512 multiply-adds are the limit).
 
 /// `J^T J` (`np x np`, column-major) into `out`, for `columns` holding `J`
 /// column-major (`n` rows, `np` columns), if the CPU has AVX2 and FMA;
@@ -15,10 +19,20 @@ pub(crate) fn gram(columns: &[f64], n: usize, np: usize, out: &mut [f64]) -> boo
     assert_eq!(columns.len(), n * np);
     assert_eq!(out.len(), np * np);
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU has AVX2 and FMA; the lengths are checked above.
-        unsafe { gram_avx2(columns, n, np, out) };
-        return true;
+    {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx2") && has!("fma") {
+            if has!("avx512f") {
+                // SAFETY: the CPU has AVX-512F, AVX2 and FMA; the lengths
+                // are checked above.
+                unsafe { gram_avx512(columns, n, np, out) };
+            } else {
+                // SAFETY: the CPU has AVX2 and FMA; the lengths are
+                // checked above.
+                unsafe { gram_avx2(columns, n, np, out) };
+            }
+            return true;
+        }
     }
     false
 }
@@ -47,6 +61,169 @@ unsafe fn gram_avx2(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
     for b in 0..np {
         for a in b + 1..np {
             out[a + b * np] = out[b + a * np];
+        }
+    }
+}
+
+/// [`gram_avx2`] with AVX-512 registers, each holding two entries' four
+/// lanes (two left columns against one right column in one fused
+/// multiply-add): twice the entries an instruction, every entry summed
+/// exactly as [`gram_avx2`] sums it, so the same bits (tested).
+///
+/// # Safety
+/// The CPU has AVX-512F, AVX2 and FMA; `columns.len() == n * np`,
+/// `out.len() == np * np`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn gram_avx512(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
+    out.fill(0.0);
+    let mut k0 = 0;
+    while k0 < n {
+        let rows = if n - k0 < 2 * CHUNK { n - k0 } else { CHUNK };
+        let mut a0 = 0;
+        while a0 < np {
+            let na = (np - a0).min(WIDE_LEFT);
+            let mut b0 = a0;
+            while b0 < np {
+                let nb = (np - b0).min(WIDE_RIGHT);
+                let at = Block {
+                    n,
+                    np,
+                    a0,
+                    b0,
+                    k0,
+                    rows,
+                };
+                // SAFETY: a0 + na <= np, b0 + nb <= np, k0 + rows <= n;
+                // the CPU has AVX-512F, AVX2 and FMA.
+                unsafe {
+                    match (na, nb) {
+                        (4, 8) => wide_block::<8>(columns, at, out),
+                        (4, 7) => wide_block::<7>(columns, at, out),
+                        (4, 6) => wide_block::<6>(columns, at, out),
+                        (4, 5) => wide_block::<5>(columns, at, out),
+                        (4, 4) => wide_block::<4>(columns, at, out),
+                        (4, 3) => wide_block::<3>(columns, at, out),
+                        (4, 2) => wide_block::<2>(columns, at, out),
+                        (4, _) => wide_block::<1>(columns, at, out),
+                        _ => narrow_rest(columns, at, na, nb, out),
+                    }
+                }
+                b0 += WIDE_RIGHT;
+            }
+            a0 += WIDE_LEFT;
+        }
+        k0 += rows;
+    }
+    for b in 0..np {
+        for a in b + 1..np {
+            out[a + b * np] = out[b + a * np];
+        }
+    }
+}
+
+/// Left columns of [`gram_avx512`]'s blocks (two registers of two), and
+/// right ones: sixteen accumulators, so that a block's loads feed twice
+/// [`gram_avx2`]'s entries per load (loads bound both).
+const WIDE_LEFT: usize = 4;
+const WIDE_RIGHT: usize = 8;
+
+/// The last left columns (fewer than [`WIDE_LEFT`]) through
+/// [`gram_avx2`]'s blocks.
+///
+/// # Safety
+/// As [`block`]'s, for `na <= 3` left and `nb <= WIDE_RIGHT` right
+/// columns.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn narrow_rest(columns: &[f64], at: Block, na: usize, nb: usize, out: &mut [f64]) {
+    let (end, b_end) = (at.a0 + na, at.b0 + nb);
+    let mut a0 = at.a0;
+    while a0 < end {
+        let mut b0 = at.b0;
+        while b0 < b_end {
+            let at = Block { a0, b0, ..at };
+            // SAFETY: as this function's.
+            unsafe {
+                match (end - a0 >= 2, b_end - b0) {
+                    (true, 4..) => block::<2, 4>(columns, at, out),
+                    (true, 3) => block::<2, 3>(columns, at, out),
+                    (true, 2) => block::<2, 2>(columns, at, out),
+                    (true, _) => block::<2, 1>(columns, at, out),
+                    (false, 4..) => block::<1, 4>(columns, at, out),
+                    (false, 3) => block::<1, 3>(columns, at, out),
+                    (false, 2) => block::<1, 2>(columns, at, out),
+                    (false, _) => block::<1, 1>(columns, at, out),
+                }
+            }
+            b0 += RIGHT;
+        }
+        a0 += 2;
+    }
+}
+
+/// [`block`] for four left columns and `NB` right ones: left columns
+/// `a0, a0 + 1` in one register's halves, `a0 + 2, a0 + 3` in another's,
+/// each right column's four rows in both halves of a third.
+///
+/// # Safety
+/// The CPU has AVX-512F, AVX2 and FMA; `a0 + 4 <= np`, `b0 + NB <= np`,
+/// `k0 + rows <= n`, `columns.len() == n * np`, `out.len() == np * np`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn wide_block<const NB: usize>(columns: &[f64], at: Block, out: &mut [f64]) {
+    use std::arch::x86_64::*;
+    let Block {
+        n,
+        np,
+        a0,
+        b0,
+        k0,
+        rows,
+    } = at;
+    debug_assert!(a0 + 4 <= np && b0 + NB <= np && k0 + rows <= n && columns.len() == n * np);
+    let rows_of = |c: usize| &columns[c * n + k0..c * n + k0 + rows];
+    let left: [&[f64]; 4] = std::array::from_fn(|i| rows_of(a0 + i));
+    let right: [&[f64]; NB] = std::array::from_fn(|j| rows_of(b0 + j));
+    let n = rows;
+    let quads = n / 4 * 4;
+    // SAFETY: every load reads rows k..k + 4 <= quads <= rows of a slice
+    // of `rows` values; the CPU has AVX-512F, AVX2 and FMA.
+    unsafe {
+        let mut acc = [[_mm512_setzero_pd(); NB]; 2];
+        let mut k = 0;
+        while k < quads {
+            let x: [__m512d; 2] = std::array::from_fn(|p| {
+                let lo = _mm256_loadu_pd(left[2 * p].as_ptr().add(k));
+                let hi = _mm256_loadu_pd(left[2 * p + 1].as_ptr().add(k));
+                _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo), hi)
+            });
+            for j in 0..NB {
+                let y = _mm256_loadu_pd(right[j].as_ptr().add(k));
+                let y = _mm512_broadcast_f64x4(y);
+                for p in 0..2 {
+                    acc[p][j] = _mm512_fmadd_pd(x[p], y, acc[p][j]);
+                }
+            }
+            k += 4;
+        }
+        for p in 0..2 {
+            for j in 0..NB {
+                let halves = [
+                    _mm512_castpd512_pd256(acc[p][j]),
+                    _mm512_extractf64x4_pd::<1>(acc[p][j]),
+                ];
+                for (h, half) in halves.into_iter().enumerate() {
+                    let i = 2 * p + h;
+                    let mut lanes = [0.0; 4];
+                    _mm256_storeu_pd(lanes.as_mut_ptr(), half);
+                    let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+                    for r in quads..n {
+                        sum = left[i][r].mul_add(right[j][r], sum);
+                    }
+                    out[(a0 + i) + (b0 + j) * np] += sum;
+                }
+            }
         }
     }
 }
@@ -198,6 +375,18 @@ mod tests {
             }
             let mut again = vec![0.0; np * np];
             gram(&jac, n, np, &mut again);
+            // Where the CPU has both, the AVX-512 path gives the AVX2
+            // path's bits.
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                let mut narrow = vec![f64::NAN; np * np];
+                // SAFETY: the CPU has AVX-512F, so AVX2 and FMA (checked
+                // by `gram` above, which returned true); lengths as asked.
+                unsafe { gram_avx2(&jac, n, np, &mut narrow) };
+                for (a, b) in out.iter().zip(&narrow) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "{n} x {np}");
+                }
+            }
             for a in 0..np {
                 for b in 0..np {
                     let (x, y) = (&jac[a * n..(a + 1) * n], &jac[b * n..(b + 1) * n]);
