@@ -51,6 +51,67 @@ impl IronModel {
         (sc * wx - cc * wy).atan2(cc * wx + sc * wy)
     }
 
+    /// The model through five samples' equation rows exactly: their null
+    /// vector by Gaussian elimination with full pivoting, a few dozen
+    /// operations where the eigen-decomposition of [`IronModel::fit`]
+    /// iterates (it was a sixth of the consensus). With fewer rows, or
+    /// rows that do not fix the model to within rounding, it is
+    /// [`IronModel::fit`]'s.
+    fn through(rows: &[[f64; 6]]) -> Option<IronModel> {
+        const RANK: usize = 5;
+        if rows.len() != RANK {
+            return IronModel::fit(rows.iter().map(|&r| (r, 1.0)));
+        }
+        let mut a: [[f64; 6]; RANK] = std::array::from_fn(|i| rows[i]);
+        let scale = a.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+        // `col[k]`: the unknown eliminated at step k; the one left over is
+        // free.
+        let mut col = [0usize, 1, 2, 3, 4, 5];
+        for k in 0..RANK {
+            let (mut pi, mut pj, mut best) = (k, k, 0.0);
+            for (i, row) in a.iter().enumerate().skip(k) {
+                for (j, x) in row.iter().enumerate().skip(k) {
+                    if x.abs() > best {
+                        (pi, pj, best) = (i, j, x.abs());
+                    }
+                }
+            }
+            if !(best > 1e-12 * scale) {
+                return IronModel::fit(rows.iter().map(|&r| (r, 1.0)));
+            }
+            a.swap(k, pi);
+            for row in a.iter_mut() {
+                row.swap(k, pj);
+            }
+            col.swap(k, pj);
+            for i in k + 1..RANK {
+                let f = a[i][k] / a[k][k];
+                for j in k..6 {
+                    a[i][j] -= f * a[k][j];
+                }
+            }
+        }
+        // The free unknown is 1; back-substitute the rest.
+        let mut x = [0.0; 6];
+        x[RANK] = 1.0;
+        for k in (0..RANK).rev() {
+            let mut sum = a[k][RANK];
+            for j in k + 1..RANK {
+                sum += a[k][j] * x[j];
+            }
+            x[k] = -sum / a[k][k];
+        }
+        let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut theta = Vector6::zeros();
+        for k in 0..6 {
+            theta[col[k]] = x[k] / norm;
+        }
+        theta
+            .iter()
+            .all(|x| x.is_finite())
+            .then_some(IronModel { theta })
+    }
+
     /// Weighted algebraic least-squares fit: the unit six-vector that
     /// minimises the weighted squared equation errors.
     fn fit(weighted_rows: impl IntoIterator<Item = ([f64; 6], f64)>) -> Option<IronModel> {
@@ -100,8 +161,10 @@ fn residuals(model: &mut IronModel, pairs: impl Iterator<Item = (f64, f64, f64, 
 /// `pairs` (and its sign fix of `model`), to the bit, without their
 /// `atan2` where a residual lies surely outside `tau`: there a sample
 /// costs `tau2` whatever its residual, and for most candidates most
-/// samples do. Stops once the sum reaches `bound` (the candidate then
-/// loses the consensus).
+/// samples do. One pass: the sign fix is known only at the end, so both
+/// signs' sums are kept (a sample inside `tau` for one sign is outside it
+/// for the other); it stops once both reach `bound` (the candidate then
+/// loses the consensus, whatever its sign).
 fn truncated_cost(
     model: &mut IronModel,
     pairs: &[(f64, f64, f64, f64)],
@@ -109,27 +172,6 @@ fn truncated_cost(
     bound: f64,
 ) -> f64 {
     use std::f64::consts::{FRAC_PI_2, PI};
-    // Each sample's cross and dot products with the predicted field:
-    // its residual is atan2(cross, dot).
-    let parts = |&(cc, sc, c, s): &(f64, f64, f64, f64)| {
-        let (wx, wy) = model.field(c, s);
-        (sc * wx - cc * wy, cc * wx + sc * wy)
-    };
-    // The sign fix counts the residuals inside a quarter turn: those with
-    // a clearly positive dot, and where atan2 could round to a quarter
-    // turn, as atan2 says.
-    let along = pairs
-        .iter()
-        .filter(|p| {
-            let (cross, dot) = parts(p);
-            if cross.abs() < 1e10 * dot.abs() {
-                dot > 0.0
-            } else {
-                cross.atan2(dot).abs() < FRAC_PI_2
-            }
-        })
-        .count();
-    let flip = 2 * along < pairs.len();
     // A residual surely beyond tau: atan(|cross| / dot) past tau with room
     // for atan2's rounding, or a dot on the far side (tau is below a
     // quarter turn). A flipped model's residual is the turned one's.
@@ -139,32 +181,54 @@ fn truncated_cost(
     } else {
         f64::INFINITY
     };
-    let mut cost = 0.0;
-    for p in pairs {
-        let (cross, dot) = parts(p);
-        let facing = if flip { -dot } else { dot };
+    let t = model.theta;
+    let (mut along, mut seen) = (0usize, 0usize);
+    // The cost as the model is, and with its sign turned.
+    let (mut kept, mut turned) = (0.0, 0.0);
+    for &(cc, sc, c, s) in pairs {
+        // The sample's cross and dot products with the predicted field:
+        // its residual is atan2(cross, dot).
+        let (wx, wy) = (t[0] * c + t[1] * s + t[4], t[2] * c + t[3] * s + t[5]);
+        let (cross, dot) = (sc * wx - cc * wy, cc * wx + sc * wy);
         // (A zero dot with a zero cross is atan2's corner: computed.)
-        let outside = facing < 0.0 || cross.abs() > beyond * facing;
-        let r2 = if outside && beyond.is_finite() {
+        let outside =
+            |facing: f64| beyond.is_finite() && (facing < 0.0 || cross.abs() > beyond * facing);
+        let (out_kept, out_turned) = (outside(dot), outside(-dot));
+        let r = if out_kept && out_turned {
+            f64::NAN
+        } else {
+            cross.atan2(dot)
+        };
+        // The sign fix counts the residuals inside a quarter turn: those
+        // with a clearly positive dot, and where atan2 could round to a
+        // quarter turn, as atan2 says.
+        if cross.abs() < 1e10 * dot.abs() {
+            along += usize::from(dot > 0.0);
+        } else {
+            let r = if r.is_nan() { cross.atan2(dot) } else { r };
+            along += usize::from(r.abs() < FRAC_PI_2);
+        }
+        kept += if out_kept { tau2 } else { (r * r).min(tau2) };
+        turned += if out_turned {
             tau2
         } else {
-            let r = cross.atan2(dot);
-            let r = if flip {
-                crate::angle::wrap_pi(r + PI)
-            } else {
-                r
-            };
+            let r = crate::angle::wrap_pi(r + PI);
             (r * r).min(tau2)
         };
-        cost += r2;
-        if cost >= bound {
+        seen += 1;
+        if kept >= bound && turned >= bound {
             break;
         }
     }
-    if flip {
-        model.theta = -model.theta;
+    if seen < pairs.len() {
+        return kept.min(turned);
     }
-    cost
+    if 2 * along < pairs.len() {
+        model.theta = -model.theta;
+        turned
+    } else {
+        kept
+    }
 }
 
 /// The consensus model of samples whose compass headings have cosines
@@ -206,7 +270,13 @@ pub(crate) fn consensus_weights(
     };
     let mut model = consensus.best_by_cost(
         n,
-        |subset| IronModel::fit(subset.iter().map(|&i| (row_of(&pair(i)), 1.0))),
+        |subset| {
+            let mut rows = [[0.0; 6]; 5];
+            for (r, &i) in rows.iter_mut().zip(subset) {
+                *r = row_of(&pair(i));
+            }
+            IronModel::through(&rows[..subset.len().min(5)])
+        },
         |model, bound| truncated_cost(model, &scored, tau2, bound),
     )?;
     // The consensus's inliers set the first noise scale; each refit's kept
@@ -286,6 +356,87 @@ mod tests {
         let kept = harmful.iter().filter(|&&w| w > 0.0).count();
         assert!(harmful.len() > 100, "{}", harmful.len());
         assert!(kept * 50 < harmful.len(), "{kept} of {}", harmful.len());
+    }
+
+    /// Compass and true headings' cosines and sines of a disturbed paper
+    /// draw, as the consensus sees them.
+    fn paper_pairs(seed: u64) -> Vec<(f64, f64, f64, f64)> {
+        let s = paper_draw(&SimConfig::paper(0.25), seed);
+        s.training
+            .iter()
+            .map(|x| {
+                let (sc, cc) = x.compass_deg.to_radians().sin_cos();
+                let (st, ct) = x.reference_deg.to_radians().sin_cos();
+                (cc, sc, ct, st)
+            })
+            .collect()
+    }
+
+    /// The exact five-sample model is the eigen-decomposition's, up to
+    /// sign and rounding, and falls back to it for fewer samples.
+    #[test]
+    fn five_samples_fix_the_model_the_eigen_decomposition_gives() {
+        let pairs = paper_pairs(3003);
+        let mut rng = crate::rng::Rng::new(8);
+        for _ in 0..200 {
+            let rows: Vec<[f64; 6]> = (0..5)
+                .map(|_| {
+                    let (cc, sc, c, s) = pairs[rng.below(pairs.len())];
+                    row(cc, sc, c, s)
+                })
+                .collect();
+            let (Some(exact), Some(eigen)) = (
+                IronModel::through(&rows),
+                IronModel::fit(rows.iter().map(|&r| (r, 1.0))),
+            ) else {
+                panic!("no model through {rows:?}");
+            };
+            let dot = exact.theta.dot(&eigen.theta);
+            assert!((dot.abs() - 1.0).abs() < 1e-9, "{dot}");
+            assert!((exact.theta.norm() - 1.0).abs() < 1e-12);
+        }
+        let four = [row(1.0, 0.0, 1.0, 0.0); 4];
+        assert_eq!(
+            IronModel::through(&four),
+            IronModel::fit(four.iter().map(|&r| (r, 1.0)))
+        );
+    }
+
+    /// The one-pass truncated cost is the plain one over [`residuals`] to
+    /// the bit, with the same sign fix; stopped at a bound, it returns at
+    /// least the bound exactly when the plain cost reaches it.
+    #[test]
+    fn truncated_cost_is_the_plain_sum() {
+        let pairs = paper_pairs(3004);
+        let mut rng = crate::rng::Rng::new(9);
+        for trial in 0..300 {
+            let rows: Vec<[f64; 6]> = (0..5)
+                .map(|_| {
+                    let (cc, sc, c, s) = pairs[rng.below(pairs.len())];
+                    row(cc, sc, c, s)
+                })
+                .collect();
+            let Some(candidate) = IronModel::through(&rows) else {
+                continue;
+            };
+            // Wide thresholds too: every residual then takes its atan2.
+            let tau = [0.01, 0.05, 0.3, 1.6][trial % 4];
+            let tau2 = tau * tau;
+            let mut plain_model = candidate;
+            let r = residuals(&mut plain_model, pairs.iter().copied());
+            let plain: f64 = r.iter().map(|x| (x * x).min(tau2)).sum();
+            let mut model = candidate;
+            let cost = truncated_cost(&mut model, &pairs, tau2, f64::INFINITY);
+            assert_eq!(cost.to_bits(), plain.to_bits(), "trial {trial}");
+            assert_eq!(model, plain_model, "trial {trial}");
+            let bound = plain * [0.5, 1.0, 2.0][trial % 3];
+            let mut model = candidate;
+            let stopped = truncated_cost(&mut model, &pairs, tau2, bound);
+            assert_eq!(stopped >= bound, plain >= bound, "trial {trial}");
+            if plain < bound {
+                assert_eq!(stopped.to_bits(), plain.to_bits());
+            }
+        }
     }
 
     #[test]
