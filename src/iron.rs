@@ -76,7 +76,7 @@ impl IronModel {
                     }
                 }
             }
-            if !(best > 1e-12 * scale) {
+            if best <= 1e-12 * scale || !best.is_finite() {
                 return IronModel::fit(rows.iter().map(|&r| (r, 1.0)));
             }
             a.swap(k, pi);
