@@ -7,6 +7,8 @@
 //! `y = c + sum_k v_k logsig(sum_d w_dk x_d + b_k)`, its parameters laid out
 //! `[w_0 | ... | w_(D-1) | b | v | c]`, each block one entry per neuron.
 
+use std::cell::RefCell;
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::config::MAX_HIDDEN_NEURONS;
@@ -386,15 +388,14 @@ impl<const D: usize> LeastSquares for Rows<D> {
         sum
     }
 
-    fn jacobian(&self, theta: &[f64], z: &Vec<f64>, jac: &mut DMatrix<f64>) {
+    fn jacobian(&self, theta: &[f64], z: &Vec<f64>, columns: &mut [f64]) {
         let h = self.hidden;
         let n = self.rows();
         let (ob, ov, oc) = (D * h, (D + 1) * h, (D + 2) * h);
-        assert_eq!(jac.shape(), (n, oc + 1));
+        assert_eq!(columns.len(), n * (oc + 1));
         assert_eq!(z.len(), n * h);
         // Column by column (the matrix is column-major), each a loop over
         // the rows that vectorises.
-        let columns = jac.as_mut_slice();
         for k in 0..h {
             let zk = &z[k * n..(k + 1) * n];
             let v = theta[ov + k];
@@ -471,6 +472,9 @@ pub(crate) struct NetworkFit<E, const D: usize> {
     /// The first fit starts from `theta` (a previous model's weights)
     /// rather than from the seeded restarts.
     warm: bool,
+    /// The solver's Jacobian buffer, kept between this training's fits
+    /// (not cloned with the fit).
+    scratch: RefCell<Vec<f64>>,
     encoding: std::marker::PhantomData<E>,
 }
 
@@ -481,6 +485,7 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
             settings,
             theta: vec![0.0; Mlp::<D>::param_count(settings.hidden)],
             warm: false,
+            scratch: RefCell::default(),
             encoding: std::marker::PhantomData,
         }
     }
@@ -520,7 +525,14 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
     pub(crate) fn fold(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Self {
         let rows = self.rows(data, weights, sigma, CV_SAMPLES);
         let mut fold = self.clone();
-        levenberg_marquardt_within(&rows, &mut fold.theta, &self.decay(), CV_ITERATIONS, 1e-3);
+        levenberg_marquardt_within(
+            &rows,
+            &mut fold.theta,
+            &self.decay(),
+            CV_ITERATIONS,
+            1e-3,
+            &mut self.scratch.borrow_mut(),
+        );
         fold
     }
 }
@@ -531,6 +543,7 @@ impl<E, const D: usize> Clone for NetworkFit<E, D> {
             settings: self.settings,
             theta: self.theta.clone(),
             warm: self.warm,
+            scratch: RefCell::default(),
             encoding: std::marker::PhantomData,
         }
     }
@@ -557,9 +570,11 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
         let decay = self.decay();
         let mut rng = Rng::new(s.seed);
         let active = self.rows(data, weights, sigma, FIT_SAMPLES);
+        let scratch = &mut self.scratch.borrow_mut();
         if self.warm {
             // From the previous model: a few steps from the optimum.
-            let its = levenberg_marquardt(&active, &mut self.theta, &decay, s.max_iterations).1;
+            let its =
+                levenberg_marquardt(&active, &mut self.theta, &decay, s.max_iterations, scratch).1;
             return Ok(its);
         }
         let subset = active.strided(RESTART_SAMPLES);
@@ -573,7 +588,7 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
         for restart in 0..s.restarts.max(1) {
             let mut theta = E::start(s.hidden, restart, &mut rng);
             subset.fit_output_layer(&mut theta, s.weight_decay);
-            let (loss, its) = levenberg_marquardt(&subset, &mut theta, &decay, screen);
+            let (loss, its) = levenberg_marquardt(&subset, &mut theta, &decay, screen, scratch);
             iterations += its;
             if loss.is_finite() && best.as_ref().is_none_or(|(_, b)| loss < *b) {
                 best = Some((theta, loss));
@@ -582,10 +597,12 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
         let (mut theta, _) =
             best.ok_or_else(|| Error::TrainingFailed("no restart reached a finite loss".into()))?;
         if screen < s.max_iterations {
-            iterations += levenberg_marquardt(&subset, &mut theta, &decay, s.max_iterations).1;
+            iterations +=
+                levenberg_marquardt(&subset, &mut theta, &decay, s.max_iterations, scratch).1;
         }
         if subset.rows() < active.rows() {
-            iterations += levenberg_marquardt(&active, &mut theta, &decay, s.max_iterations).1;
+            iterations +=
+                levenberg_marquardt(&active, &mut theta, &decay, s.max_iterations, scratch).1;
         }
         self.theta = theta;
         Ok(iterations)
@@ -599,6 +616,7 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
             &mut self.theta,
             &decay,
             self.settings.max_iterations,
+            &mut self.scratch.borrow_mut(),
         )
         .1
     }

@@ -29,8 +29,10 @@ pub(crate) trait LeastSquares {
 
     /// The Jacobian of the weighted prediction, `scale * d prediction / d
     /// theta` (the negative of the residuals'), at the `theta` whose
-    /// residuals filled `cache`.
-    fn jacobian(&self, theta: &[f64], cache: &Self::Cache, jac: &mut DMatrix<f64>);
+    /// residuals filled `cache`, into `jac`: column-major, `rows()` rows
+    /// and a column per parameter, every entry written (the buffer is
+    /// reused and holds an earlier fit's values).
+    fn jacobian(&self, theta: &[f64], cache: &Self::Cache, jac: &mut [f64]);
 }
 
 /// The solver stops when an accepted step lowers the loss by less than this
@@ -43,19 +45,23 @@ fn penalty(theta: &[f64], decay: &[f64]) -> f64 {
 }
 
 /// The normal equations' `J^T J` into `normal` and `J^T r` into `grad`,
-/// reading the Jacobian where it is: no transposed copy of it (an `n x
-/// np` matrix every iteration). `J^T J` from its upper triangle
-/// ([`super::gram`]) where the CPU has AVX2 and FMA, else
-/// [`blocked_product`]; `J^T r` bit for bit what `jac.transpose() * r`
-/// gives (tested).
+/// from `columns`: the Jacobian's `np` columns of `n` rows followed by the
+/// residuals as one more column. Where the CPU has AVX2 and FMA both come
+/// from the Gram matrix of all `np + 1` columns ([`super::gram`], its
+/// upper triangle: `J^T r` is its last column) into `product` (`(np +
+/// 1)^2` values), one pass over the Jacobian; else `J^T J` from
+/// [`blocked_product`] and `J^T r` from [`products_in_order`].
 fn normal_equations(
-    jac: &DMatrix<f64>,
-    r: &DVector<f64>,
+    columns: &[f64],
+    n: usize,
+    np: usize,
+    product: &mut [f64],
     normal: &mut DMatrix<f64>,
     grad: &mut DVector<f64>,
 ) {
-    let (n, np) = jac.shape();
-    assert_eq!(r.len(), n);
+    let m = np + 1;
+    assert_eq!(columns.len(), n * m);
+    assert_eq!(product.len(), m * m);
     assert_eq!(normal.shape(), (np, np));
     assert_eq!(grad.len(), np);
     if n == 0 {
@@ -63,18 +69,25 @@ fn normal_equations(
         grad.fill(0.0);
         return;
     }
-    if !super::gram::gram(jac.as_slice(), n, np, normal.as_mut_slice()) {
-        blocked_product(jac, normal);
+    if super::gram::gram(columns, n, m, product) {
+        for j in 0..np {
+            normal
+                .column_mut(j)
+                .copy_from_slice(&product[j * m..j * m + np]);
+        }
+        grad.copy_from_slice(&product[np * m..np * m + np]);
+        return;
     }
-    products_in_order(jac.as_slice(), r.as_slice(), grad.as_mut_slice());
+    let (jac, r) = columns.split_at(n * np);
+    blocked_product(jac, n, np, normal);
+    products_in_order(jac, r, grad.as_mut_slice());
 }
 
 /// `J^T J` through matrixmultiply's blocked product, three quarters of it
 /// (the rest mirrored): bit for bit what `jac.transpose() * jac` gives
-/// (tested). For `n > 0` rows.
-fn blocked_product(jac: &DMatrix<f64>, normal: &mut DMatrix<f64>) {
-    let (n, np) = jac.shape();
-    let columns = jac.as_slice();
+/// (tested). `columns` holds `J` column-major, `n > 0` rows.
+fn blocked_product(columns: &[f64], n: usize, np: usize, normal: &mut DMatrix<f64>) {
+    assert_eq!(columns.len(), n * np);
     // nalgebra multiplies through matrixmultiply above this size in every
     // dimension, column by column below it.
     const SMALL_DIM: usize = 5;
@@ -188,8 +201,9 @@ pub(crate) fn levenberg_marquardt<P: LeastSquares>(
     theta: &mut [f64],
     decay: &[f64],
     max_iterations: usize,
+    scratch: &mut Vec<f64>,
 ) -> (f64, usize) {
-    levenberg_marquardt_within(problem, theta, decay, max_iterations, SETTLED)
+    levenberg_marquardt_within(problem, theta, decay, max_iterations, SETTLED, scratch)
 }
 
 /// A step gaining less than this fraction of the loss ends a fit (with
@@ -198,17 +212,25 @@ const SETTLED: f64 = 1e-4;
 
 /// [`levenberg_marquardt`], stopping once a step gains less than
 /// `loss_fraction` of the loss: for refits that only estimate an error
-/// (a cross-validation fold), which need not settle as far.
+/// (a cross-validation fold), which need not settle as far. `scratch`
+/// holds the Jacobian and the residuals between iterations: a buffer the
+/// caller keeps between fits, so that each fit does not allocate and
+/// clear megabytes again.
 pub(crate) fn levenberg_marquardt_within<P: LeastSquares>(
     problem: &P,
     theta: &mut [f64],
     decay: &[f64],
     max_iterations: usize,
     loss_fraction: f64,
+    scratch: &mut Vec<f64>,
 ) -> (f64, usize) {
     let n = problem.rows();
     let np = theta.len();
-    let mut jac = DMatrix::<f64>::zeros(n, np);
+    if scratch.len() < n * (np + 1) {
+        scratch.resize(n * (np + 1), 0.0);
+    }
+    let columns = &mut scratch[..n * (np + 1)];
+    let mut product = vec![0.0; (np + 1) * (np + 1)];
     let mut r = DVector::<f64>::zeros(n);
     let mut cache = problem.cache();
     let mut r_trial = DVector::<f64>::zeros(n);
@@ -222,10 +244,11 @@ pub(crate) fn levenberg_marquardt_within<P: LeastSquares>(
     let mut iterations = 0;
     while iterations < max_iterations {
         iterations += 1;
-        problem.jacobian(theta, &cache, &mut jac);
-        // J^T J through the blocked matrix product (matrixmultiply): it is
-        // most of the cost of an iteration.
-        normal_equations(&jac, &r, &mut normal, &mut grad);
+        let (jac, residuals) = columns.split_at_mut(n * np);
+        problem.jacobian(theta, &cache, jac);
+        residuals.copy_from_slice(r.as_slice());
+        // J^T J: most of the cost of an iteration.
+        normal_equations(columns, n, np, &mut product, &mut normal, &mut grad);
         for j in 0..np {
             normal[(j, j)] += decay[j];
             grad[j] -= decay[j] * theta[j];
@@ -305,21 +328,23 @@ mod tests {
             }
             sum
         }
-        fn jacobian(&self, t: &[f64], _: &(), jac: &mut DMatrix<f64>) {
-            for i in 0..self.x.len() {
+        fn jacobian(&self, t: &[f64], _: &(), jac: &mut [f64]) {
+            let n = self.x.len();
+            for i in 0..n {
                 let e = (t[1] * self.x[i]).exp();
-                jac[(i, 0)] = SCALE * e;
-                jac[(i, 1)] = SCALE * t[0] * self.x[i] * e;
+                jac[i] = SCALE * e;
+                jac[n + i] = SCALE * t[0] * self.x[i] * e;
             }
         }
     }
 
-    /// The normal equations without the transposed copy give the bits of
-    /// the products with it (`J^T J` within rounding where it comes from
-    /// its upper triangle), for the shapes training uses (a network's 49
-    /// weights, small problems that skip the blocked product, row counts
-    /// that are not multiples of a block) and values of every sign and
-    /// scale.
+    /// The normal equations without the transposed copy: the blocked
+    /// product and the ordered products give the bits of `J^T J` and `J^T
+    /// r` with it, the normal equations their values within rounding (to
+    /// the bit where the CPU lacks AVX2), for the shapes training uses (a
+    /// network's 49 weights, small problems that skip the blocked product,
+    /// row counts that are not multiples of a block) and values of every
+    /// sign and scale.
     #[test]
     fn normal_equations_are_the_products_of_the_transpose() {
         let mut rng = crate::rng::Rng::new(11);
@@ -340,17 +365,24 @@ mod tests {
             let (want_normal, want_grad) = (&jt * &jac, &jt * &r);
             let mut normal = DMatrix::from_element(np, np, f64::NAN);
             let mut grad = DVector::from_element(np, f64::NAN);
-            blocked_product(&jac, &mut normal);
+            blocked_product(jac.as_slice(), n, np, &mut normal);
             for (a, b) in normal.iter().zip(want_normal.iter()) {
                 assert_eq!(a.to_bits(), b.to_bits(), "J^T J, {n} x {np}");
             }
-            normal_equations(&jac, &r, &mut normal, &mut grad);
+            products_in_order(jac.as_slice(), r.as_slice(), grad.as_mut_slice());
+            for (a, b) in grad.iter().zip(want_grad.iter()) {
+                assert_eq!(a.to_bits(), b.to_bits(), "J^T r, {n} x {np}");
+            }
+            let columns: Vec<f64> = jac.iter().chain(r.iter()).copied().collect();
+            let mut product = vec![f64::NAN; (np + 1) * (np + 1)];
+            normal_equations(&columns, n, np, &mut product, &mut normal, &mut grad);
             let scale = jac.abs().transpose() * jac.abs();
             for ((a, b), s) in normal.iter().zip(want_normal.iter()).zip(scale.iter()) {
                 assert!((a - b).abs() <= 1e-13 * s, "J^T J, {n} x {np}");
             }
-            for (a, b) in grad.iter().zip(want_grad.iter()) {
-                assert_eq!(a.to_bits(), b.to_bits(), "J^T r, {n} x {np}");
+            let scale = jac.abs().transpose() * r.abs();
+            for ((a, b), s) in grad.iter().zip(want_grad.iter()).zip(scale.iter()) {
+                assert!((a - b).abs() <= 1e-13 * s, "J^T r, {n} x {np}");
             }
         }
     }
@@ -361,7 +393,7 @@ mod tests {
         let y = x.iter().map(|x| 2.5 * (-1.3 * x).exp()).collect();
         let p = Exponential { x, y };
         let mut theta = [1.0, 0.0];
-        let (loss, its) = levenberg_marquardt(&p, &mut theta, &[0.0, 0.0], 200);
+        let (loss, its) = levenberg_marquardt(&p, &mut theta, &[0.0, 0.0], 200, &mut Vec::new());
         // In squared noise sigmas: settled well inside the noise.
         assert!(loss < 1.0, "loss {loss}");
         assert!(its > 1);
