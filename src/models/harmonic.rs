@@ -142,9 +142,11 @@ fn fit_series_strided(
     stride: usize,
 ) -> Option<Harmonic> {
     let p = 2 * order + 1;
-    let mut ata = DMatrix::<f64>::zeros(p, p);
     let mut atb = DVector::<f64>::zeros(p);
     let mut basis = vec![0.0; p];
+    // The lower triangle row by row, each row's entries adjacent, so that
+    // a sample's products run down a row in one vectorised loop.
+    let mut lower = vec![0.0; p * p];
     for i in (0..cos.len()).step_by(stride.max(1)) {
         let w = weights[i];
         if w == 0.0 {
@@ -154,15 +156,14 @@ fn fit_series_strided(
         for a in 0..p {
             let wa = w * basis[a];
             atb[a] += wa * target[i];
-            for b in 0..=a {
-                ata[(a, b)] += wa * basis[b];
+            let row = &mut lower[a * p..a * p + a + 1];
+            for (x, &b) in row.iter_mut().zip(&basis[..=a]) {
+                *x += wa * b;
             }
         }
     }
+    let mut ata = DMatrix::<f64>::from_fn(p, p, |a, b| lower[a.max(b) * p + a.min(b)]);
     for a in 0..p {
-        for b in 0..a {
-            ata[(b, a)] = ata[(a, b)];
-        }
         ata[(a, a)] += 1e-9 * (1.0 + ata[(a, a)]);
     }
     let chol = ata.cholesky()?;
