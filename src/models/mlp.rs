@@ -8,6 +8,7 @@
 //! `[w_0 | ... | w_(D-1) | b | v | c]`, each block one entry per neuron.
 
 use std::cell::RefCell;
+use std::ops::Range;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -388,34 +389,38 @@ impl<const D: usize> LeastSquares for Rows<D> {
         sum
     }
 
-    fn jacobian(&self, theta: &[f64], z: &Vec<f64>, columns: &mut [f64]) {
+    fn jacobian(&self, theta: &[f64], z: &Vec<f64>, rows: Range<usize>, columns: &mut [f64]) {
         let h = self.hidden;
         let n = self.rows();
+        let m = rows.len();
         let (ob, ov, oc) = (D * h, (D + 1) * h, (D + 2) * h);
-        assert_eq!(columns.len(), n * (oc + 1));
+        assert_eq!(columns.len(), m * (oc + 1));
         assert_eq!(z.len(), n * h);
+        assert!(rows.end <= n);
+        let scale = &self.scale[rows.clone()];
         // Column by column (the matrix is column-major), each a loop over
         // the rows that vectorises.
         for k in 0..h {
-            let zk = &z[k * n..(k + 1) * n];
+            let zk = &z[k * n + rows.start..k * n + rows.end];
             let v = theta[ov + k];
-            let (head, tail) = columns.split_at_mut(ov * n);
-            let bias = &mut head[(ob + k) * n..(ob + k + 1) * n];
-            let out = &mut tail[k * n..(k + 1) * n];
-            for (((b, o), &zi), &sc) in bias.iter_mut().zip(out).zip(zk).zip(&self.scale) {
+            let (head, tail) = columns.split_at_mut(ov * m);
+            let bias = &mut head[(ob + k) * m..(ob + k + 1) * m];
+            let out = &mut tail[k * m..(k + 1) * m];
+            for (((b, o), &zi), &sc) in bias.iter_mut().zip(out).zip(zk).zip(scale) {
                 *b = sc * v * zi * (1.0 - zi);
                 *o = sc * zi;
             }
-            let (inputs, rest) = head.split_at_mut(ob * n);
-            let bias = &rest[k * n..(k + 1) * n];
+            let (inputs, rest) = head.split_at_mut(ob * m);
+            let bias = &rest[k * m..(k + 1) * m];
             for d in 0..D {
-                let column = &mut inputs[(d * h + k) * n..(d * h + k + 1) * n];
-                for ((c, &b), &xd) in column.iter_mut().zip(bias).zip(&self.x[d]) {
+                let column = &mut inputs[(d * h + k) * m..(d * h + k + 1) * m];
+                let x = &self.x[d][rows.clone()];
+                for ((c, &b), &xd) in column.iter_mut().zip(bias).zip(x) {
                     *c = b * xd;
                 }
             }
         }
-        columns[oc * n..].copy_from_slice(&self.scale);
+        columns[oc * m..].copy_from_slice(scale);
     }
 }
 

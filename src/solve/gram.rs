@@ -14,8 +14,29 @@
 
 /// `J^T J` (`np x np`, column-major) into `out`, for `columns` holding `J`
 /// column-major (`n` rows, `np` columns), if the CPU has AVX2 and FMA;
-/// `false` (nothing written) otherwise.
+/// `false` (nothing written) otherwise. What the tests compare with:
+/// training adds blocks of rows with [`add_upper`].
+#[cfg(test)]
 pub(crate) fn gram(columns: &[f64], n: usize, np: usize, out: &mut [f64]) -> bool {
+    assert_eq!(out.len(), np * np);
+    out.fill(0.0);
+    if !add_upper(columns, n, np, out) {
+        return false;
+    }
+    mirror(out, np);
+    true
+}
+
+/// Adds the upper triangle of `J^T J` for the rows of `J` in `columns`
+/// (column-major, `n` rows, `np` columns) to `out` (`np x np`,
+/// column-major; entry `(a, b)`, `a <= b`, at `a + b * np`; entries below
+/// the diagonal are left with anything, for [`mirror`] to overwrite), if
+/// the CPU has AVX2 and FMA; `false` (nothing added) otherwise. Blocks of
+/// rows added in turn give the bits of one call over all of them when
+/// every block but the last has a multiple of [`CHUNK`] rows and the last
+/// at least `CHUNK` (or is the only one): each entry is summed chunk by
+/// chunk alike.
+pub(crate) fn add_upper(columns: &[f64], n: usize, np: usize, out: &mut [f64]) -> bool {
     assert_eq!(columns.len(), n * np);
     assert_eq!(out.len(), np * np);
     #[cfg(target_arch = "x86_64")]
@@ -25,16 +46,26 @@ pub(crate) fn gram(columns: &[f64], n: usize, np: usize, out: &mut [f64]) -> boo
             if has!("avx512f") {
                 // SAFETY: the CPU has AVX-512F, AVX2 and FMA; the lengths
                 // are checked above.
-                unsafe { gram_avx512(columns, n, np, out) };
+                unsafe { add_upper_avx512(columns, n, np, out) };
             } else {
                 // SAFETY: the CPU has AVX2 and FMA; the lengths are
                 // checked above.
-                unsafe { gram_avx2(columns, n, np, out) };
+                unsafe { add_upper_avx2(columns, n, np, out) };
             }
             return true;
         }
     }
     false
+}
+
+/// The lower triangle of `out` (`np x np`, column-major) from its upper.
+pub(crate) fn mirror(out: &mut [f64], np: usize) {
+    assert_eq!(out.len(), np * np);
+    for b in 0..np {
+        for a in b + 1..np {
+            out[a + b * np] = out[b + a * np];
+        }
+    }
 }
 
 /// Columns of the left block, of the right block.
@@ -46,8 +77,7 @@ const RIGHT: usize = 4;
 /// `out.len() == np * np`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn gram_avx2(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
-    out.fill(0.0);
+unsafe fn add_upper_avx2(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
     let mut k0 = 0;
     while k0 < n {
         // The last chunk takes what is left below two chunks.
@@ -56,27 +86,19 @@ unsafe fn gram_avx2(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
         unsafe { chunk_avx2(columns, n, np, k0, rows, out) };
         k0 += rows;
     }
-    // Every entry (a, b) with a <= b was computed once, into row a and
-    // column b; the lower triangle is its mirror.
-    for b in 0..np {
-        for a in b + 1..np {
-            out[a + b * np] = out[b + a * np];
-        }
-    }
 }
 
-/// [`gram_avx2`] with AVX-512 registers, each holding two entries' four
+/// [`add_upper_avx2`] with AVX-512 registers, each holding two entries' four
 /// lanes (two left columns against one right column in one fused
 /// multiply-add): twice the entries an instruction, every entry summed
-/// exactly as [`gram_avx2`] sums it, so the same bits (tested).
+/// exactly as [`add_upper_avx2`] sums it, so the same bits (tested).
 ///
 /// # Safety
 /// The CPU has AVX-512F, AVX2 and FMA; `columns.len() == n * np`,
 /// `out.len() == np * np`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn gram_avx512(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
-    out.fill(0.0);
+unsafe fn add_upper_avx512(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
     let mut k0 = 0;
     while k0 < n {
         let rows = if n - k0 < 2 * CHUNK { n - k0 } else { CHUNK };
@@ -115,21 +137,16 @@ unsafe fn gram_avx512(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
         }
         k0 += rows;
     }
-    for b in 0..np {
-        for a in b + 1..np {
-            out[a + b * np] = out[b + a * np];
-        }
-    }
 }
 
-/// Left columns of [`gram_avx512`]'s blocks (two registers of two), and
+/// Left columns of [`add_upper_avx512`]'s blocks (two registers of two), and
 /// right ones: sixteen accumulators, so that a block's loads feed twice
-/// [`gram_avx2`]'s entries per load (loads bound both).
+/// [`add_upper_avx2`]'s entries per load (loads bound both).
 const WIDE_LEFT: usize = 4;
 const WIDE_RIGHT: usize = 8;
 
 /// The last left columns (fewer than [`WIDE_LEFT`]) through
-/// [`gram_avx2`]'s blocks.
+/// [`add_upper_avx2`]'s blocks.
 ///
 /// # Safety
 /// As [`block`]'s, for `na <= 3` left and `nb <= WIDE_RIGHT` right
@@ -231,12 +248,12 @@ unsafe fn wide_block<const NB: usize>(columns: &[f64], at: Block, out: &mut [f64
 /// Rows taken together: a chunk of every column stays in the core's
 /// caches while each block of columns reads it (J of a large window is
 /// tens of megabytes).
-const CHUNK: usize = 512;
+pub(crate) const CHUNK: usize = 512;
 
 /// Rows `k0..k0 + rows` of every upper-triangle entry, added to `out`.
 ///
 /// # Safety
-/// As [`gram_avx2`]'s, and `k0 + rows <= n`.
+/// As [`add_upper_avx2`]'s, and `k0 + rows <= n`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn chunk_avx2(
@@ -365,6 +382,8 @@ mod tests {
             (961, 49),
             (2003, 37),
             (4000, 13),
+            (5000, 9),
+            (6100, 3),
         ] {
             let jac: Vec<f64> = (0..n * np)
                 .map(|_| rng.normal() * 10f64.powf(rng.range(-3.0, 3.0)))
@@ -379,12 +398,35 @@ mod tests {
             // path's bits.
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx512f") {
-                let mut narrow = vec![f64::NAN; np * np];
+                let mut narrow = vec![0.0; np * np];
                 // SAFETY: the CPU has AVX-512F, so AVX2 and FMA (checked
                 // by `gram` above, which returned true); lengths as asked.
-                unsafe { gram_avx2(&jac, n, np, &mut narrow) };
+                unsafe { add_upper_avx2(&jac, n, np, &mut narrow) };
+                mirror(&mut narrow, np);
                 for (a, b) in out.iter().zip(&narrow) {
                     assert_eq!(a.to_bits(), b.to_bits(), "{n} x {np}");
+                }
+            }
+            // Blocks of rows added in turn, all but the last a multiple
+            // of CHUNK rows, give one call's bits.
+            for block in [CHUNK, 3 * CHUNK] {
+                let mut blocked = vec![0.0; np * np];
+                let mut k0 = 0;
+                while k0 < n {
+                    let rows = if n - k0 < block + CHUNK {
+                        n - k0
+                    } else {
+                        block
+                    };
+                    let part: Vec<f64> = (0..np)
+                        .flat_map(|c| jac[c * n + k0..c * n + k0 + rows].iter().copied())
+                        .collect();
+                    assert!(add_upper(&part, rows, np, &mut blocked));
+                    k0 += rows;
+                }
+                mirror(&mut blocked, np);
+                for (a, b) in out.iter().zip(&blocked) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "{n} x {np} by {block}");
                 }
             }
             for a in 0..np {

@@ -8,6 +8,8 @@
 //! crate does; any model that can say those gets the solver. A few dozen
 //! parameters and thousands of rows are the textbook case for this method.
 
+use std::ops::Range;
+
 use nalgebra::{DMatrix, DVector};
 
 /// A least-squares problem the solver can minimise.
@@ -27,12 +29,29 @@ pub(crate) trait LeastSquares {
     /// `theta` into `r`; returns `sum r^2`.
     fn residuals(&self, theta: &[f64], cache: &mut Self::Cache, r: &mut DVector<f64>) -> f64;
 
-    /// The Jacobian of the weighted prediction, `scale * d prediction / d
-    /// theta` (the negative of the residuals'), at the `theta` whose
-    /// residuals filled `cache`, into `jac`: column-major, `rows()` rows
-    /// and a column per parameter, every entry written (the buffer is
-    /// reused and holds an earlier fit's values).
-    fn jacobian(&self, theta: &[f64], cache: &Self::Cache, jac: &mut [f64]);
+    /// Rows `rows` of the Jacobian of the weighted prediction, `scale * d
+    /// prediction / d theta` (the negative of the residuals'), at the
+    /// `theta` whose residuals filled `cache`, into `jac`: column-major,
+    /// `rows.len()` rows and a column per parameter, every entry written
+    /// (the buffer is reused and holds earlier values).
+    fn jacobian(&self, theta: &[f64], cache: &Self::Cache, rows: Range<usize>, jac: &mut [f64]);
+}
+
+/// Rows of the Jacobian made and multiplied at a time: a block stays in
+/// the core's cache from being written to being read, and the buffer is
+/// small whatever the window (the 50 000-row fit of a large window needed
+/// 20 MB for all of J). A multiple of the Gram chunk, so the normal
+/// equations have the bits of one pass over all rows.
+const BLOCK_ROWS: usize = 4 * super::gram::CHUNK;
+
+/// Rows of the block from row `start` of `n`: the last block takes what is
+/// left below a block and a chunk (see [`super::gram::add_upper`]).
+fn block_rows(n: usize, start: usize) -> usize {
+    if n - start < BLOCK_ROWS + super::gram::CHUNK {
+        n - start
+    } else {
+        BLOCK_ROWS
+    }
 }
 
 /// The solver stops when an accepted step lowers the loss by less than this
@@ -44,43 +63,66 @@ fn penalty(theta: &[f64], decay: &[f64]) -> f64 {
     theta.iter().zip(decay).map(|(t, d)| d * t * t).sum()
 }
 
-/// The normal equations' `J^T J` into `normal` and `J^T r` into `grad`,
-/// from `columns`: the Jacobian's `np` columns of `n` rows followed by the
-/// residuals as one more column. Where the CPU has AVX2 and FMA both come
-/// from the Gram matrix of all `np + 1` columns ([`super::gram`], its
-/// upper triangle: `J^T r` is its last column) into `product` (`(np +
-/// 1)^2` values), one pass over the Jacobian; else `J^T J` from
-/// [`blocked_product`] and `J^T r` from [`products_in_order`].
-fn normal_equations(
-    columns: &[f64],
-    n: usize,
-    np: usize,
+/// The normal equations' `J^T J` into `normal` and `J^T r` into `grad`
+/// for `problem`'s Jacobian at `theta` (whose residuals `r` filled
+/// `cache`), made a block of rows at a time in `scratch`: the block's
+/// columns, then its residuals as one more column. Where the CPU has AVX2
+/// and FMA both come from the Gram matrix of these `np + 1` columns
+/// ([`super::gram`], its upper triangle: `J^T r` is its last column),
+/// summed over the blocks into `product` (`(np + 1)^2` values): one pass
+/// over the Jacobian. Else `J^T J` from [`blocked_product`] and `J^T r`
+/// from [`products_in_order`], summed over the blocks.
+#[allow(clippy::too_many_arguments)]
+fn normal_equations<P: LeastSquares>(
+    problem: &P,
+    theta: &[f64],
+    cache: &P::Cache,
+    r: &[f64],
+    scratch: &mut Vec<f64>,
     product: &mut [f64],
     normal: &mut DMatrix<f64>,
     grad: &mut DVector<f64>,
 ) {
+    let (n, np) = (r.len(), theta.len());
     let m = np + 1;
-    assert_eq!(columns.len(), n * m);
     assert_eq!(product.len(), m * m);
     assert_eq!(normal.shape(), (np, np));
     assert_eq!(grad.len(), np);
-    if n == 0 {
-        normal.fill(0.0);
-        grad.fill(0.0);
-        return;
+    product.fill(0.0);
+    normal.fill(0.0);
+    grad.fill(0.0);
+    let mut gram = true;
+    let mut start = 0;
+    while start < n {
+        let rows = block_rows(n, start);
+        if scratch.len() < rows * m {
+            scratch.resize(rows * m, 0.0);
+        }
+        let columns = &mut scratch[..rows * m];
+        let (jac, residuals) = columns.split_at_mut(rows * np);
+        problem.jacobian(theta, cache, start..start + rows, jac);
+        residuals.copy_from_slice(&r[start..start + rows]);
+        gram = gram && super::gram::add_upper(columns, rows, m, product);
+        if !gram {
+            let (jac, residuals) = columns.split_at(rows * np);
+            let mut part = DMatrix::zeros(np, np);
+            blocked_product(jac, rows, np, &mut part);
+            *normal += part;
+            let mut part = DVector::zeros(np);
+            products_in_order(jac, residuals, part.as_mut_slice());
+            *grad += part;
+        }
+        start += rows;
     }
-    if super::gram::gram(columns, n, m, product) {
+    if gram {
+        super::gram::mirror(product, m);
         for j in 0..np {
             normal
                 .column_mut(j)
                 .copy_from_slice(&product[j * m..j * m + np]);
         }
         grad.copy_from_slice(&product[np * m..np * m + np]);
-        return;
     }
-    let (jac, r) = columns.split_at(n * np);
-    blocked_product(jac, n, np, normal);
-    products_in_order(jac, r, grad.as_mut_slice());
 }
 
 /// `J^T J` through matrixmultiply's blocked product, three quarters of it
@@ -213,9 +255,9 @@ const SETTLED: f64 = 1e-4;
 /// [`levenberg_marquardt`], stopping once a step gains less than
 /// `loss_fraction` of the loss: for refits that only estimate an error
 /// (a cross-validation fold), which need not settle as far. `scratch`
-/// holds the Jacobian and the residuals between iterations: a buffer the
-/// caller keeps between fits, so that each fit does not allocate and
-/// clear megabytes again.
+/// holds a block of the Jacobian and its residuals: a buffer the caller
+/// keeps between fits, so that each fit does not allocate and clear it
+/// again.
 pub(crate) fn levenberg_marquardt_within<P: LeastSquares>(
     problem: &P,
     theta: &mut [f64],
@@ -226,10 +268,6 @@ pub(crate) fn levenberg_marquardt_within<P: LeastSquares>(
 ) -> (f64, usize) {
     let n = problem.rows();
     let np = theta.len();
-    if scratch.len() < n * (np + 1) {
-        scratch.resize(n * (np + 1), 0.0);
-    }
-    let columns = &mut scratch[..n * (np + 1)];
     let mut product = vec![0.0; (np + 1) * (np + 1)];
     let mut r = DVector::<f64>::zeros(n);
     let mut cache = problem.cache();
@@ -244,11 +282,17 @@ pub(crate) fn levenberg_marquardt_within<P: LeastSquares>(
     let mut iterations = 0;
     while iterations < max_iterations {
         iterations += 1;
-        let (jac, residuals) = columns.split_at_mut(n * np);
-        problem.jacobian(theta, &cache, jac);
-        residuals.copy_from_slice(r.as_slice());
         // J^T J: most of the cost of an iteration.
-        normal_equations(columns, n, np, &mut product, &mut normal, &mut grad);
+        normal_equations(
+            problem,
+            theta,
+            &cache,
+            r.as_slice(),
+            scratch,
+            &mut product,
+            &mut normal,
+            &mut grad,
+        );
         for j in 0..np {
             normal[(j, j)] += decay[j];
             grad[j] -= decay[j] * theta[j];
@@ -328,12 +372,34 @@ mod tests {
             }
             sum
         }
-        fn jacobian(&self, t: &[f64], _: &(), jac: &mut [f64]) {
-            let n = self.x.len();
-            for i in 0..n {
+        fn jacobian(&self, t: &[f64], _: &(), rows: Range<usize>, jac: &mut [f64]) {
+            let m = rows.len();
+            for (j, i) in rows.enumerate() {
                 let e = (t[1] * self.x[i]).exp();
-                jac[i] = SCALE * e;
-                jac[n + i] = SCALE * t[0] * self.x[i] * e;
+                jac[j] = SCALE * e;
+                jac[m + j] = SCALE * t[0] * self.x[i] * e;
+            }
+        }
+    }
+
+    /// A Jacobian given whole, as a problem hands it out.
+    struct Given(DMatrix<f64>);
+
+    impl LeastSquares for Given {
+        type Cache = ();
+        fn rows(&self) -> usize {
+            self.0.nrows()
+        }
+        fn cache(&self) {}
+        fn residuals(&self, _: &[f64], _: &mut (), _: &mut DVector<f64>) -> f64 {
+            unreachable!()
+        }
+        fn jacobian(&self, _: &[f64], _: &(), rows: Range<usize>, jac: &mut [f64]) {
+            let m = rows.len();
+            for c in 0..self.0.ncols() {
+                for (j, i) in rows.clone().enumerate() {
+                    jac[c * m + j] = self.0[(i, c)];
+                }
             }
         }
     }
@@ -356,6 +422,7 @@ mod tests {
             (960, 49),
             (2001, 49),
             (4000, 13),
+            (9000, 7),
         ] {
             let jac = DMatrix::from_fn(n, np, |_, _| {
                 rng.normal() * 10f64.powf(rng.range(-3.0, 3.0))
@@ -375,7 +442,31 @@ mod tests {
             }
             let columns: Vec<f64> = jac.iter().chain(r.iter()).copied().collect();
             let mut product = vec![f64::NAN; (np + 1) * (np + 1)];
-            normal_equations(&columns, n, np, &mut product, &mut normal, &mut grad);
+            let theta = vec![0.0; np];
+            let mut scratch = Vec::new();
+            let problem = Given(jac.clone());
+            normal_equations(
+                &problem,
+                &theta,
+                &(),
+                r.as_slice(),
+                &mut scratch,
+                &mut product,
+                &mut normal,
+                &mut grad,
+            );
+            // Made by blocks of rows, the products are those of one pass
+            // over the whole matrix, to the bit.
+            let mut whole = vec![0.0; (np + 1) * (np + 1)];
+            if super::super::gram::gram(&columns, n, np + 1, &mut whole) {
+                for j in 0..np {
+                    for i in 0..np {
+                        assert_eq!(normal[(i, j)].to_bits(), whole[i + j * (np + 1)].to_bits());
+                    }
+                    assert_eq!(grad[j].to_bits(), whole[j + np * (np + 1)].to_bits());
+                }
+            }
+            assert!(scratch.len() <= (BLOCK_ROWS + super::super::gram::CHUNK) * (np + 1));
             let scale = jac.abs().transpose() * jac.abs();
             for ((a, b), s) in normal.iter().zip(want_normal.iter()).zip(scale.iter()) {
                 assert!((a - b).abs() <= 1e-13 * s, "J^T J, {n} x {np}");
