@@ -131,20 +131,21 @@ const MAX_BALANCE: f64 = 2.0;
 /// misfit (and then reject them). The factor is the average filled
 /// sector's sample count over the sample's sector's, at most `MAX_BALANCE`,
 /// then scaled to average 1 so the weight decay means the same. On an even
-/// sweep every factor is about 1. `sector` holds bin indices ([`bin_of`]).
-pub(crate) fn balance(sector: &[usize]) -> Vec<f64> {
+/// sweep every factor is about 1. `sector` holds bin indices ([`bin_of`]);
+/// the factor is the same for every sample of a sector, so it is returned
+/// per sector (a million samples need no eight megabytes for it).
+pub(crate) fn balance(sector: &[u8]) -> [f64; BIN_COUNT] {
+    let bin = |k: u8| (k as usize).min(BIN_COUNT - 1);
     let mut count = [0usize; BIN_COUNT];
     for &k in sector {
-        count[k.min(BIN_COUNT - 1)] += 1;
+        count[bin(k)] += 1;
     }
     let filled = count.iter().filter(|&&c| c > 0).count().max(1);
     let share = sector.len() as f64 / filled as f64;
-    let raw: Vec<f64> = sector
-        .iter()
-        .map(|&k| (share / count[k.min(BIN_COUNT - 1)] as f64).min(MAX_BALANCE))
-        .collect();
-    let mean = raw.iter().sum::<f64>() / raw.len().max(1) as f64;
-    raw.iter().map(|b| b / mean).collect()
+    let raw: [f64; BIN_COUNT] = std::array::from_fn(|k| (share / count[k] as f64).min(MAX_BALANCE));
+    // Summed sample by sample, in their order.
+    let mean = sector.iter().map(|&k| raw[bin(k)]).sum::<f64>() / sector.len().max(1) as f64;
+    raw.map(|b| b / mean)
 }
 
 #[cfg(test)]
@@ -206,17 +207,18 @@ mod tests {
     #[test]
     fn balance_evens_out_sectors_and_averages_one() {
         // An even sweep: every factor 1.
-        let even: Vec<usize> = (0..720).map(|i| i / 20).collect();
+        let even: Vec<u8> = (0..720).map(|i| (i / 20) as u8).collect();
         assert!(balance(&even).iter().all(|b| (b - 1.0).abs() < 1e-12));
         // Long legs in four sectors, two samples in each other sector.
         let mut sector = vec![];
         for leg in [1, 10, 19, 28] {
-            sector.extend(std::iter::repeat_n(leg, 200));
+            sector.extend(std::iter::repeat_n(leg as u8, 200));
         }
-        for k in (0..BIN_COUNT).filter(|k| k % 9 != 1) {
+        for k in (0..BIN_COUNT as u8).filter(|k| k % 9 != 1) {
             sector.extend([k, k]);
         }
-        let b = balance(&sector);
+        let by_sector = balance(&sector);
+        let b: Vec<f64> = sector.iter().map(|&k| by_sector[k as usize]).collect();
         let mean = b.iter().sum::<f64>() / b.len() as f64;
         assert!((mean - 1.0).abs() < 1e-12);
         // The average filled sector has 864 / 36 = 24 samples: a leg's

@@ -38,7 +38,7 @@ pub(crate) fn cv_rms_deg(
     sigma: f64,
 ) -> CvEstimate {
     let n = data.len();
-    let by_sector = folds_rms(model, data, weights, sigma, |i| data.sector[i] % FOLDS);
+    let by_sector = folds_rms(model, data, weights, sigma, |i| data.sector(i) % FOLDS);
     let (by_time, scored) = time_folds_rms(model, data, weights, sigma, |i| i * FOLDS / n.max(1));
     let kept = weights.iter().filter(|&&w| w > 0.0).count();
     CvEstimate {
@@ -83,7 +83,7 @@ fn folds_rms(
             let mut r = vec![0.0; held_out.len()];
             refitted.residuals_at(data, held_out, &mut r);
             for (&i, r) in held_out.iter().zip(&r) {
-                errors.add(data.sector[i], r.to_degrees());
+                errors.add(data.sector(i), r.to_degrees());
             }
         },
     );
@@ -111,17 +111,17 @@ fn time_folds_rms(
         |k, refitted, held_out| {
             let mut others = [0usize; BIN_COUNT];
             for i in (0..data.len()).filter(|&i| fold(i) != k && weights[i] > 0.0) {
-                others[data.sector[i].min(BIN_COUNT - 1)] += 1;
+                others[data.sector(i).min(BIN_COUNT - 1)] += 1;
             }
             let covered: Vec<usize> = held_out
                 .iter()
                 .copied()
-                .filter(|&i| others[data.sector[i].min(BIN_COUNT - 1)] >= COVERED)
+                .filter(|&i| others[data.sector(i).min(BIN_COUNT - 1)] >= COVERED)
                 .collect();
             let mut r = vec![0.0; covered.len()];
             refitted.residuals_at(data, &covered, &mut r);
             for (&i, r) in covered.iter().zip(&r) {
-                errors.add(data.sector[i], r.to_degrees());
+                errors.add(data.sector(i), r.to_degrees());
             }
             scored += covered.len();
         },

@@ -5,7 +5,7 @@ use crate::coverage;
 use crate::samples::{FieldReading, SampleWindow};
 
 /// Training samples as every model and stage reads them.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub(crate) struct TrainData {
     /// Constant part of the correction (reference - compass), degrees, that
     /// `correction` is centred on.
@@ -21,15 +21,23 @@ pub(crate) struct TrainData {
     /// Reference heading in turns, `[0, 1)`.
     pub(crate) reference_turns: Vec<f64>,
     /// 10-degree sector of each sample's reference heading,
-    /// `0..coverage::BIN_COUNT`.
-    pub(crate) sector: Vec<usize>,
-    /// Each sample's coverage balance factor ([`coverage::balance`]).
-    pub(crate) balance: Vec<f64>,
+    /// `0..coverage::BIN_COUNT` ([`TrainData::sector`]).
+    sectors: Vec<u8>,
+    /// The coverage balance factor of each sector's samples
+    /// ([`coverage::balance`]).
+    balance: [f64; coverage::BIN_COUNT],
     /// The magnetometer reading of each sample, when every sample has one
     /// (added with `add_mag_sample`); empty otherwise.
     pub(crate) readings: Vec<FieldReading>,
     /// The tilt terms of each reading ([`crate::field::tilt_terms`]).
     pub(crate) tilt: Vec<[f64; 2]>,
+}
+
+impl Default for TrainData {
+    /// No samples.
+    fn default() -> Self {
+        Self::from_headings(std::iter::empty(), 0.0)
+    }
 }
 
 impl TrainData {
@@ -40,20 +48,33 @@ impl TrainData {
             offset_deg,
         );
         let readings: Option<Vec<FieldReading>> = window.iter().map(|s| s.field).collect();
-        for r in readings.unwrap_or_default() {
-            data.tilt
-                .push(crate::field::tilt_terms(r.roll_deg, r.pitch_deg));
-            data.readings.push(r);
-        }
+        data.readings = readings.unwrap_or_default();
+        data.tilt = data
+            .readings
+            .iter()
+            .map(|r| crate::field::tilt_terms(r.roll_deg, r.pitch_deg))
+            .collect();
         data
     }
 
     /// (compass, reference) heading pairs in degrees, oldest first,
     /// corrections centred on `offset_deg`; no fields.
     pub(crate) fn from_headings(pairs: impl Iterator<Item = (f64, f64)>, offset_deg: f64) -> Self {
+        // Each column allocated once at its final size (grown sample by
+        // sample, a million samples' columns would round up to 2^20).
+        let n = pairs.size_hint().0;
+        let column = || Vec::with_capacity(n);
         let mut data = TrainData {
             offset_deg,
-            ..TrainData::default()
+            compass_rad: column(),
+            cos: column(),
+            sin: column(),
+            correction: column(),
+            reference_turns: column(),
+            sectors: Vec::with_capacity(n),
+            balance: [1.0; coverage::BIN_COUNT],
+            readings: Vec::new(),
+            tilt: Vec::new(),
         };
         for (compass_deg, reference_deg) in pairs {
             let x = wrap_360(compass_deg).to_radians();
@@ -64,10 +85,16 @@ impl TrainData {
             data.correction
                 .push(wrap_180(reference_deg - compass_deg - offset_deg).to_radians());
             data.reference_turns.push(reference_deg / 360.0);
-            data.sector.push(coverage::bin_of(reference_deg));
+            data.sectors.push(coverage::bin_of(reference_deg) as u8);
         }
-        data.balance = coverage::balance(&data.sector);
+        data.balance = coverage::balance(&data.sectors);
         data
+    }
+
+    /// The 10-degree sector of sample `i`'s reference heading,
+    /// `0..coverage::BIN_COUNT`.
+    pub(crate) fn sector(&self, i: usize) -> usize {
+        self.sectors[i] as usize
     }
 
     /// Number of samples.
@@ -84,8 +111,8 @@ impl TrainData {
     pub(crate) fn balanced(&self, weights: &[f64]) -> Vec<f64> {
         weights
             .iter()
-            .zip(&self.balance)
-            .map(|(w, b)| w * b)
+            .zip(&self.sectors)
+            .map(|(w, &k)| w * self.balance[k as usize])
             .collect()
     }
 }
