@@ -46,8 +46,8 @@ pub(crate) fn median(values: &mut [f64]) -> f64 {
 /// Robust standard deviation of residuals about zero: `1.4826 * median |r|`,
 /// never below `floor`.
 pub(crate) fn mad_sigma(residuals: &[f64], floor: f64) -> f64 {
-    let mut abs: Vec<f64> = residuals.iter().map(|r| r.abs()).collect();
-    (MAD_TO_SIGMA * median(&mut abs)).max(floor)
+    let median = median_abs(residuals, |_| true).unwrap_or(0.0);
+    (MAD_TO_SIGMA * median).max(floor)
 }
 
 /// [`mad_sigma`] of the samples still kept (`weights[i] > 0`). Over every
@@ -55,17 +55,76 @@ pub(crate) fn mad_sigma(residuals: &[f64], floor: f64) -> f64 {
 /// 40 %) and with it the rejection threshold; over the kept ones it stays
 /// the noise's. Falls back to every sample when none is kept.
 pub(crate) fn mad_sigma_kept(residuals: &[f64], weights: &[f64], floor: f64) -> f64 {
-    let mut kept: Vec<f64> = residuals
-        .iter()
-        .zip(weights)
-        .filter(|(_, &w)| w > 0.0)
-        .map(|(&r, _)| r.abs())
-        .collect();
-    if kept.is_empty() {
-        mad_sigma(residuals, floor)
-    } else {
-        (MAD_TO_SIGMA * median(&mut kept)).max(floor)
+    assert_eq!(residuals.len(), weights.len());
+    match median_abs(residuals, |i| weights[i] > 0.0) {
+        Some(median) => (MAD_TO_SIGMA * median).max(floor),
+        None => mad_sigma(residuals, floor),
     }
+}
+
+/// Buckets of [`median_abs`]: the top 16 bits of a non-negative double
+/// (its exponent and 4 bits of mantissa), whose order is the values'.
+const MEDIAN_BUCKETS: usize = 1 << 16;
+
+/// [`median`] of `|values[i]|` over the `i` that `keep` accepts, `None`
+/// if it accepts none; the same value, without a copy of every value:
+/// non-negative doubles order as their bits do, so a histogram of the top
+/// bits finds the bucket that holds the middle, and only that bucket's
+/// values are copied and selected from (a few percent of a window's
+/// residuals, where the copy of all of them was 8 MB and most of a
+/// reweighting round's time in a window of a million samples).
+pub(crate) fn median_abs(values: &[f64], keep: impl Fn(usize) -> bool) -> Option<f64> {
+    if values.len() < MEDIAN_BUCKETS / 4 {
+        // Few values: copying them costs less than the histogram.
+        let mut kept: Vec<f64> = values
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| keep(i))
+            .map(|(_, x)| x.abs())
+            .collect();
+        return (!kept.is_empty()).then(|| median(&mut kept));
+    }
+    let bucket = |x: f64| (x.abs().to_bits() >> 48) as usize;
+    let mut count = vec![0u32; MEDIAN_BUCKETS];
+    let mut n = 0usize;
+    for (i, &x) in values.iter().enumerate() {
+        if keep(i) {
+            count[bucket(x)] += 1;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return None;
+    }
+    // The middle ranks (0-based): one for an odd count, two for an even.
+    let (low_rank, high_rank) = (n.saturating_sub(1) / 2, n / 2);
+    let mut below = 0usize;
+    let (mut low, mut low_start) = (0, 0);
+    let mut high = 0;
+    for (b, &c) in count.iter().enumerate() {
+        let c = c as usize;
+        if below <= low_rank && low_rank < below + c {
+            (low, low_start) = (b, below);
+        }
+        if below <= high_rank && high_rank < below + c {
+            high = b;
+            break;
+        }
+        below += c;
+    }
+    let mut middle: Vec<f64> = values
+        .iter()
+        .enumerate()
+        .filter(|&(i, &x)| (bucket(x) == low || bucket(x) == high) && keep(i))
+        .map(|(_, &x)| x.abs())
+        .collect();
+    middle.sort_unstable_by(f64::total_cmp);
+    let upper = middle[high_rank - low_start];
+    Some(if n % 2 == 1 {
+        upper
+    } else {
+        0.5 * (middle[low_rank - low_start] + upper)
+    })
 }
 
 /// Tukey biweight: `(1 - (r/c)^2)^2` inside `|r| < c`, zero outside.
@@ -222,6 +281,52 @@ mod tests {
         for (i, (&a, &l)) in angles.iter().zip(&level).enumerate() {
             assert!((l - 0.2 * a.sin()).abs() < 0.05, "sample {i}: {l}");
         }
+    }
+
+    /// The bucketed median of absolute values is [`median`]'s to the bit:
+    /// odd and even counts, ties, zeros of both signs, infinities, values
+    /// of every scale, subsets, and none kept.
+    #[test]
+    fn median_abs_is_the_median_of_the_absolute_values() {
+        let mut rng = crate::rng::Rng::new(21);
+        for trial in 0..400 {
+            let n = match trial % 5 {
+                0 => rng.below(6) + 1,
+                1 => rng.below(100) + 1,
+                2 => 2000 + rng.below(3),
+                3 => rng.below(40) + 1,
+                _ => 20_001 + rng.below(2),
+            };
+            let values: Vec<f64> = (0..n)
+                .map(|_| match (trial % 5, rng.below(12)) {
+                    (3, _) => [0.0, -0.0, 1.5, -1.5, 2.0][rng.below(5)],
+                    (_, 0) => 0.0,
+                    (_, 1) => -0.0,
+                    (_, 2) if trial % 7 == 0 => f64::INFINITY,
+                    (_, 3) => 1e-3 * rng.normal(),
+                    _ => rng.normal() * 10f64.powf(rng.range(-6.0, 3.0)),
+                })
+                .collect();
+            let keep: Vec<bool> = (0..n).map(|_| trial % 2 == 0 || rng.below(3) > 0).collect();
+            let mut kept: Vec<f64> = values
+                .iter()
+                .zip(&keep)
+                .filter(|(_, &k)| k)
+                .map(|(x, _)| x.abs())
+                .collect();
+            let got = median_abs(&values, |i| keep[i]);
+            if kept.is_empty() {
+                assert_eq!(got, None);
+            } else {
+                assert_eq!(
+                    got.unwrap().to_bits(),
+                    median(&mut kept).to_bits(),
+                    "trial {trial}"
+                );
+            }
+        }
+        assert_eq!(median_abs(&[], |_| true), None);
+        assert_eq!(median_abs(&[1.0, 2.0], |_| false), None);
     }
 
     #[test]
