@@ -150,10 +150,11 @@ fn for_each_fold(
         if held_out.is_empty() {
             continue;
         }
+        // The balanced weights without the fold, in one vector.
         let without: Vec<f64> = (0..data.len())
-            .map(|i| if fold(i) == k { 0.0 } else { weights[i] })
+            .map(|i| if fold(i) == k { 0.0 } else { weights[i] } * data.balance(i))
             .collect();
-        let Some(refitted) = model.fold_fit(data, &data.balanced(&without), sigma) else {
+        let Some(refitted) = model.fold_fit(data, &without, sigma) else {
             continue;
         };
         score(k, refitted.as_ref(), &held_out);

@@ -281,8 +281,7 @@ pub(crate) fn consensus_weights(
     )?;
     // The consensus's inliers set the first noise scale; each refit's kept
     // samples the next.
-    let r = residuals(&mut model, (0..n).map(pair));
-    let mut weights: Vec<f64> = r
+    let mut weights: Vec<f64> = residuals(&mut model, (0..n).map(pair))
         .iter()
         .map(|x| if x * x < tau2 { 1.0 } else { 0.0 })
         .collect();

@@ -235,13 +235,16 @@ fn mean_offset_deg(window: &SampleWindow) -> f64 {
 /// Stage 3: the physical model's consensus weights, or (with fewer than ten
 /// samples, or none fixing a model) Tukey weights about a running median.
 fn consensus_start(data: &TrainData) -> Vec<f64> {
-    let angles: Vec<f64> = data
-        .sin
-        .iter()
-        .zip(&data.cos)
-        .map(|(s, c)| s.atan2(*c))
-        .collect();
-    let spread = local_spread(&angles, &data.correction, SIGMA_FLOOR);
+    // Made where needed rather than held through the consensus (8 MB in a
+    // window of a million samples).
+    let angles = || -> Vec<f64> {
+        data.sin
+            .iter()
+            .zip(&data.cos)
+            .map(|(s, c)| s.atan2(*c))
+            .collect()
+    };
+    let spread = local_spread(&angles(), &data.correction, SIGMA_FLOOR);
     iron::consensus_weights(
         &data.cos,
         &data.sin,
@@ -250,7 +253,7 @@ fn consensus_start(data: &TrainData) -> Vec<f64> {
         SIGMA_FLOOR,
     )
     .unwrap_or_else(|| {
-        local_residuals(&angles, &data.correction)
+        local_residuals(&angles(), &data.correction)
             .iter()
             .map(|&r| tukey_weight(r, TUKEY_C * spread))
             .collect()

@@ -107,6 +107,11 @@ impl TrainData {
         self.reference_turns[i] * std::f64::consts::TAU
     }
 
+    /// The coverage balance factor of sample `i`.
+    pub(crate) fn balance(&self, i: usize) -> f64 {
+        self.balance[self.sectors[i] as usize]
+    }
+
     /// Least-squares weights: `weights` times the coverage balance.
     pub(crate) fn balanced(&self, weights: &[f64]) -> Vec<f64> {
         weights

@@ -62,69 +62,80 @@ pub(crate) fn mad_sigma_kept(residuals: &[f64], weights: &[f64], floor: f64) -> 
     }
 }
 
-/// Buckets of [`median_abs`]: the top 16 bits of a non-negative double
+/// Buckets of [`smallest_abs`]: the top 16 bits of a non-negative double
 /// (its exponent and 4 bits of mantissa), whose order is the values'.
-const MEDIAN_BUCKETS: usize = 1 << 16;
+const ORDER_BUCKETS: usize = 1 << 16;
 
 /// [`median`] of `|values[i]|` over the `i` that `keep` accepts, `None`
-/// if it accepts none; the same value, without a copy of every value:
-/// non-negative doubles order as their bits do, so a histogram of the top
-/// bits finds the bucket that holds the middle, and only that bucket's
-/// values are copied and selected from (a few percent of a window's
-/// residuals, where the copy of all of them was 8 MB and most of a
-/// reweighting round's time in a window of a million samples).
+/// if it accepts none: the same value, without a copy of every value
+/// ([`smallest_abs`]).
 pub(crate) fn median_abs(values: &[f64], keep: impl Fn(usize) -> bool) -> Option<f64> {
-    if values.len() < MEDIAN_BUCKETS / 4 {
-        // Few values: copying them costs less than the histogram.
-        let mut kept: Vec<f64> = values
-            .iter()
-            .enumerate()
-            .filter(|&(i, _)| keep(i))
-            .map(|(_, x)| x.abs())
-            .collect();
-        return (!kept.is_empty()).then(|| median(&mut kept));
-    }
-    let bucket = |x: f64| (x.abs().to_bits() >> 48) as usize;
-    let mut count = vec![0u32; MEDIAN_BUCKETS];
-    let mut n = 0usize;
-    for (i, &x) in values.iter().enumerate() {
-        if keep(i) {
-            count[bucket(x)] += 1;
-            n += 1;
-        }
-    }
+    let n = (0..values.len()).filter(|&i| keep(i)).count();
     if n == 0 {
         return None;
     }
     // The middle ranks (0-based): one for an odd count, two for an even.
-    let (low_rank, high_rank) = (n.saturating_sub(1) / 2, n / 2);
+    let [lower, upper] = smallest_abs(values.len(), |i| values[i], keep, [(n - 1) / 2, n / 2]);
+    Some(if n % 2 == 1 {
+        upper
+    } else {
+        0.5 * (lower + upper)
+    })
+}
+
+/// The `ranks[0]`-th and `ranks[1]`-th smallest (0-based, `ranks[0] <=
+/// ranks[1]` below the count) of `|value(i)|` over the `i < len` that
+/// `keep` accepts, as sorting them by `f64::total_cmp` would place them.
+/// Over many values without a copy of them: non-negative doubles order as
+/// their bits do, so a histogram of the top bits finds the buckets that
+/// hold the ranks, and only those buckets' values are copied and sorted (a
+/// few percent of a window's residuals, where the copy of all of them was
+/// 8 MB and most of a reweighting round's time in a window of a million
+/// samples). `value` is called two or three times per index.
+pub(crate) fn smallest_abs(
+    len: usize,
+    value: impl Fn(usize) -> f64,
+    keep: impl Fn(usize) -> bool,
+    ranks: [usize; 2],
+) -> [f64; 2] {
+    debug_assert!(ranks[0] <= ranks[1]);
+    if len < ORDER_BUCKETS / 4 {
+        // Few values: copying them costs less than the histogram.
+        let mut kept: Vec<f64> = (0..len)
+            .filter(|&i| keep(i))
+            .map(|i| value(i).abs())
+            .collect();
+        let (_, &mut upper, _) = kept.select_nth_unstable_by(ranks[1], f64::total_cmp);
+        let (_, &mut lower, _) = kept.select_nth_unstable_by(ranks[0], f64::total_cmp);
+        return [lower, upper];
+    }
+    let bucket = |x: f64| (x.abs().to_bits() >> 48) as usize;
+    let mut count = vec![0u32; ORDER_BUCKETS];
+    for i in (0..len).filter(|&i| keep(i)) {
+        count[bucket(value(i))] += 1;
+    }
     let mut below = 0usize;
     let (mut low, mut low_start) = (0, 0);
     let mut high = 0;
     for (b, &c) in count.iter().enumerate() {
         let c = c as usize;
-        if below <= low_rank && low_rank < below + c {
+        if below <= ranks[0] && ranks[0] < below + c {
             (low, low_start) = (b, below);
         }
-        if below <= high_rank && high_rank < below + c {
+        if below <= ranks[1] && ranks[1] < below + c {
             high = b;
             break;
         }
         below += c;
     }
-    let mut middle: Vec<f64> = values
-        .iter()
-        .enumerate()
-        .filter(|&(i, &x)| (bucket(x) == low || bucket(x) == high) && keep(i))
-        .map(|(_, &x)| x.abs())
+    let mut middle: Vec<f64> = (0..len)
+        .filter(|&i| keep(i))
+        .map(&value)
+        .filter(|&x| bucket(x) == low || bucket(x) == high)
+        .map(f64::abs)
         .collect();
     middle.sort_unstable_by(f64::total_cmp);
-    let upper = middle[high_rank - low_start];
-    Some(if n % 2 == 1 {
-        upper
-    } else {
-        0.5 * (middle[low_rank - low_start] + upper)
-    })
+    [middle[ranks[0] - low_start], middle[ranks[1] - low_start]]
 }
 
 /// Tukey biweight: `(1 - (r/c)^2)^2` inside `|r| < c`, zero outside.

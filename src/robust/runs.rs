@@ -43,13 +43,15 @@ pub(crate) fn flag_runs(
     sigma: f64,
     flagged: &mut [bool],
 ) -> usize {
-    let kept: Vec<usize> = (0..residuals.len())
+    // (Indices as u32: a window holds at most 10^7 samples.)
+    let kept: Vec<u32> = (0..residuals.len())
         .filter(|&i| weights[i] > 0.0 && !flagged[i])
+        .map(|i| i as u32)
         .collect();
     let mut prefix = Vec::with_capacity(kept.len() + 1);
     prefix.push(0.0);
     for &i in &kept {
-        prefix.push(prefix.last().copied().unwrap_or(0.0) + residuals[i]);
+        prefix.push(prefix.last().copied().unwrap_or(0.0) + residuals[i as usize]);
     }
     // (excess over the limit, start, length) of every significant run.
     let mut candidates: Vec<(f64, usize, usize)> = vec![];
@@ -58,16 +60,23 @@ pub(crate) fn flag_runs(
             break;
         }
         let mean = |s: usize| (prefix[s + m] - prefix[s]) / m as f64;
-        let mut spread: Vec<f64> = (0..=kept.len() - m).map(|s| mean(s).abs()).collect();
-        let q = spread.len() / 4;
-        spread.select_nth_unstable_by(q, f64::total_cmp);
-        let measured = spread[q] / QUARTILE_TO_SIGMA;
+        // The lower quartile of the run means' magnitudes, without a copy
+        // of them.
+        let starts = kept.len() - m + 1;
+        let q = starts / 4;
+        let [quartile, _] = crate::robust::smallest_abs(starts, mean, |_| true, [q, q]);
+        let measured = quartile / QUARTILE_TO_SIGMA;
         let independent = sigma / (m as f64).sqrt();
         let limit = (RUN_Z * independent.max(measured)).max(MIN_OFFSET_SIGMAS * sigma);
-        for start in 0..=kept.len() - m {
-            let excess = mean(start).abs() / limit;
-            if excess > 1.0 {
-                candidates.push((excess, start, m));
+        for start in 0..starts {
+            // (A mean within the limit has no excess over it; the division
+            // is made only for the others.)
+            let mean = mean(start).abs();
+            if mean > limit {
+                let excess = mean / limit;
+                if excess > 1.0 {
+                    candidates.push((excess, start, m));
+                }
             }
         }
     }
@@ -80,7 +89,7 @@ pub(crate) fn flag_runs(
         }
         taken[start..start + m].iter_mut().for_each(|t| *t = true);
         for &i in &kept[start..start + m] {
-            flagged[i] = true;
+            flagged[i as usize] = true;
         }
         newly += m;
     }
