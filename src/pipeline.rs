@@ -165,7 +165,10 @@ fn train_referenced(
             let psi: Vec<f64> = (0..data.len()).map(|i| data.reference_rad(i)).collect();
             match model.input() {
                 Input::Field => field::change_point(&data.readings, &psi),
-                Input::Heading => deviation_change::change_point(&data.compass_rad, &psi),
+                Input::Heading => {
+                    let compass: Vec<f64> = (0..data.len()).map(|i| data.compass_rad(i)).collect();
+                    deviation_change::change_point(&compass, &psi)
+                }
             }
         })
         .flatten()

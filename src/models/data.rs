@@ -10,9 +10,8 @@ pub(crate) struct TrainData {
     /// Constant part of the correction (reference - compass), degrees, that
     /// `correction` is centred on.
     pub(crate) offset_deg: f64,
-    /// Compass heading, radians in `[0, 2 pi)`.
-    pub(crate) compass_rad: Vec<f64>,
-    /// Its cosine.
+    /// The compass heading's cosine ([`TrainData::compass_rad`] is made
+    /// from it and the sine: a million samples need no 8 MB for it).
     pub(crate) cos: Vec<f64>,
     /// Its sine.
     pub(crate) sin: Vec<f64>,
@@ -66,7 +65,6 @@ impl TrainData {
         let column = || Vec::with_capacity(n);
         let mut data = TrainData {
             offset_deg,
-            compass_rad: column(),
             cos: column(),
             sin: column(),
             correction: column(),
@@ -79,7 +77,6 @@ impl TrainData {
         for (compass_deg, reference_deg) in pairs {
             let x = wrap_360(compass_deg).to_radians();
             let (sin, cos) = x.sin_cos();
-            data.compass_rad.push(x);
             data.cos.push(cos);
             data.sin.push(sin);
             data.correction
@@ -99,7 +96,19 @@ impl TrainData {
 
     /// Number of samples.
     pub(crate) fn len(&self) -> usize {
-        self.compass_rad.len()
+        self.cos.len()
+    }
+
+    /// Compass heading of sample `i`, radians in `[0, 2 pi)`, from its
+    /// cosine and sine (within a few ulps of the heading they were made
+    /// from).
+    pub(crate) fn compass_rad(&self, i: usize) -> f64 {
+        let x = self.sin[i].atan2(self.cos[i]);
+        if x < 0.0 {
+            x + std::f64::consts::TAU
+        } else {
+            x
+        }
     }
 
     /// Reference heading of sample `i`, radians.

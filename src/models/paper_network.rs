@@ -24,7 +24,7 @@ impl Encoding<1> for Scalar {
     const RAD_PER_UNIT: f64 = std::f64::consts::TAU;
 
     fn input(data: &TrainData, i: usize) -> [f64; 1] {
-        [(data.compass_rad[i] / std::f64::consts::TAU).rem_euclid(1.0)]
+        [(data.compass_rad(i) / std::f64::consts::TAU).rem_euclid(1.0)]
     }
 
     fn target(data: &TrainData, i: usize) -> f64 {

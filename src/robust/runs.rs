@@ -53,8 +53,10 @@ pub(crate) fn flag_runs(
     for &i in &kept {
         prefix.push(prefix.last().copied().unwrap_or(0.0) + residuals[i as usize]);
     }
-    // (excess over the limit, start, length) of every significant run.
-    let mut candidates: Vec<(f64, usize, usize)> = vec![];
+    // (excess over the limit, start, length) of every significant run
+    // (16 bytes each: a million samples with an eighth disturbed give a
+    // quarter of a million).
+    let mut candidates: Vec<(f64, u32, u8)> = vec![];
     for m in RUN_LENGTHS {
         if m > kept.len() {
             break;
@@ -75,7 +77,7 @@ pub(crate) fn flag_runs(
             if mean > limit {
                 let excess = mean / limit;
                 if excess > 1.0 {
-                    candidates.push((excess, start, m));
+                    candidates.push((excess, start as u32, m as u8));
                 }
             }
         }
@@ -84,6 +86,7 @@ pub(crate) fn flag_runs(
     let mut taken = vec![false; kept.len()];
     let mut newly = 0;
     for (_, start, m) in candidates {
+        let (start, m) = (start as usize, m as usize);
         if taken[start..start + m].iter().any(|&t| t) {
             continue;
         }
