@@ -75,9 +75,14 @@ impl Harmonic {
     /// Value and derivative at angle `x` (radians).
     pub(crate) fn eval_with_slope(&self, x: f64) -> (f64, f64) {
         let (s, c) = x.sin_cos();
-        let mut storage = [0.0; MAX_COEFFICIENTS];
-        let basis = &mut storage[..self.coefficients.len()];
-        fill_basis(c, s, basis);
+        with_basis(self.coefficients.len(), |basis| {
+            fill_basis(c, s, basis);
+            self.slope_sums(basis)
+        })
+    }
+
+    /// The value and the derivative from the basis at the angle.
+    fn slope_sums(&self, basis: &[f64]) -> (f64, f64) {
         let mut y = self.coefficients[0];
         let mut dy = 0.0;
         for k in 1..=self.order() {
@@ -91,14 +96,29 @@ impl Harmonic {
 
     /// Evaluates the series at the angle whose cosine and sine are given.
     pub(crate) fn eval(&self, cos_x: f64, sin_x: f64) -> f64 {
-        let mut storage = [0.0; MAX_COEFFICIENTS];
-        let basis = &mut storage[..self.coefficients.len()];
-        fill_basis(cos_x, sin_x, basis);
-        basis
-            .iter()
-            .zip(&self.coefficients)
-            .map(|(b, c)| b * c)
-            .sum()
+        with_basis(self.coefficients.len(), |basis| {
+            fill_basis(cos_x, sin_x, basis);
+            basis
+                .iter()
+                .zip(&self.coefficients)
+                .map(|(b, c)| b * c)
+                .sum()
+        })
+    }
+}
+
+/// Basis values a series up to order 8 needs: room on the stack that
+/// costs little to clear (the largest order's 129 values cost a clear of a
+/// kilobyte per sample, a tenth of a large window's reweighting).
+const SMALL_BASIS: usize = 17;
+
+/// `f` on zeroed room for `p` basis values.
+#[inline]
+fn with_basis<T>(p: usize, f: impl FnOnce(&mut [f64]) -> T) -> T {
+    if p <= SMALL_BASIS {
+        f(&mut [0.0; SMALL_BASIS][..p])
+    } else {
+        f(&mut [0.0; MAX_COEFFICIENTS][..p])
     }
 }
 

@@ -7,8 +7,10 @@
 //! consecutive samples offset alike are rejected as well ([`flag_runs`]),
 //! which single-sample weights cannot see, and the weights settle again.
 
+use super::mad_sigma_kept;
 use super::runs::flag_runs;
-use super::{mad_sigma_kept, tukey_weight};
+#[cfg(test)]
+use super::tukey_weight;
 
 /// Tukey's constant of the rejection rounds, in noise sigmas. The textbook
 /// 4.685 (95 % efficiency on pure Gaussian noise) keeps the small
@@ -82,17 +84,65 @@ pub(crate) fn reweight(
     floor: f64,
 ) -> (f64, f64) {
     let sigma = mad_sigma_kept(residuals, weights, floor);
-    let mut change = 0.0f64;
-    for i in 0..residuals.len() {
-        let w = if excluded[i] {
-            0.0
-        } else {
-            tukey_weight(residuals[i], c * sigma)
-        };
-        change = change.max((w - weights[i]).abs());
-        weights[i] = w;
+    assert!(residuals.len() == weights.len() && excluded.len() == weights.len());
+    let cut = c * sigma;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, all the function needs.
+            return (sigma, unsafe {
+                tukey_avx512(residuals, weights, excluded, cut)
+            });
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, all the function needs.
+            return (sigma, unsafe {
+                tukey_avx2(residuals, weights, excluded, cut)
+            });
+        }
     }
-    (sigma, change)
+    (sigma, tukey_inline(residuals, weights, excluded, cut))
+}
+
+/// [`tukey_inline`] compiled for AVX-512: eight samples at a time, the
+/// same operations on each, so the same weights.
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tukey_avx512(residuals: &[f64], weights: &mut [f64], excluded: &[bool], cut: f64) -> f64 {
+    tukey_inline(residuals, weights, excluded, cut)
+}
+
+/// [`tukey_inline`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tukey_avx2(residuals: &[f64], weights: &mut [f64], excluded: &[bool], cut: f64) -> f64 {
+    tukey_inline(residuals, weights, excluded, cut)
+}
+
+/// Each sample's Tukey weight at `cut` into `weights` (zero where
+/// `excluded`); returns the largest change of a weight, a change that is
+/// not a number not counted (as `f64::max` would have it). Written without
+/// branches so that it vectorises: the largest change is the largest of
+/// the changes' bits, which order as the non-negative numbers they are.
+#[inline(always)]
+fn tukey_inline(residuals: &[f64], weights: &mut [f64], excluded: &[bool], cut: f64) -> f64 {
+    let mut largest = 0u64;
+    for ((&r, w), &out) in residuals.iter().zip(weights.iter_mut()).zip(excluded) {
+        let u = r / cut;
+        let t = 1.0 - u * u;
+        let new = if out || u.abs() >= 1.0 { 0.0 } else { t * t };
+        let change = (new - *w).abs();
+        let bits = if change.is_nan() { 0 } else { change.to_bits() };
+        largest = largest.max(bits);
+        *w = new;
+    }
+    f64::from_bits(largest)
 }
 
 #[cfg(test)]
@@ -123,6 +173,57 @@ mod tests {
                 .sum::<f64>()
                 / w;
             self.refits += 1;
+        }
+    }
+
+    /// The vectorised weights are [`tukey_weight`]'s to the bit, and the
+    /// change the largest as `f64::max` finds it (a NaN not counted), on
+    /// every path the CPU has.
+    #[test]
+    fn weights_are_tukeys_and_the_change_the_largest() {
+        let mut rng = Rng::new(31);
+        for n in [0usize, 1, 7, 8, 9, 1001] {
+            let residuals: Vec<f64> = (0..n)
+                .map(|i| match i % 97 {
+                    13 => f64::NAN,
+                    14 => f64::INFINITY,
+                    _ => rng.normal(),
+                })
+                .collect();
+            let old: Vec<f64> = (0..n).map(|_| rng.range(0.0, 1.0)).collect();
+            let excluded: Vec<bool> = (0..n).map(|i| i % 5 == 3).collect();
+            let cut = 2.5;
+            let want: Vec<f64> = (0..n)
+                .map(|i| {
+                    if excluded[i] {
+                        0.0
+                    } else {
+                        tukey_weight(residuals[i], cut)
+                    }
+                })
+                .collect();
+            let want_change = (0..n).fold(0.0f64, |m, i| m.max((want[i] - old[i]).abs()));
+            type Path = fn(&[f64], &mut [f64], &[bool], f64) -> f64;
+            let mut paths: Vec<Path> = vec![tukey_inline];
+            #[cfg(target_arch = "x86_64")]
+            {
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2.
+                    paths.push(|r, w, e, c| unsafe { tukey_avx2(r, w, e, c) });
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has AVX-512F.
+                    paths.push(|r, w, e, c| unsafe { tukey_avx512(r, w, e, c) });
+                }
+            }
+            for path in paths {
+                let mut w = old.clone();
+                let change = path(&residuals, &mut w, &excluded, cut);
+                assert_eq!(change.to_bits(), want_change.to_bits(), "{n}");
+                for (a, b) in w.iter().zip(&want) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "{n}");
+                }
+            }
         }
     }
 

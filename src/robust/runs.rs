@@ -61,21 +61,25 @@ pub(crate) fn flag_runs(
         if m > kept.len() {
             break;
         }
-        let mean = |s: usize| (prefix[s + m] - prefix[s]) / m as f64;
+        // A run's sum; its mean is the sum over `m`, a division made only
+        // where it is needed (dividing by `m` keeps the order of the
+        // magnitudes, so the quartile of the means is the quartile of the
+        // sums over `m`).
+        let sum = |s: usize| prefix[s + m] - prefix[s];
         // The lower quartile of the run means' magnitudes, without a copy
         // of them.
         let starts = kept.len() - m + 1;
         let q = starts / 4;
-        let [quartile, _] = crate::robust::smallest_abs(starts, mean, |_| true, [q, q]);
-        let measured = quartile / QUARTILE_TO_SIGMA;
+        let [quartile, _] = crate::robust::smallest_abs(starts, sum, |_| true, [q, q]);
+        let measured = quartile / m as f64 / QUARTILE_TO_SIGMA;
         let independent = sigma / (m as f64).sqrt();
         let limit = (RUN_Z * independent.max(measured)).max(MIN_OFFSET_SIGMAS * sigma);
+        // Below this a run's mean is surely within the limit (room for the
+        // rounding of the mean and of the bound).
+        let surely_within = limit * m as f64 * (1.0 - 1e-12);
         for start in 0..starts {
-            // (A mean within the limit has no excess over it; the division
-            // is made only for the others.)
-            let mean = mean(start).abs();
-            if mean > limit {
-                let excess = mean / limit;
+            if sum(start).abs() > surely_within {
+                let excess = (sum(start) / m as f64).abs() / limit;
                 if excess > 1.0 {
                     candidates.push((excess, start as u32, m as u8));
                 }
