@@ -278,8 +278,58 @@ impl TrainedModel {
     /// 2), a field model the heading its hard and soft iron give. Fails for
     /// non-finite numbers, a pitch outside `[-90, 90]`, and (heading models
     /// only) a zero horizontal field.
+    ///
+    /// Small enough to inline where it is called: the reading goes on to
+    /// the field kernel as five numbers in registers (a `[f64; 3]` argument
+    /// of a call goes through memory, written in two stores and read back
+    /// in loads that straddle them, which the CPU cannot forward: each call
+    /// then waited for the one before it to retire), and only a reading the
+    /// kernel declines takes the careful path.
     #[inline(always)]
     pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
+        let [mx, my, mz] = mag;
+        match self.correct_mag_fast(mx, my, mz, roll_deg, pitch_deg) {
+            Some(heading) => Ok(heading),
+            None => self.correct_mag_slow(mag, roll_deg, pitch_deg),
+        }
+    }
+
+    /// [`TrainedModel::correct_mag`] of the readings that need no care,
+    /// `None` for the rest (which may still have a heading).
+    #[inline(always)]
+    fn correct_mag_fast(
+        &self,
+        mx: f64,
+        my: f64,
+        mz: f64,
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Option<f64> {
+        match &self.kernel {
+            Some(kernel) => kernel.correct([mx, my, mz], roll_deg, pitch_deg),
+            None => self.correct_mag_heading(mx, my, mz, roll_deg, pitch_deg),
+        }
+    }
+
+    /// A heading model's `correct_mag`, `None` where it fails.
+    #[inline(never)]
+    fn correct_mag_heading(
+        &self,
+        mx: f64,
+        my: f64,
+        mz: f64,
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Option<f64> {
+        let levelled = level([mx, my, mz], roll_deg, pitch_deg).ok()?;
+        Some(self.table.eval(heading_of(levelled).ok()?))
+    }
+
+    /// [`TrainedModel::correct_mag`] of a reading the fast path declined:
+    /// the heading taken with care, or the error.
+    #[cold]
+    #[inline(never)]
+    fn correct_mag_slow(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
         self.correct_mag_parts::<false>(mag, roll_deg, pitch_deg)
             .map(|(h, _)| h)
     }

@@ -122,7 +122,7 @@ impl FieldKernel {
     /// reading needs a closer look (a number not finite, a pitch beyond 90
     /// degrees, a roll beyond the vector reduction's range, a calibrated
     /// field that is zero or overflows): [`FieldKernel::correct_careful`].
-    #[inline]
+    #[inline(always)]
     pub(crate) fn correct(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Option<f64> {
         #[cfg(target_arch = "x86_64")]
         if self.vector {
@@ -134,7 +134,7 @@ impl FieldKernel {
     }
 
     /// [`FieldKernel::correct`] without vector instructions.
-    #[inline]
+    #[inline(never)]
     fn correct_plain(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Option<f64> {
         let tilt = Tilt::new_scalar(roll_deg, pitch_deg);
         self.finish::<false>(self.direction::<false>(&mag, &tilt), roll_deg, pitch_deg)
