@@ -105,7 +105,7 @@ impl Tilt {
 #[cfg(target_arch = "x86_64")]
 mod avx2;
 #[cfg(target_arch = "x86_64")]
-pub(crate) use avx2::tilt as tilt_avx2;
+pub(crate) use avx2::tilt_short as tilt_short_avx2;
 
 /// Whether the CPU has AVX2 and FMA, what the vector paths of the tilt and
 /// of `correct_mag` need (std caches the answer).
@@ -148,15 +148,24 @@ mod tests {
     #[test]
     fn the_vector_tilt_agrees_with_the_scalar_one() {
         let mut worst = 0.0f64;
+        let mut worst_short = 0.0f64;
         let mut check = |roll: f64, pitch: f64| {
-            let (v, s) = (Tilt::new(roll, pitch), Tilt::new_scalar(roll, pitch));
-            for (a, b) in [
-                (v.sin_roll, s.sin_roll),
-                (v.cos_roll, s.cos_roll),
-                (v.sin_pitch, s.sin_pitch),
-                (v.cos_pitch, s.cos_pitch),
-            ] {
-                worst = worst.max((a - b).abs());
+            let s = Tilt::new_scalar(roll, pitch);
+            let mut tilts = vec![(Tilt::new(roll, pitch), &mut worst)];
+            #[cfg(target_arch = "x86_64")]
+            if has_avx2_fma() && roll.abs() < 1e15 && pitch.abs() < 1e15 {
+                // SAFETY: the CPU has AVX2 and FMA.
+                tilts.push((unsafe { tilt_short_avx2(roll, pitch) }, &mut worst_short));
+            }
+            for (v, worst) in tilts {
+                for (a, b) in [
+                    (v.sin_roll, s.sin_roll),
+                    (v.cos_roll, s.cos_roll),
+                    (v.sin_pitch, s.sin_pitch),
+                    (v.cos_pitch, s.cos_pitch),
+                ] {
+                    *worst = worst.max((a - b).abs());
+                }
             }
         };
         for k in -400_000..400_000 {
@@ -173,8 +182,12 @@ mod tests {
         ] {
             check(roll, pitch);
         }
-        // Each within an ulp or two of the other (1.1e-16 near 1).
+        // Each within an ulp or two of the other (1.1e-16 near 1), the
+        // short chain's too (minimax polynomials, not the Taylor series;
+        // both of its branches: the loop covers tilts within 45 degrees
+        // and beyond).
         assert!(worst < 5e-16, "{worst}");
+        assert!(worst_short < 5e-16, "{worst_short}");
         let t = Tilt::new(90.0, -90.0);
         assert_eq!(
             (t.sin_roll, t.cos_roll, t.sin_pitch, t.cos_pitch),

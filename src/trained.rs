@@ -149,20 +149,40 @@ impl Table {
     }
 
     /// The interpolated value at `t` node steps from the first node (`t`
-    /// in `[0, TABLE_NODES]`; NaN gives NaN), without wrapping; its cubic
-    /// fused where `FUSED` (code compiled with FMA).
+    /// in `[0, TABLE_NODES]`; NaN gives NaN), without wrapping, for a
+    /// table that is periodic up to a whole turn (the last node's value
+    /// is the first's plus 360, as the field kernel's: `TABLE_NODES`
+    /// itself is evaluated as node 0, a turn lower); its cubic fused where
+    /// `FUSED` (code compiled with FMA, and SSE4.1's rounding).
     #[inline(always)]
     pub(crate) fn eval_units<const FUSED: bool>(&self, t: f64) -> f64 {
         let f = |a: f64, b: f64, c: f64| if FUSED { a.mul_add(b, c) } else { a * b + c };
-        // The clamp also maps a NaN to 0 (f64::max returns the other
-        // argument).
-        let clamped = t.max(0.0).min((TABLE_NODES - 1) as f64);
-        // SAFETY: `clamped` is finite and in [0, TABLE_NODES - 1].
-        let i = unsafe { clamped.to_int_unchecked::<u32>() } as usize;
-        let u = t - i as f64;
+        // The interval's index within the table whatever `t` is (masked,
+        // not clamped: the clamp's two comparisons would wait on `t`), and
+        // the fraction beside it, both straight from `t`.
+        let (whole, u) = if FUSED {
+            #[cfg(target_arch = "x86_64")]
+            {
+                // SAFETY: FUSED code is compiled with SSE2 (x86_64).
+                let whole =
+                    unsafe { std::arch::x86_64::_mm_cvttsd_si64(std::arch::x86_64::_mm_set_sd(t)) };
+                (whole, t - t.floor())
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                let whole = t as i64;
+                (whole, t - whole as f64)
+            }
+        } else {
+            let whole = t as i64;
+            (whole, t - whole as f64)
+        };
+        let i = (whole as usize) & (TABLE_NODES - 1);
         // SAFETY: i < TABLE_NODES, the length of `cubics`.
         let [a, b, c, d] = unsafe { self.cubics.get_unchecked(i) }.0;
-        f(f(f(a, u, b), u, c), u, d)
+        // (c u + d) + u^2 (a u + b): Estrin's order, two steps shorter
+        // than Horner's for a caller that waits on the result.
+        f(u * u, f(a, u, b), f(c, u, d))
     }
 
     /// [`Table::eval`] of every `x_deg[i]` (finite) into `true_deg[i]`

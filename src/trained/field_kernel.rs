@@ -38,6 +38,8 @@ enum Form {
         a: [f64; 4],
         b: [f64; 4],
         c: [f64; 2],
+        /// The columns of `A`, `-B` and `-c`, for [`levelled_avx2`].
+        columns: [[f64; 2]; 5],
     },
     /// The 3-D model: the calibrated field `v = W' m - c` (`W' = W /
     /// scale`) levelled with the tilt, then turned by the model's
@@ -83,7 +85,14 @@ impl FieldKernel {
                     a[2] * k[1] + a[3] * k[3],
                 ];
                 let c = [a[0] * m.q[0] + a[1] * m.q[1], a[2] * m.q[0] + a[3] * m.q[1]];
-                Form::Levelled { a, b, c }
+                let columns = [
+                    [a[0], a[2]],
+                    [a[1], a[3]],
+                    [-b[0], -b[2]],
+                    [-b[1], -b[3]],
+                    [-c[0], -c[1]],
+                ];
+                Form::Levelled { a, b, c, columns }
             }
             SensorField::Body(m) => Form::Body {
                 w: m.w.map(|x| x / m.scale),
@@ -160,8 +169,12 @@ impl FieldKernel {
         // SAFETY: the caller guarantees AVX2 and FMA; a roll beyond the
         // reduction's range (1e15 degrees) gives a wrong tilt, which
         // `finish` refuses.
-        let tilt = unsafe { crate::heading::tilt_avx2(roll_deg, pitch_deg) };
-        self.finish::<true>(self.direction::<true>(&mag, &tilt), roll_deg, pitch_deg)
+        let tilt = unsafe { crate::heading::tilt_short_avx2(roll_deg, pitch_deg) };
+        let direction = match &self.form {
+            Form::Levelled { columns, .. } => levelled_avx2(columns, mag, &tilt),
+            Form::Body { .. } => self.direction::<true>(&mag, &tilt),
+        };
+        self.finish::<true>(direction, roll_deg, pitch_deg)
     }
 
     /// A reading's true heading in `[0, 360)` wherever it has one: readings
@@ -192,7 +205,7 @@ impl FieldKernel {
             )
         };
         match &self.form {
-            Form::Levelled { a, b, c } => {
+            Form::Levelled { a, b, c, .. } => {
                 let (mx, my) = level(*mag);
                 // A m_h - (B t + c), row by row.
                 let tx = f(b[0], sp, f(b[1], sr, c[0]));
@@ -220,10 +233,12 @@ impl FieldKernel {
     #[inline(always)]
     fn heading<const FUSED: bool>(&self, x: f64, y: f64) -> f64 {
         let f = |a: f64, b: f64, c: f64| if FUSED { a.mul_add(b, c) } else { a * b + c };
-        let r = x / (x.abs() + y.abs());
-        // In node steps: QUARTER p = 2 QUARTER - sign(y) QUARTER (1 + r).
+        // In node steps: QUARTER p = 2 QUARTER - sign(y) QUARTER (1 + r),
+        // r = x / (|x| + |y|) in [-1, 1], as (2 Q - Q_y) - Q_y r with Q_y
+        // = sign(y) QUARTER: one step after the division, not three.
         const Q: f64 = QUARTER as f64;
-        let t = 2.0 * Q - f(r, Q, Q).copysign(y);
+        let q_y = Q.copysign(y);
+        let t = f(-q_y, x / (x.abs() + y.abs()), 2.0 * Q - q_y);
         fast_wrap_360(self.table.eval_units::<FUSED>(t))
     }
 
@@ -247,6 +262,41 @@ impl FieldKernel {
         let heading = self.heading::<FUSED>(x, y);
         plain.then_some(heading)
     }
+}
+
+/// [`FieldKernel::direction`] of the levelled form with AVX2 and FMA: both
+/// components side by side in one register, and eq. (1) multiplied out so
+/// that the weights of the tilt's terms come from the reading alone (ready
+/// before the tilt is) and the tilt waits for three steps, not five:
+/// `A m_h - B t - c = sp (a_0 my sr + a_0 mz cr - b_0) + (a_0 mx cp + a_1
+/// my cr - (a_1 mz + b_1) sr - c)`, `a_k` and `b_k` the columns of `A` and
+/// `B`.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn levelled_avx2(columns: &[[f64; 2]; 5], mag: [f64; 3], tilt: &Tilt) -> (f64, f64) {
+    use std::arch::x86_64::*;
+    // SAFETY: each column is two doubles (unaligned loads).
+    let [a0, a1, nb0, nb1, nc] = columns.map(|k| unsafe { _mm_loadu_pd(k.as_ptr()) });
+    let [mx, my, mz] = mag.map(|m| _mm_set1_pd(m));
+    let sr = _mm_set1_pd(tilt.sin_roll);
+    let cr = _mm_set1_pd(tilt.cos_roll);
+    let sp = _mm_set1_pd(tilt.sin_pitch);
+    let cp = _mm_set1_pd(tilt.cos_pitch);
+    // Grouped so that sr and cr (the first lanes of the tilt) start two
+    // chains, cp (a later lane) joins one of them halfway, and sp the end.
+    let inner = _mm_fmadd_pd(
+        _mm_mul_pd(a0, mz),
+        cr,
+        _mm_fmadd_pd(_mm_mul_pd(a0, my), sr, nb0),
+    );
+    let roll_part = _mm_fmadd_pd(
+        _mm_mul_pd(a1, my),
+        cr,
+        _mm_fmadd_pd(_mm_fnmadd_pd(a1, mz, nb1), sr, nc),
+    );
+    let xy = _mm_fmadd_pd(sp, inner, _mm_fmadd_pd(_mm_mul_pd(a0, mx), cp, roll_part));
+    (_mm_cvtsd_f64(xy), _mm_cvtsd_f64(_mm_unpackhi_pd(xy, xy)))
 }
 
 /// Whether [`FieldKernel::correct`] runs its AVX2+FMA code on this CPU.
@@ -301,5 +351,37 @@ mod tests {
     fn the_table_interpolates_the_angle_within_a_nanodegree() {
         let worst = FieldKernel::angle_table_error_deg();
         assert!(worst < 1e-9, "{worst} deg");
+    }
+
+    /// A direction a hair below `x` has diamond angle 4, one past the last
+    /// interval: the table evaluates it as node 0, a turn lower, which
+    /// wraps to the heading of `x` itself.
+    #[test]
+    fn the_end_of_the_table_is_its_start() {
+        let field = SensorField::Levelled(crate::field::LevelledFieldModel {
+            p: [1.0, 0.0, 0.0, 1.0],
+            q: [0.0; 2],
+            k: [0.0; 4],
+        });
+        let correction = crate::models::field::Trained::alone(field);
+        let kernel = FieldKernel::new(&field, &correction);
+        for fused in [false, true] {
+            let at = |x: f64, y: f64| {
+                if fused {
+                    kernel.heading::<true>(x, y)
+                } else {
+                    kernel.heading::<false>(x, y)
+                }
+            };
+            let start = at(1.0, 0.0);
+            for y in [-0.0, -1e-300, -1e-17] {
+                let h = at(1.0, y);
+                assert!((0.0..360.0).contains(&h), "{h}");
+                assert!(
+                    crate::angle::wrap_180(h - start).abs() < 1e-9,
+                    "{y}: {h} {start}"
+                );
+            }
+        }
     }
 }
