@@ -753,6 +753,15 @@ mod tests {
         for n in [0, 1, 2, 3, 4, 5, 7, 9, h.len()] {
             assert_batch_is_eval(&network(-0.1, 0.6, 12.5).table, &h[..n]);
         }
+        // Inputs and sums within [-360, 720) all through: the one pass
+        // alone, with no group left to the scalar code.
+        let within: Vec<f64> = h
+            .iter()
+            .copied()
+            .filter(|x| (0.0..360.0).contains(x))
+            .collect();
+        assert!(within.len() > 1000);
+        assert_batch_is_eval(&network(-0.1, 0.6, 12.5).table, &within);
         // Large corrections push sums outside [-360, 720): the scalar
         // fallback of a group.
         assert_batch_is_eval(&network(2.0, 0.6, 300.0).table, &h);

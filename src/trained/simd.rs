@@ -44,54 +44,111 @@ fn near(x: __m256d) -> __m256d {
 /// [`Table::eval_batch`] with AVX2: `true_deg[i] = table.eval(x_deg[i])`,
 /// bit for bit. Both slices have the same length.
 ///
+/// One pass keeps the smallest and largest input and sum it saw instead
+/// of testing every group of four (a comparison and a branch per group);
+/// where one fell outside `[-360, 720)` (rare: a heading given in several
+/// turns, an extreme loaded table), a second pass does what the first
+/// could not, group by group ([`eval_batch_avx2_checked`]).
+///
 /// # Safety
 /// The CPU must support AVX2.
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn eval_batch_avx2(table: &Table, x_deg: &[f64], true_deg: &mut [f64]) {
     assert_eq!(x_deg.len(), true_deg.len());
     assert_eq!(table.cubics.len(), TABLE_NODES);
-    let cubics = table.cubics.as_ptr().cast::<f64>();
-    let scale = _mm256_set1_pd(TABLE_NODES as f64 / 360.0);
-    let last = _mm_set1_epi32(TABLE_NODES as i32 - 1);
+    let mut low = _mm256_set1_pd(0.0);
+    let mut high = _mm256_set1_pd(0.0);
     let mut inputs = x_deg.chunks_exact(4);
     let mut outputs = true_deg.chunks_exact_mut(4);
     for (xs, out) in (&mut inputs).zip(&mut outputs) {
         // SAFETY: `xs` holds four doubles (an exact chunk).
         let x_in = unsafe { _mm256_loadu_pd(xs.as_ptr()) };
-        let x = wrap_near(x_in);
-        let t = _mm256_mul_pd(x, scale);
-        // t is in [0, N] where x is near; the clamp keeps every index in
-        // 0..N even in lanes that are not (their result is replaced).
-        let i = _mm_min_epi32(
-            _mm_max_epi32(_mm256_cvttpd_epi32(t), _mm_setzero_si128()),
-            last,
-        );
-        let u = _mm256_sub_pd(t, _mm256_cvtepi32_pd(i));
-        let mut index = [0i32; 4];
-        // SAFETY: `index` has room for four i32 (16 bytes, unaligned store).
-        unsafe { _mm_storeu_si128(index.as_mut_ptr().cast(), i) };
-        // SAFETY: every index is in 0..TABLE_NODES (clamped above), and
-        // `cubics` points to TABLE_NODES cubics of four doubles each, 32-byte
-        // aligned (`Cubic` is `align(32)`).
-        let [r0, r1, r2, r3] = index.map(|j| unsafe { _mm256_load_pd(cubics.add(4 * j as usize)) });
-        // Transpose: row k is [a b c d] of lane k; make a vector of each.
-        let ab01 = _mm256_unpacklo_pd(r0, r1); // a0 a1 c0 c1
-        let ba01 = _mm256_unpackhi_pd(r0, r1); // b0 b1 d0 d1
-        let ab23 = _mm256_unpacklo_pd(r2, r3); // a2 a3 c2 c3
-        let ba23 = _mm256_unpackhi_pd(r2, r3); // b2 b3 d2 d3
-        let a = _mm256_permute2f128_pd::<0x20>(ab01, ab23);
-        let c = _mm256_permute2f128_pd::<0x31>(ab01, ab23);
-        let b = _mm256_permute2f128_pd::<0x20>(ba01, ba23);
-        let d = _mm256_permute2f128_pd::<0x31>(ba01, ba23);
-        // ((a u + b) u + c) u + d, as in Table::eval.
-        let correction = _mm256_add_pd(
-            _mm256_mul_pd(
-                _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(a, u), b), u), c),
-                u,
-            ),
-            d,
-        );
-        let sum = _mm256_add_pd(x, correction);
+        let sum = group(table, x_in);
+        low = _mm256_min_pd(low, _mm256_min_pd(x_in, sum));
+        high = _mm256_max_pd(high, _mm256_max_pd(x_in, sum));
+        // SAFETY: `out` holds four doubles (an exact chunk).
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), wrap_near(sum)) };
+    }
+    for (o, &x) in outputs.into_remainder().iter_mut().zip(inputs.remainder()) {
+        *o = table.eval(x);
+    }
+    let inside = _mm256_and_pd(
+        _mm256_cmp_pd::<_CMP_GE_OQ>(low, _mm256_set1_pd(-360.0)),
+        _mm256_cmp_pd::<_CMP_LT_OQ>(high, _mm256_set1_pd(720.0)),
+    );
+    if _mm256_movemask_pd(inside) != 0b1111 {
+        // SAFETY: the CPU has AVX2 (this function's precondition).
+        unsafe { eval_batch_avx2_checked(table, x_deg, true_deg) };
+    }
+}
+
+/// The sum `x + correction` of four inputs in `[-360, 720)` (the others'
+/// lanes are finite and wrong), as [`Table::eval`] computes it before its
+/// last wrap.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn group(table: &Table, x_in: __m256d) -> __m256d {
+    let cubics = table.cubics.as_ptr().cast::<f64>();
+    let x = wrap_near(x_in);
+    let t = _mm256_mul_pd(x, _mm256_set1_pd(TABLE_NODES as f64 / 360.0));
+    // t is in [0, N] where x is near; the clamp keeps every index in 0..N
+    // even in lanes that are not (their result is replaced).
+    let i = _mm_min_epi32(
+        _mm_max_epi32(_mm256_cvttpd_epi32(t), _mm_setzero_si128()),
+        _mm_set1_epi32(TABLE_NODES as i32 - 1),
+    );
+    let u = _mm256_sub_pd(t, _mm256_cvtepi32_pd(i));
+    // The indices through memory: four loads, where extracting them from
+    // the register takes two instructions each on the ports the
+    // arithmetic needs.
+    // Volatile, or the compiler turns them back into extractions.
+    let mut index = std::mem::MaybeUninit::<__m128i>::uninit();
+    let at = index.as_mut_ptr();
+    // SAFETY: `at` is valid for a 16-byte write and aligned for __m128i.
+    unsafe { std::ptr::write_volatile(at, i) };
+    // SAFETY: the four i32 of `index` are initialised just above.
+    let index =
+        [0, 1, 2, 3].map(|k| unsafe { std::ptr::read_volatile(at.cast::<i32>().add(k)) } as usize);
+    // Each cubic [a b c d] in two halves, [a b] and [c d]: lanes k and k +
+    // 2 side by side in one register (the insertion from memory is a blend,
+    // not a shuffle), then the lanes' a, b, c, d out of the pairs.
+    // SAFETY: every index is in 0..TABLE_NODES (clamped above), and
+    // `cubics` points to TABLE_NODES cubics of four doubles each, 32-byte
+    // aligned (`Cubic` is `align(32)`): both halves are aligned and in
+    // bounds.
+    let half = |k: usize, at: usize| unsafe { _mm_load_pd(cubics.add(4 * index[k] + at)) };
+    let pair = |k: usize, at: usize| {
+        _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(half(k, at)), half(k + 2, at))
+    };
+    let (ab02, ab13, cd02, cd13) = (pair(0, 0), pair(1, 0), pair(0, 2), pair(1, 2));
+    let a = _mm256_unpacklo_pd(ab02, ab13);
+    let b = _mm256_unpackhi_pd(ab02, ab13);
+    let c = _mm256_unpacklo_pd(cd02, cd13);
+    let d = _mm256_unpackhi_pd(cd02, cd13);
+    // ((a u + b) u + c) u + d, as in Table::eval.
+    let correction = _mm256_add_pd(
+        _mm256_mul_pd(
+            _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(a, u), b), u), c),
+            u,
+        ),
+        d,
+    );
+    _mm256_add_pd(x, correction)
+}
+
+/// [`eval_batch_avx2`] testing each group of four, and evaluating a group
+/// with an input or sum outside `[-360, 720)` by the scalar code.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[target_feature(enable = "avx2")]
+unsafe fn eval_batch_avx2_checked(table: &Table, x_deg: &[f64], true_deg: &mut [f64]) {
+    let mut inputs = x_deg.chunks_exact(4);
+    let mut outputs = true_deg.chunks_exact_mut(4);
+    for (xs, out) in (&mut inputs).zip(&mut outputs) {
+        // SAFETY: `xs` holds four doubles (an exact chunk).
+        let x_in = unsafe { _mm256_loadu_pd(xs.as_ptr()) };
+        let sum = group(table, x_in);
         if _mm256_movemask_pd(_mm256_and_pd(near(x_in), near(sum))) == 0b1111 {
             // SAFETY: `out` holds four doubles (an exact chunk).
             unsafe { _mm256_storeu_pd(out.as_mut_ptr(), wrap_near(sum)) };
