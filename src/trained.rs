@@ -26,11 +26,11 @@ const COMPASS_SAMPLES: usize = 16 * TABLE_NODES;
 /// A correction `true - x` tabulated with its slope at `TABLE_NODES + 1`
 /// headings `x`, evaluated by cubic Hermite interpolation.
 ///
-/// Each interval between two nodes keeps its cubic in Horner form, the four
-/// coefficients side by side (32 bytes, aligned): one heading reads one
-/// block, and a batch evaluates four headings at once ([`simd`]) with the
-/// same operations in the same order as [`Table::eval`], so both give the
-/// same bits.
+/// Each interval between two nodes keeps its cubic's four coefficients
+/// side by side (32 bytes, aligned): one heading reads one block, and a
+/// batch evaluates four headings at once ([`simd`]) with the same
+/// operations in the same order as [`Table::eval`], so both give the same
+/// bits.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Table {
     /// The cubic on interval `j` (nodes `j` and `j + 1`), `j = 0..N`.
@@ -40,7 +40,7 @@ pub(crate) struct Table {
     end: [f64; 2],
 }
 
-/// `[a, b, c, d]` of `((a u + b) u + c) u + d` on one interval, `u` in
+/// `[a, b, c, d]` of `a u^3 + b u^2 + c u + d` on one interval, `u` in
 /// `[0, 1]` from its start: the Hermite cubic through the values `y0, y1`
 /// and slopes `m0, m1` (degrees per node step) of its two nodes, so `d =
 /// y0` and `c = m0`.
@@ -105,7 +105,7 @@ impl Table {
     /// 4/27` on `[0, 1]`, so `|correction| <= 2 * max_deg + 2 * 4/27 *
     /// max_slope * 360/2048` (under 800 degrees for the model's own table),
     /// added to `x` in `[0, 360)`: finite, and `wrap_360` of a finite angle
-    /// is finite. The Horner form computes the same cubic from coefficients
+    /// is finite. The evaluation computes the same cubic from coefficients
     /// a few times those bounds, far from overflow. `correct` needs no
     /// guard of its own.
     fn check(&self, max_deg: f64, max_slope: f64) -> Result<(), String> {
@@ -145,7 +145,9 @@ impl Table {
         let i = unsafe { clamped.to_int_unchecked::<u32>() } as usize;
         let u = t - i as f64;
         let [a, b, c, d] = self.cubics[i].0;
-        fast_wrap_360(x + (((a * u + b) * u + c) * u + d))
+        // (c u + d) + u^2 (a u + b), Estrin's order: two dependent steps
+        // fewer than Horner's, for a batch that waits on them.
+        fast_wrap_360(x + ((c * u + d) + (u * u) * (a * u + b)))
     }
 
     /// The interpolated value at `t` node steps from the first node (`t`
@@ -762,6 +764,21 @@ mod tests {
             .collect();
         assert!(within.len() > 1000);
         assert_batch_is_eval(&network(-0.1, 0.6, 12.5).table, &within);
+        // A batch large enough for streaming stores, its output starting
+        // off their 32-byte alignment (one to three headings one by one
+        // first), in range and not.
+        let mut rng = crate::rng::Rng::new(6);
+        let large: Vec<f64> = (0..(1 << 17) + 7).map(|_| rng.range(0.0, 360.0)).collect();
+        for (offset, last) in [(0, 360.0), (1, 359.0), (3, 1000.0)] {
+            let mut headings = large.clone();
+            *headings.last_mut().unwrap() = last;
+            let table = &network(-0.1, 0.6, 12.5).table;
+            let mut out = vec![f64::NAN; headings.len() + offset];
+            table.eval_batch(&headings, &mut out[offset..]);
+            for (&h, &got) in headings.iter().zip(&out[offset..]) {
+                assert_eq!(got.to_bits(), table.eval(h).to_bits(), "{h}: {got}");
+            }
+        }
         // Large corrections push sums outside [-360, 720): the scalar
         // fallback of a group.
         assert_batch_is_eval(&network(2.0, 0.6, 300.0).table, &h);
@@ -775,7 +792,8 @@ mod tests {
         assert_batch_is_eval(&Table::from_nodes(&nodes), &h);
     }
 
-    /// The Horner form evaluates the Hermite cubic of the nodes.
+    /// The coefficients, in the order the table evaluates them, give the
+    /// Hermite cubic of the nodes.
     #[test]
     fn horner_form_is_the_hermite_cubic() {
         let table = &network(-0.1, 0.6, 12.5).table;

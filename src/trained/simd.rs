@@ -41,6 +41,12 @@ fn near(x: __m256d) -> __m256d {
     )
 }
 
+/// Batches from this many headings on write their results past the
+/// caches (streaming stores): 8 MiB of output, beyond a core's L2 here,
+/// would otherwise be read in before being written over, and would push
+/// the table out of the caches.
+const STREAM_FROM: usize = 1 << 17;
+
 /// [`Table::eval_batch`] with AVX2: `true_deg[i] = table.eval(x_deg[i])`,
 /// bit for bit. Both slices have the same length.
 ///
@@ -56,6 +62,31 @@ fn near(x: __m256d) -> __m256d {
 pub(super) unsafe fn eval_batch_avx2(table: &Table, x_deg: &[f64], true_deg: &mut [f64]) {
     assert_eq!(x_deg.len(), true_deg.len());
     assert_eq!(table.cubics.len(), TABLE_NODES);
+    let inside = if x_deg.len() >= STREAM_FROM {
+        // Streaming stores need 32-byte aligned addresses: the first few
+        // headings one by one.
+        let head = true_deg.as_ptr().align_offset(32).min(true_deg.len());
+        for (o, &x) in true_deg[..head].iter_mut().zip(&x_deg[..head]) {
+            *o = table.eval(x);
+        }
+        let inside = pass::<true>(table, &x_deg[head..], &mut true_deg[head..]);
+        _mm_sfence();
+        inside
+    } else {
+        pass::<false>(table, x_deg, true_deg)
+    };
+    if !inside {
+        // SAFETY: the CPU has AVX2 (this function's precondition).
+        unsafe { eval_batch_avx2_checked(table, x_deg, true_deg) };
+    }
+}
+
+/// One pass of [`eval_batch_avx2`], its stores streaming where `STREAM`
+/// (`true_deg` then starts 32-byte aligned); whether every input and sum
+/// was within `[-360, 720)`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn pass<const STREAM: bool>(table: &Table, x_deg: &[f64], true_deg: &mut [f64]) -> bool {
     let mut low = _mm256_set1_pd(0.0);
     let mut high = _mm256_set1_pd(0.0);
     let mut inputs = x_deg.chunks_exact(4);
@@ -66,8 +97,16 @@ pub(super) unsafe fn eval_batch_avx2(table: &Table, x_deg: &[f64], true_deg: &mu
         let sum = group(table, x_in);
         low = _mm256_min_pd(low, _mm256_min_pd(x_in, sum));
         high = _mm256_max_pd(high, _mm256_max_pd(x_in, sum));
-        // SAFETY: `out` holds four doubles (an exact chunk).
-        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), wrap_near(sum)) };
+        let result = wrap_near(sum);
+        if STREAM {
+            // SAFETY: `out` holds four doubles (an exact chunk) and is
+            // 32-byte aligned (the slice starts aligned, chunks are 32
+            // bytes).
+            unsafe { _mm256_stream_pd(out.as_mut_ptr(), result) };
+        } else {
+            // SAFETY: `out` holds four doubles (an exact chunk).
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), result) };
+        }
     }
     for (o, &x) in outputs.into_remainder().iter_mut().zip(inputs.remainder()) {
         *o = table.eval(x);
@@ -76,10 +115,7 @@ pub(super) unsafe fn eval_batch_avx2(table: &Table, x_deg: &[f64], true_deg: &mu
         _mm256_cmp_pd::<_CMP_GE_OQ>(low, _mm256_set1_pd(-360.0)),
         _mm256_cmp_pd::<_CMP_LT_OQ>(high, _mm256_set1_pd(720.0)),
     );
-    if _mm256_movemask_pd(inside) != 0b1111 {
-        // SAFETY: the CPU has AVX2 (this function's precondition).
-        unsafe { eval_batch_avx2_checked(table, x_deg, true_deg) };
-    }
+    _mm256_movemask_pd(inside) == 0b1111
 }
 
 /// The sum `x + correction` of four inputs in `[-360, 720)` (the others'
@@ -104,8 +140,10 @@ fn group(table: &Table, x_in: __m256d) -> __m256d {
     // Volatile, or the compiler turns them back into extractions.
     let mut index = std::mem::MaybeUninit::<__m128i>::uninit();
     let at = index.as_mut_ptr();
+    // In doubles from the table's start (four a cubic): shifted here, once
+    // for four, not in each address.
     // SAFETY: `at` is valid for a 16-byte write and aligned for __m128i.
-    unsafe { std::ptr::write_volatile(at, i) };
+    unsafe { std::ptr::write_volatile(at, _mm_slli_epi32::<2>(i)) };
     // SAFETY: the four i32 of `index` are initialised just above.
     let index =
         [0, 1, 2, 3].map(|k| unsafe { std::ptr::read_volatile(at.cast::<i32>().add(k)) } as usize);
@@ -116,7 +154,7 @@ fn group(table: &Table, x_in: __m256d) -> __m256d {
     // `cubics` points to TABLE_NODES cubics of four doubles each, 32-byte
     // aligned (`Cubic` is `align(32)`): both halves are aligned and in
     // bounds.
-    let half = |k: usize, at: usize| unsafe { _mm_load_pd(cubics.add(4 * index[k] + at)) };
+    let half = |k: usize, at: usize| unsafe { _mm_load_pd(cubics.add(index[k] + at)) };
     let pair = |k: usize, at: usize| {
         _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(half(k, at)), half(k + 2, at))
     };
@@ -125,13 +163,10 @@ fn group(table: &Table, x_in: __m256d) -> __m256d {
     let b = _mm256_unpackhi_pd(ab02, ab13);
     let c = _mm256_unpacklo_pd(cd02, cd13);
     let d = _mm256_unpackhi_pd(cd02, cd13);
-    // ((a u + b) u + c) u + d, as in Table::eval.
+    // (c u + d) + u^2 (a u + b), as in Table::eval.
     let correction = _mm256_add_pd(
-        _mm256_mul_pd(
-            _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(a, u), b), u), c),
-            u,
-        ),
-        d,
+        _mm256_add_pd(_mm256_mul_pd(c, u), d),
+        _mm256_mul_pd(_mm256_mul_pd(u, u), _mm256_add_pd(_mm256_mul_pd(a, u), b)),
     );
     _mm256_add_pd(x, correction)
 }
