@@ -393,12 +393,8 @@ impl Calibrator {
                 true_deg.len()
             )));
         }
-        // Blocks of eight without an early exit vectorise; the position of
-        // a bad value is looked for only once there is one.
-        let all_finite = compass_deg
-            .chunks(8)
-            .all(|block| block.iter().fold(true, |ok, x| ok & x.is_finite()));
-        if !all_finite {
+        // The position of a bad value is looked for only once there is one.
+        if !crate::trained::all_finite(compass_deg) {
             let i = compass_deg
                 .iter()
                 .position(|x| !x.is_finite())

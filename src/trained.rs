@@ -203,6 +203,19 @@ impl Table {
     }
 }
 
+/// Whether every value is finite, four at a time with AVX2 where the CPU
+/// has it (a batch's inputs are all checked before any is corrected).
+pub(crate) fn all_finite(xs: &[f64]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { simd::all_finite_avx2(xs) };
+    }
+    // Blocks of eight without an early exit vectorise.
+    xs.chunks(8)
+        .all(|block| block.iter().fold(true, |ok, x| ok & x.is_finite()))
+}
+
 #[cfg(target_arch = "x86_64")]
 mod simd;
 
@@ -814,6 +827,23 @@ mod tests {
             worst = worst.max(wrap_180(table.eval(x) - wrap_360(x + hermite)).abs());
         }
         assert!(worst < 1e-12, "{worst} deg");
+    }
+
+    #[test]
+    fn all_finite_finds_every_value_that_is_not() {
+        let mut xs: Vec<f64> = (0..1000).map(|k| k as f64 * 0.37 - 100.0).collect();
+        xs.extend([0.0, -0.0, f64::MAX, f64::MIN, f64::MIN_POSITIVE, 1e-310]);
+        assert!(all_finite(&xs));
+        assert!(all_finite(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            // Every position: the blocks of eight, the tail.
+            for i in 0..xs.len() {
+                let mut ys = xs.clone();
+                ys[i] = bad;
+                assert!(!all_finite(&ys), "{bad} at {i}");
+                assert!(!all_finite(&ys[i..]), "{bad} first");
+            }
+        }
     }
 
     #[test]

@@ -197,3 +197,28 @@ unsafe fn eval_batch_avx2_checked(table: &Table, x_deg: &[f64], true_deg: &mut [
         *o = table.eval(x);
     }
 }
+
+/// [`super::all_finite`] with AVX2: `x - x` is 0 for a finite `x` and NaN
+/// for the rest, and a NaN stays in a sum; two sums, eight values a step.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn all_finite_avx2(xs: &[f64]) -> bool {
+    let (mut even, mut odd) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+    let mut blocks = xs.chunks_exact(8);
+    for block in &mut blocks {
+        // SAFETY: `block` holds eight doubles (an exact chunk).
+        let (a, b) = unsafe {
+            (
+                _mm256_loadu_pd(block.as_ptr()),
+                _mm256_loadu_pd(block.as_ptr().add(4)),
+            )
+        };
+        even = _mm256_add_pd(even, _mm256_sub_pd(a, a));
+        odd = _mm256_add_pd(odd, _mm256_sub_pd(b, b));
+    }
+    let sum = _mm256_add_pd(even, odd);
+    _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_ORD_Q>(sum, sum)) == 0b1111
+        && blocks.remainder().iter().all(|x| x.is_finite())
+}
