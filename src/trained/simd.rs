@@ -18,14 +18,12 @@ use super::{Table, TABLE_NODES};
 #[inline]
 #[target_feature(enable = "avx2")]
 fn wrap_near(x: __m256d) -> __m256d {
-    let zero = _mm256_setzero_pd();
     let turn = _mm256_set1_pd(360.0);
-    let below = _mm256_cmp_pd::<_CMP_LT_OQ>(x, zero);
     let above = _mm256_cmp_pd::<_CMP_GE_OQ>(x, turn);
-    let shift = _mm256_or_pd(
-        _mm256_and_pd(below, turn),
-        _mm256_and_pd(above, _mm256_set1_pd(-360.0)),
-    );
+    // +360 where the sign bit is set (the blend reads it, no comparison
+    // needed): below zero, and -0, which becomes 360 and then 0 below, as
+    // -0 + 0 is.
+    let shift = _mm256_blendv_pd(_mm256_and_pd(above, _mm256_set1_pd(-360.0)), turn, x);
     let r = _mm256_add_pd(x, shift);
     // 0 where the sum rounded up to a full turn.
     _mm256_andnot_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(r, turn), r)
