@@ -145,9 +145,10 @@ impl Table {
         let i = unsafe { clamped.to_int_unchecked::<u32>() } as usize;
         let u = t - i as f64;
         let [a, b, c, d] = self.cubics[i].0;
-        // (c u + d) + u^2 (a u + b), Estrin's order: two dependent steps
-        // fewer than Horner's, for a batch that waits on them.
-        fast_wrap_360(x + ((c * u + d) + (u * u) * (a * u + b)))
+        // Horner's order: one instruction fewer than Estrin's, and the
+        // batch, four lanes of independent headings, is bound by
+        // instructions, not by this chain.
+        fast_wrap_360(x + (((a * u + b) * u + c) * u + d))
     }
 
     /// The interpolated value at `t` node steps from the first node (`t`

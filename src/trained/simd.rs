@@ -161,10 +161,13 @@ fn group(table: &Table, x_in: __m256d) -> __m256d {
     let b = _mm256_unpackhi_pd(ab02, ab13);
     let c = _mm256_unpacklo_pd(cd02, cd13);
     let d = _mm256_unpackhi_pd(cd02, cd13);
-    // (c u + d) + u^2 (a u + b), as in Table::eval.
+    // ((a u + b) u + c) u + d, as in Table::eval.
     let correction = _mm256_add_pd(
-        _mm256_add_pd(_mm256_mul_pd(c, u), d),
-        _mm256_mul_pd(_mm256_mul_pd(u, u), _mm256_add_pd(_mm256_mul_pd(a, u), b)),
+        _mm256_mul_pd(
+            _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(a, u), b), u), c),
+            u,
+        ),
+        d,
     );
     _mm256_add_pd(x, correction)
 }
