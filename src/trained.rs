@@ -26,11 +26,11 @@ const COMPASS_SAMPLES: usize = 16 * TABLE_NODES;
 /// A correction `true - x` tabulated with its slope at `TABLE_NODES + 1`
 /// headings `x`, evaluated by cubic Hermite interpolation.
 ///
-/// Each interval between two nodes keeps its cubic in Horner form, the four
-/// coefficients side by side (32 bytes, aligned): one heading reads one
-/// block, and a batch evaluates four headings at once ([`simd`]) with the
-/// same operations in the same order as [`Table::eval`], so both give the
-/// same bits.
+/// Each interval between two nodes keeps its cubic's four coefficients
+/// side by side (32 bytes, aligned): one heading reads one block, and a
+/// batch evaluates four headings at once ([`simd`]) with the same
+/// operations in the same order as [`Table::eval`], so both give the same
+/// bits.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Table {
     /// The cubic on interval `j` (nodes `j` and `j + 1`), `j = 0..N`.
@@ -40,7 +40,7 @@ pub(crate) struct Table {
     end: [f64; 2],
 }
 
-/// `[a, b, c, d]` of `((a u + b) u + c) u + d` on one interval, `u` in
+/// `[a, b, c, d]` of `a u^3 + b u^2 + c u + d` on one interval, `u` in
 /// `[0, 1]` from its start: the Hermite cubic through the values `y0, y1`
 /// and slopes `m0, m1` (degrees per node step) of its two nodes, so `d =
 /// y0` and `c = m0`.
@@ -105,7 +105,7 @@ impl Table {
     /// 4/27` on `[0, 1]`, so `|correction| <= 2 * max_deg + 2 * 4/27 *
     /// max_slope * 360/2048` (under 800 degrees for the model's own table),
     /// added to `x` in `[0, 360)`: finite, and `wrap_360` of a finite angle
-    /// is finite. The Horner form computes the same cubic from coefficients
+    /// is finite. The evaluation computes the same cubic from coefficients
     /// a few times those bounds, far from overflow. `correct` needs no
     /// guard of its own.
     fn check(&self, max_deg: f64, max_slope: f64) -> Result<(), String> {
@@ -145,24 +145,47 @@ impl Table {
         let i = unsafe { clamped.to_int_unchecked::<u32>() } as usize;
         let u = t - i as f64;
         let [a, b, c, d] = self.cubics[i].0;
+        // Horner's order: one instruction fewer than Estrin's, and the
+        // batch, four lanes of independent headings, is bound by
+        // instructions, not by this chain.
         fast_wrap_360(x + (((a * u + b) * u + c) * u + d))
     }
 
     /// The interpolated value at `t` node steps from the first node (`t`
-    /// in `[0, TABLE_NODES]`; NaN gives NaN), without wrapping; its cubic
-    /// fused where `FUSED` (code compiled with FMA).
+    /// in `[0, TABLE_NODES]`; NaN gives NaN), without wrapping, for a
+    /// table that is periodic up to a whole turn (the last node's value
+    /// is the first's plus 360, as the field kernel's: `TABLE_NODES`
+    /// itself is evaluated as node 0, a turn lower); its cubic fused where
+    /// `FUSED` (code compiled with FMA, and SSE4.1's rounding).
     #[inline(always)]
     pub(crate) fn eval_units<const FUSED: bool>(&self, t: f64) -> f64 {
         let f = |a: f64, b: f64, c: f64| if FUSED { a.mul_add(b, c) } else { a * b + c };
-        // The clamp also maps a NaN to 0 (f64::max returns the other
-        // argument).
-        let clamped = t.max(0.0).min((TABLE_NODES - 1) as f64);
-        // SAFETY: `clamped` is finite and in [0, TABLE_NODES - 1].
-        let i = unsafe { clamped.to_int_unchecked::<u32>() } as usize;
-        let u = t - i as f64;
+        // The interval's index within the table whatever `t` is (masked,
+        // not clamped: the clamp's two comparisons would wait on `t`), and
+        // the fraction beside it, both straight from `t`.
+        let (whole, u) = if FUSED {
+            #[cfg(target_arch = "x86_64")]
+            {
+                // SAFETY: FUSED code is compiled with SSE2 (x86_64).
+                let whole =
+                    unsafe { std::arch::x86_64::_mm_cvttsd_si64(std::arch::x86_64::_mm_set_sd(t)) };
+                (whole, t - t.floor())
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                let whole = t as i64;
+                (whole, t - whole as f64)
+            }
+        } else {
+            let whole = t as i64;
+            (whole, t - whole as f64)
+        };
+        let i = (whole as usize) & (TABLE_NODES - 1);
         // SAFETY: i < TABLE_NODES, the length of `cubics`.
         let [a, b, c, d] = unsafe { self.cubics.get_unchecked(i) }.0;
-        f(f(f(a, u, b), u, c), u, d)
+        // (c u + d) + u^2 (a u + b): Estrin's order, two steps shorter
+        // than Horner's for a caller that waits on the result.
+        f(u * u, f(a, u, b), f(c, u, d))
     }
 
     /// [`Table::eval`] of every `x_deg[i]` (finite) into `true_deg[i]`
@@ -179,6 +202,19 @@ impl Table {
             *out = self.eval(x);
         }
     }
+}
+
+/// Whether every value is finite, four at a time with AVX2 where the CPU
+/// has it (a batch's inputs are all checked before any is corrected).
+pub(crate) fn all_finite(xs: &[f64]) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { simd::all_finite_avx2(xs) };
+    }
+    // Blocks of eight without an early exit vectorise.
+    xs.chunks(8)
+        .all(|block| block.iter().fold(true, |ok, x| ok & x.is_finite()))
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -278,8 +314,58 @@ impl TrainedModel {
     /// 2), a field model the heading its hard and soft iron give. Fails for
     /// non-finite numbers, a pitch outside `[-90, 90]`, and (heading models
     /// only) a zero horizontal field.
+    ///
+    /// Small enough to inline where it is called: the reading goes on to
+    /// the field kernel as five numbers in registers (a `[f64; 3]` argument
+    /// of a call goes through memory, written in two stores and read back
+    /// in loads that straddle them, which the CPU cannot forward: each call
+    /// then waited for the one before it to retire), and only a reading the
+    /// kernel declines takes the careful path.
     #[inline(always)]
     pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
+        let [mx, my, mz] = mag;
+        match self.correct_mag_fast(mx, my, mz, roll_deg, pitch_deg) {
+            Some(heading) => Ok(heading),
+            None => self.correct_mag_slow(mag, roll_deg, pitch_deg),
+        }
+    }
+
+    /// [`TrainedModel::correct_mag`] of the readings that need no care,
+    /// `None` for the rest (which may still have a heading).
+    #[inline(always)]
+    fn correct_mag_fast(
+        &self,
+        mx: f64,
+        my: f64,
+        mz: f64,
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Option<f64> {
+        match &self.kernel {
+            Some(kernel) => kernel.correct([mx, my, mz], roll_deg, pitch_deg),
+            None => self.correct_mag_heading(mx, my, mz, roll_deg, pitch_deg),
+        }
+    }
+
+    /// A heading model's `correct_mag`, `None` where it fails.
+    #[inline(never)]
+    fn correct_mag_heading(
+        &self,
+        mx: f64,
+        my: f64,
+        mz: f64,
+        roll_deg: f64,
+        pitch_deg: f64,
+    ) -> Option<f64> {
+        let levelled = level([mx, my, mz], roll_deg, pitch_deg).ok()?;
+        Some(self.table.eval(heading_of(levelled).ok()?))
+    }
+
+    /// [`TrainedModel::correct_mag`] of a reading the fast path declined:
+    /// the heading taken with care, or the error.
+    #[cold]
+    #[inline(never)]
+    fn correct_mag_slow(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
         self.correct_mag_parts::<false>(mag, roll_deg, pitch_deg)
             .map(|(h, _)| h)
     }
@@ -683,6 +769,30 @@ mod tests {
         for n in [0, 1, 2, 3, 4, 5, 7, 9, h.len()] {
             assert_batch_is_eval(&network(-0.1, 0.6, 12.5).table, &h[..n]);
         }
+        // Inputs and sums within [-360, 720) all through: the one pass
+        // alone, with no group left to the scalar code.
+        let within: Vec<f64> = h
+            .iter()
+            .copied()
+            .filter(|x| (0.0..360.0).contains(x))
+            .collect();
+        assert!(within.len() > 1000);
+        assert_batch_is_eval(&network(-0.1, 0.6, 12.5).table, &within);
+        // A batch large enough for streaming stores, its output starting
+        // off their 32-byte alignment (one to three headings one by one
+        // first), in range and not.
+        let mut rng = crate::rng::Rng::new(6);
+        let large: Vec<f64> = (0..(1 << 17) + 7).map(|_| rng.range(0.0, 360.0)).collect();
+        for (offset, last) in [(0, 360.0), (1, 359.0), (3, 1000.0)] {
+            let mut headings = large.clone();
+            *headings.last_mut().unwrap() = last;
+            let table = &network(-0.1, 0.6, 12.5).table;
+            let mut out = vec![f64::NAN; headings.len() + offset];
+            table.eval_batch(&headings, &mut out[offset..]);
+            for (&h, &got) in headings.iter().zip(&out[offset..]) {
+                assert_eq!(got.to_bits(), table.eval(h).to_bits(), "{h}: {got}");
+            }
+        }
         // Large corrections push sums outside [-360, 720): the scalar
         // fallback of a group.
         assert_batch_is_eval(&network(2.0, 0.6, 300.0).table, &h);
@@ -696,7 +806,8 @@ mod tests {
         assert_batch_is_eval(&Table::from_nodes(&nodes), &h);
     }
 
-    /// The Horner form evaluates the Hermite cubic of the nodes.
+    /// The coefficients, in the order the table evaluates them, give the
+    /// Hermite cubic of the nodes.
     #[test]
     fn horner_form_is_the_hermite_cubic() {
         let table = &network(-0.1, 0.6, 12.5).table;
@@ -717,6 +828,23 @@ mod tests {
             worst = worst.max(wrap_180(table.eval(x) - wrap_360(x + hermite)).abs());
         }
         assert!(worst < 1e-12, "{worst} deg");
+    }
+
+    #[test]
+    fn all_finite_finds_every_value_that_is_not() {
+        let mut xs: Vec<f64> = (0..1000).map(|k| k as f64 * 0.37 - 100.0).collect();
+        xs.extend([0.0, -0.0, f64::MAX, f64::MIN, f64::MIN_POSITIVE, 1e-310]);
+        assert!(all_finite(&xs));
+        assert!(all_finite(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            // Every position: the blocks of eight, the tail.
+            for i in 0..xs.len() {
+                let mut ys = xs.clone();
+                ys[i] = bad;
+                assert!(!all_finite(&ys), "{bad} at {i}");
+                assert!(!all_finite(&ys[i..]), "{bad} first");
+            }
+        }
     }
 
     #[test]
