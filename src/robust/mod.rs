@@ -70,12 +70,13 @@ const ORDER_BUCKETS: usize = 1 << 16;
 /// if it accepts none: the same value, without a copy of every value
 /// ([`smallest_abs`]).
 pub(crate) fn median_abs(values: &[f64], keep: impl Fn(usize) -> bool) -> Option<f64> {
-    let n = (0..values.len()).filter(|&i| keep(i)).count();
-    if n == 0 {
-        return None;
-    }
+    let mut n = 0;
     // The middle ranks (0-based): one for an odd count, two for an even.
-    let [lower, upper] = smallest_abs(values.len(), |i| values[i], keep, [(n - 1) / 2, n / 2]);
+    let middle = |count: usize| {
+        n = count;
+        [count.saturating_sub(1) / 2, count / 2]
+    };
+    let [lower, upper] = smallest_abs(values.len(), |i| values[i], keep, middle)?;
     Some(if n % 2 == 1 {
         upper
     } else {
@@ -83,42 +84,61 @@ pub(crate) fn median_abs(values: &[f64], keep: impl Fn(usize) -> bool) -> Option
     })
 }
 
-/// The `ranks[0]`-th and `ranks[1]`-th smallest (0-based, `ranks[0] <=
-/// ranks[1]` below the count) of `|value(i)|` over the `i < len` that
-/// `keep` accepts, as sorting them by `f64::total_cmp` would place them.
-/// Over many values without a copy of them: non-negative doubles order as
-/// their bits do, so a histogram of the top bits finds the buckets that
-/// hold the ranks, and only those buckets' values are copied and sorted (a
-/// few percent of a window's residuals, where the copy of all of them was
-/// 8 MB and most of a reweighting round's time in a window of a million
-/// samples). `value` is called two or three times per index.
+/// The two smallest values of the ranks `ranks(count)` gives (0-based,
+/// the first no larger, both below `count`, the number of indices `keep`
+/// accepts) of `|value(i)|` over the `i < len` that `keep` accepts, as
+/// sorting them by `f64::total_cmp` would place them; `None` if it accepts
+/// none. Over many values without a copy of them: non-negative doubles
+/// order as their bits do, so a histogram of the top bits finds the
+/// buckets that hold the ranks, and only those buckets' values are copied
+/// and sorted (a few percent of a window's residuals, where the copy of
+/// all of them was 8 MB and most of a reweighting round's time in a window
+/// of a million samples). `value` is called twice per index.
 pub(crate) fn smallest_abs(
     len: usize,
     value: impl Fn(usize) -> f64,
     keep: impl Fn(usize) -> bool,
-    ranks: [usize; 2],
-) -> [f64; 2] {
-    debug_assert!(ranks[0] <= ranks[1]);
+    ranks: impl FnOnce(usize) -> [usize; 2],
+) -> Option<[f64; 2]> {
     if len < ORDER_BUCKETS / 4 {
         // Few values: copying them costs less than the histogram.
         let mut kept: Vec<f64> = (0..len)
             .filter(|&i| keep(i))
             .map(|i| value(i).abs())
             .collect();
+        if kept.is_empty() {
+            return None;
+        }
+        let ranks = ranks(kept.len());
+        debug_assert!(ranks[0] <= ranks[1]);
         let (_, &mut upper, _) = kept.select_nth_unstable_by(ranks[1], f64::total_cmp);
         let (_, &mut lower, _) = kept.select_nth_unstable_by(ranks[0], f64::total_cmp);
-        return [lower, upper];
+        return Some([lower, upper]);
     }
     let bucket = |x: f64| (x.abs().to_bits() >> 48) as usize;
-    let mut count = vec![0u32; ORDER_BUCKETS];
-    for i in (0..len).filter(|&i| keep(i)) {
-        count[bucket(value(i))] += 1;
+    // Four histograms, a value's by its index, so that runs of values in
+    // one bucket do not wait on each other's counts; every value counted,
+    // a rejected one as zero (no branch to mispredict).
+    const WAYS: usize = 4;
+    let mut count = vec![0u32; WAYS * ORDER_BUCKETS];
+    let mut n = 0usize;
+    for i in 0..len {
+        let k = keep(i);
+        count[(i % WAYS) * ORDER_BUCKETS + bucket(value(i))] += u32::from(k);
+        n += usize::from(k);
     }
+    if n == 0 {
+        return None;
+    }
+    let ranks = ranks(n);
+    debug_assert!(ranks[0] <= ranks[1] && ranks[1] < n);
     let mut below = 0usize;
     let (mut low, mut low_start) = (0, 0);
     let mut high = 0;
-    for (b, &c) in count.iter().enumerate() {
-        let c = c as usize;
+    for b in 0..ORDER_BUCKETS {
+        let c: usize = (0..WAYS)
+            .map(|w| count[w * ORDER_BUCKETS + b] as usize)
+            .sum();
         if below <= ranks[0] && ranks[0] < below + c {
             (low, low_start) = (b, below);
         }
@@ -129,13 +149,14 @@ pub(crate) fn smallest_abs(
         below += c;
     }
     let mut middle: Vec<f64> = (0..len)
-        .filter(|&i| keep(i))
-        .map(&value)
-        .filter(|&x| bucket(x) == low || bucket(x) == high)
-        .map(f64::abs)
+        .filter(|&i| {
+            let b = bucket(value(i));
+            (b == low || b == high) && keep(i)
+        })
+        .map(|i| value(i).abs())
         .collect();
     middle.sort_unstable_by(f64::total_cmp);
-    [middle[ranks[0] - low_start], middle[ranks[1] - low_start]]
+    Some([middle[ranks[0] - low_start], middle[ranks[1] - low_start]])
 }
 
 /// Tukey biweight: `(1 - (r/c)^2)^2` inside `|r| < c`, zero outside.

@@ -70,7 +70,8 @@ pub(crate) fn flag_runs(
         // of them.
         let starts = kept.len() - m + 1;
         let q = starts / 4;
-        let [quartile, _] = crate::robust::smallest_abs(starts, sum, |_| true, [q, q]);
+        let [quartile, _] = crate::robust::smallest_abs(starts, sum, |_| true, |_| [q, q])
+            .expect("at least one run start");
         let measured = quartile / m as f64 / QUARTILE_TO_SIGMA;
         let independent = sigma / (m as f64).sqrt();
         let limit = (RUN_Z * independent.max(measured)).max(MIN_OFFSET_SIGMAS * sigma);
