@@ -78,12 +78,48 @@ const RIGHT: usize = 4;
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn add_upper_avx2(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
+    walk(n, np, LEFT, RIGHT, |at, na, nb| {
+        // SAFETY: the walk's blocks lie within J and `out`; the CPU has
+        // AVX2 and FMA.
+        unsafe { narrow_block(columns, at, na, nb, out) }
+    });
+}
+
+/// The one walk both paths make: the chunks of `n` rows (the last takes
+/// what is left below two chunks), and in each the upper triangle's
+/// blocks of `left` x `right` of the `np` columns (left from `a0`, right
+/// from `b0 >= a0`), `block(at, na, nb)` for each with its numbers of left
+/// and right columns.
+#[inline(always)]
+fn walk(
+    n: usize,
+    np: usize,
+    left: usize,
+    right: usize,
+    mut block: impl FnMut(Block, usize, usize),
+) {
     let mut k0 = 0;
     while k0 < n {
-        // The last chunk takes what is left below two chunks.
         let rows = if n - k0 < 2 * CHUNK { n - k0 } else { CHUNK };
-        // SAFETY: as this function's.
-        unsafe { chunk_avx2(columns, n, np, k0, rows, out) };
+        let mut a0 = 0;
+        while a0 < np {
+            let na = (np - a0).min(left);
+            let mut b0 = a0;
+            while b0 < np {
+                let nb = (np - b0).min(right);
+                let at = Block {
+                    n,
+                    np,
+                    a0,
+                    b0,
+                    k0,
+                    rows,
+                };
+                block(at, na, nb);
+                b0 += right;
+            }
+            a0 += left;
+        }
         k0 += rows;
     }
 }
@@ -99,44 +135,23 @@ unsafe fn add_upper_avx2(columns: &[f64], n: usize, np: usize, out: &mut [f64]) 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 unsafe fn add_upper_avx512(columns: &[f64], n: usize, np: usize, out: &mut [f64]) {
-    let mut k0 = 0;
-    while k0 < n {
-        let rows = if n - k0 < 2 * CHUNK { n - k0 } else { CHUNK };
-        let mut a0 = 0;
-        while a0 < np {
-            let na = (np - a0).min(WIDE_LEFT);
-            let mut b0 = a0;
-            while b0 < np {
-                let nb = (np - b0).min(WIDE_RIGHT);
-                let at = Block {
-                    n,
-                    np,
-                    a0,
-                    b0,
-                    k0,
-                    rows,
-                };
-                // SAFETY: a0 + na <= np, b0 + nb <= np, k0 + rows <= n;
-                // the CPU has AVX-512F, AVX2 and FMA.
-                unsafe {
-                    match (na, nb) {
-                        (4, 8) => wide_block::<8>(columns, at, out),
-                        (4, 7) => wide_block::<7>(columns, at, out),
-                        (4, 6) => wide_block::<6>(columns, at, out),
-                        (4, 5) => wide_block::<5>(columns, at, out),
-                        (4, 4) => wide_block::<4>(columns, at, out),
-                        (4, 3) => wide_block::<3>(columns, at, out),
-                        (4, 2) => wide_block::<2>(columns, at, out),
-                        (4, _) => wide_block::<1>(columns, at, out),
-                        _ => narrow_rest(columns, at, na, nb, out),
-                    }
-                }
-                b0 += WIDE_RIGHT;
+    walk(n, np, WIDE_LEFT, WIDE_RIGHT, |at, na, nb| {
+        // SAFETY: the walk's blocks lie within J and `out`; the CPU has
+        // AVX-512F, AVX2 and FMA.
+        unsafe {
+            match (na, nb) {
+                (4, 8) => wide_block::<8>(columns, at, out),
+                (4, 7) => wide_block::<7>(columns, at, out),
+                (4, 6) => wide_block::<6>(columns, at, out),
+                (4, 5) => wide_block::<5>(columns, at, out),
+                (4, 4) => wide_block::<4>(columns, at, out),
+                (4, 3) => wide_block::<3>(columns, at, out),
+                (4, 2) => wide_block::<2>(columns, at, out),
+                (4, _) => wide_block::<1>(columns, at, out),
+                _ => narrow_rest(columns, at, na, nb, out),
             }
-            a0 += WIDE_LEFT;
         }
-        k0 += rows;
-    }
+    });
 }
 
 /// Left columns of [`add_upper_avx512`]'s blocks (two registers of two), and
@@ -162,16 +177,13 @@ unsafe fn narrow_rest(columns: &[f64], at: Block, na: usize, nb: usize, out: &mu
             let at = Block { a0, b0, ..at };
             // SAFETY: as this function's.
             unsafe {
-                match (end - a0 >= 2, b_end - b0) {
-                    (true, 4..) => block::<2, 4>(columns, at, out),
-                    (true, 3) => block::<2, 3>(columns, at, out),
-                    (true, 2) => block::<2, 2>(columns, at, out),
-                    (true, _) => block::<2, 1>(columns, at, out),
-                    (false, 4..) => block::<1, 4>(columns, at, out),
-                    (false, 3) => block::<1, 3>(columns, at, out),
-                    (false, 2) => block::<1, 2>(columns, at, out),
-                    (false, _) => block::<1, 1>(columns, at, out),
-                }
+                narrow_block(
+                    columns,
+                    at,
+                    (end - a0).min(LEFT),
+                    (b_end - b0).min(RIGHT),
+                    out,
+                )
             }
             b0 += RIGHT;
         }
@@ -250,51 +262,26 @@ unsafe fn wide_block<const NB: usize>(columns: &[f64], at: Block, out: &mut [f64
 /// tens of megabytes).
 pub(crate) const CHUNK: usize = 512;
 
-/// Rows `k0..k0 + rows` of every upper-triangle entry, added to `out`.
+/// One block of [`add_upper_avx2`]'s walk: `na` (1 or 2) left columns
+/// against `nb` (1 to 4) right ones.
 ///
 /// # Safety
-/// As [`add_upper_avx2`]'s, and `k0 + rows <= n`.
+/// As [`block`]'s.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn chunk_avx2(
-    columns: &[f64],
-    n: usize,
-    np: usize,
-    k0: usize,
-    rows: usize,
-    out: &mut [f64],
-) {
-    let mut a0 = 0;
-    while a0 < np {
-        let na = (np - a0).min(LEFT);
-        let mut b0 = a0;
-        while b0 < np {
-            let nb = (np - b0).min(RIGHT);
-            let at = Block {
-                n,
-                np,
-                a0,
-                b0,
-                k0,
-                rows,
-            };
-            // SAFETY: a0 + na <= np, b0 + nb <= np and k0 + rows <= n; the
-            // CPU has AVX2 and FMA.
-            unsafe {
-                match (na, nb) {
-                    (2, 4) => block::<2, 4>(columns, at, out),
-                    (2, 3) => block::<2, 3>(columns, at, out),
-                    (2, 2) => block::<2, 2>(columns, at, out),
-                    (2, _) => block::<2, 1>(columns, at, out),
-                    (_, 4) => block::<1, 4>(columns, at, out),
-                    (_, 3) => block::<1, 3>(columns, at, out),
-                    (_, 2) => block::<1, 2>(columns, at, out),
-                    _ => block::<1, 1>(columns, at, out),
-                }
-            }
-            b0 += RIGHT;
+unsafe fn narrow_block(columns: &[f64], at: Block, na: usize, nb: usize, out: &mut [f64]) {
+    // SAFETY: as this function's.
+    unsafe {
+        match (na, nb) {
+            (2, 4) => block::<2, 4>(columns, at, out),
+            (2, 3) => block::<2, 3>(columns, at, out),
+            (2, 2) => block::<2, 2>(columns, at, out),
+            (2, _) => block::<2, 1>(columns, at, out),
+            (_, 4) => block::<1, 4>(columns, at, out),
+            (_, 3) => block::<1, 3>(columns, at, out),
+            (_, 2) => block::<1, 2>(columns, at, out),
+            _ => block::<1, 1>(columns, at, out),
         }
-        a0 += LEFT;
     }
 }
 

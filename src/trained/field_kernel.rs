@@ -321,16 +321,22 @@ impl FieldKernel {
         }
     }
 
-    /// The interpolated angle alone (no correction) of direction `(x, y)`,
-    /// degrees, against which the table's interpolation is tested.
-    fn angle_table_error_deg() -> f64 {
+    /// The kernel of a levelled field without hard or soft iron, tilt
+    /// terms or correction: its table holds the angle alone.
+    pub(crate) fn identity() -> Self {
         let field = SensorField::Levelled(crate::field::LevelledFieldModel {
             p: [1.0, 0.0, 0.0, 1.0],
             q: [0.0; 2],
             k: [0.0; 4],
         });
         let correction = crate::models::field::Trained::alone(field);
-        let kernel = FieldKernel::new(&field, &correction);
+        FieldKernel::new(&field, &correction)
+    }
+
+    /// The interpolated angle alone (no correction) of direction `(x, y)`,
+    /// degrees, against which the table's interpolation is tested.
+    fn angle_table_error_deg() -> f64 {
+        let kernel = FieldKernel::identity();
         let mut worst = 0.0f64;
         for k in 0..1_000_000 {
             let a = k as f64 * 3.6e-4 - 180.0;
@@ -358,13 +364,7 @@ mod tests {
     /// wraps to the heading of `x` itself.
     #[test]
     fn the_end_of_the_table_is_its_start() {
-        let field = SensorField::Levelled(crate::field::LevelledFieldModel {
-            p: [1.0, 0.0, 0.0, 1.0],
-            q: [0.0; 2],
-            k: [0.0; 4],
-        });
-        let correction = crate::models::field::Trained::alone(field);
-        let kernel = FieldKernel::new(&field, &correction);
+        let kernel = FieldKernel::identity();
         for fused in [false, true] {
             let at = |x: f64, y: f64| {
                 if fused {
