@@ -371,6 +371,16 @@ mod tests {
             .collect()
     }
 
+    /// The equation rows of five samples drawn from `pairs`.
+    fn random_five(pairs: &[(f64, f64, f64, f64)], rng: &mut crate::rng::Rng) -> Vec<[f64; 6]> {
+        (0..5)
+            .map(|_| {
+                let (cc, sc, c, s) = pairs[rng.below(pairs.len())];
+                row(cc, sc, c, s)
+            })
+            .collect()
+    }
+
     /// The exact five-sample model is the eigen-decomposition's, up to
     /// sign and rounding, and falls back to it for fewer samples.
     #[test]
@@ -378,12 +388,7 @@ mod tests {
         let pairs = paper_pairs(3003);
         let mut rng = crate::rng::Rng::new(8);
         for _ in 0..200 {
-            let rows: Vec<[f64; 6]> = (0..5)
-                .map(|_| {
-                    let (cc, sc, c, s) = pairs[rng.below(pairs.len())];
-                    row(cc, sc, c, s)
-                })
-                .collect();
+            let rows = random_five(&pairs, &mut rng);
             let (Some(exact), Some(eigen)) = (
                 IronModel::through(&rows),
                 IronModel::fit(rows.iter().map(|&r| (r, 1.0))),
@@ -409,12 +414,7 @@ mod tests {
         let pairs = paper_pairs(3004);
         let mut rng = crate::rng::Rng::new(9);
         for trial in 0..300 {
-            let rows: Vec<[f64; 6]> = (0..5)
-                .map(|_| {
-                    let (cc, sc, c, s) = pairs[rng.below(pairs.len())];
-                    row(cc, sc, c, s)
-                })
-                .collect();
+            let rows = random_five(&pairs, &mut rng);
             let Some(candidate) = IronModel::through(&rows) else {
                 continue;
             };

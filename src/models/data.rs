@@ -125,8 +125,8 @@ impl TrainData {
     pub(crate) fn balanced(&self, weights: &[f64]) -> Vec<f64> {
         weights
             .iter()
-            .zip(&self.sectors)
-            .map(|(w, &k)| w * self.balance[k as usize])
+            .enumerate()
+            .map(|(i, w)| w * self.balance(i))
             .collect()
     }
 }

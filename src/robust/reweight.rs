@@ -7,10 +7,8 @@
 //! consecutive samples offset alike are rejected as well ([`flag_runs`]),
 //! which single-sample weights cannot see, and the weights settle again.
 
-use super::mad_sigma_kept;
 use super::runs::flag_runs;
-#[cfg(test)]
-use super::tukey_weight;
+use super::{mad_sigma_kept, tukey_weight};
 
 /// Tukey's constant of the rejection rounds, in noise sigmas. The textbook
 /// 4.685 (95 % efficiency on pure Gaussian noise) keeps the small
@@ -127,16 +125,14 @@ unsafe fn tukey_avx2(residuals: &[f64], weights: &mut [f64], excluded: &[bool], 
 
 /// Each sample's Tukey weight at `cut` into `weights` (zero where
 /// `excluded`); returns the largest change of a weight, a change that is
-/// not a number not counted (as `f64::max` would have it). Written without
-/// branches so that it vectorises: the largest change is the largest of
-/// the changes' bits, which order as the non-negative numbers they are.
+/// not a number not counted (as `f64::max` would have it). Written so
+/// that it vectorises: the largest change is the largest of the changes'
+/// bits, which order as the non-negative numbers they are.
 #[inline(always)]
 fn tukey_inline(residuals: &[f64], weights: &mut [f64], excluded: &[bool], cut: f64) -> f64 {
     let mut largest = 0u64;
     for ((&r, w), &out) in residuals.iter().zip(weights.iter_mut()).zip(excluded) {
-        let u = r / cut;
-        let t = 1.0 - u * u;
-        let new = if out || u.abs() >= 1.0 { 0.0 } else { t * t };
+        let new = if out { 0.0 } else { tukey_weight(r, cut) };
         let change = (new - *w).abs();
         let bits = if change.is_nan() { 0 } else { change.to_bits() };
         largest = largest.max(bits);

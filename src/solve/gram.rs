@@ -203,17 +203,9 @@ unsafe fn narrow_rest(columns: &[f64], at: Block, na: usize, nb: usize, out: &mu
 unsafe fn wide_block<const NB: usize>(columns: &[f64], at: Block, out: &mut [f64]) {
     use std::arch::x86_64::*;
     let Block {
-        n,
-        np,
-        a0,
-        b0,
-        k0,
-        rows,
+        np, a0, b0, rows, ..
     } = at;
-    debug_assert!(a0 + 4 <= np && b0 + NB <= np && k0 + rows <= n && columns.len() == n * np);
-    let rows_of = |c: usize| &columns[c * n + k0..c * n + k0 + rows];
-    let left: [&[f64]; 4] = std::array::from_fn(|i| rows_of(a0 + i));
-    let right: [&[f64]; NB] = std::array::from_fn(|j| rows_of(b0 + j));
+    let (left, right) = at.columns::<4, NB>(columns);
     let n = rows;
     let quads = n / 4 * 4;
     // SAFETY: every load reads rows k..k + 4 <= quads <= rows of a slice
@@ -297,6 +289,30 @@ struct Block {
     rows: usize,
 }
 
+impl Block {
+    /// The block's rows of its `NA` left and `NB` right columns of J
+    /// (`columns`, column-major).
+    fn columns<'a, const NA: usize, const NB: usize>(
+        &self,
+        columns: &'a [f64],
+    ) -> ([&'a [f64]; NA], [&'a [f64]; NB]) {
+        let Block {
+            n,
+            np,
+            a0,
+            b0,
+            k0,
+            rows,
+        } = *self;
+        debug_assert!(a0 + NA <= np && b0 + NB <= np && k0 + rows <= n && columns.len() == n * np);
+        let rows_of = |c: usize| &columns[c * n + k0..c * n + k0 + rows];
+        (
+            std::array::from_fn(|i| rows_of(a0 + i)),
+            std::array::from_fn(|j| rows_of(b0 + j)),
+        )
+    }
+}
+
 /// The dot products of columns `a0..a0 + NA` with `b0..b0 + NB` over
 /// the block's rows, added to `out[a + b * np]`.
 ///
@@ -308,17 +324,9 @@ struct Block {
 unsafe fn block<const NA: usize, const NB: usize>(columns: &[f64], at: Block, out: &mut [f64]) {
     use std::arch::x86_64::*;
     let Block {
-        n,
-        np,
-        a0,
-        b0,
-        k0,
-        rows,
+        np, a0, b0, rows, ..
     } = at;
-    debug_assert!(a0 + NA <= np && b0 + NB <= np && k0 + rows <= n && columns.len() == n * np);
-    let rows_of = |c: usize| &columns[c * n + k0..c * n + k0 + rows];
-    let left: [&[f64]; NA] = std::array::from_fn(|i| rows_of(a0 + i));
-    let right: [&[f64]; NB] = std::array::from_fn(|j| rows_of(b0 + j));
+    let (left, right) = at.columns::<NA, NB>(columns);
     let n = rows;
     let quads = n / 4 * 4;
     // SAFETY: every load reads rows k..k + 4 <= quads <= rows of a slice
