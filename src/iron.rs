@@ -248,14 +248,12 @@ pub(crate) fn consensus_weights(
     if n < 10 {
         return None;
     }
-    // The reference's cosine and sine; the compass's are the caller's.
-    let truth: Vec<(f64, f64)> = (0..n)
-        .map(|i| {
-            let (s, c) = reference(i).sin_cos();
-            (c, s)
-        })
-        .collect();
-    let pair = |i: usize| (cos[i], sin[i], truth[i].0, truth[i].1);
+    // Compass and reference cosine and sine; the compass's are the
+    // caller's, the reference's made where needed.
+    let pair = |i: usize| {
+        let (s, c) = reference(i).sin_cos();
+        (cos[i], sin[i], c, s)
+    };
     // Each sample's equation row, made where it is needed (six products).
     let row_of = |&(cc, sc, c, s): &(f64, f64, f64, f64)| row(cc, sc, c, s);
     let tau2 = (3.0 * sigma).max(1e-9).powi(2);
@@ -279,24 +277,29 @@ pub(crate) fn consensus_weights(
         },
         |model, bound| truncated_cost(model, &scored, tau2, bound),
     )?;
+    // The refits see the samples a model's fit sees (all but in a large
+    // window, there every k-th): a six-coefficient model gains nothing
+    // from more. Every sample's weight comes from the last refit.
+    let every = crate::models::fit_stride(n);
+    let fitted: Vec<(f64, f64, f64, f64)> = (0..n).step_by(every).map(pair).collect();
     // The consensus's inliers set the first noise scale; each refit's kept
     // samples the next.
-    let mut weights: Vec<f64> = residuals(&mut model, (0..n).map(pair))
+    let mut weights: Vec<f64> = residuals(&mut model, fitted.iter().copied())
         .iter()
         .map(|x| if x * x < tau2 { 1.0 } else { 0.0 })
         .collect();
     for round in 0..=REFITS {
         if round > 0 {
-            model = IronModel::fit(
-                (0..n)
-                    .map(|i| row_of(&pair(i)))
-                    .zip(weights.iter().copied()),
-            )?;
+            model = IronModel::fit(fitted.iter().map(row_of).zip(weights.iter().copied()))?;
         }
-        let r = residuals(&mut model, (0..n).map(pair));
+        let r = residuals(&mut model, fitted.iter().copied());
         let s = mad_sigma_kept(&r, &weights, floor);
-        for i in 0..n {
-            weights[i] = tukey_weight(r[i], TUKEY_C * s);
+        if round == REFITS && every > 1 {
+            let r = residuals(&mut model, (0..n).map(pair));
+            return Some(r.iter().map(|&x| tukey_weight(x, TUKEY_C * s)).collect());
+        }
+        for (w, &x) in weights.iter_mut().zip(&r) {
+            *w = tukey_weight(x, TUKEY_C * s);
         }
     }
     Some(weights)
@@ -313,9 +316,20 @@ mod tests {
         consensus_weights(&cos, &sin, |i| reference[i], sigma, floor)
     }
 
+    /// At the paper's 960 samples, and in a window of 120,000 where the
+    /// refits see every 3rd sample and the weights are every sample's.
     #[test]
     fn keeps_the_clean_majority_of_a_heavily_disturbed_draw() {
-        let cfg = SimConfig::paper(0.40);
+        for samples in [960, 120_000] {
+            keeps_the_clean_majority_of(samples);
+        }
+    }
+
+    fn keeps_the_clean_majority_of(samples: usize) {
+        let cfg = SimConfig {
+            samples,
+            ..SimConfig::paper(0.40)
+        };
         let s = paper_draw(&cfg, 2002);
         let compass: Vec<f64> = s
             .training

@@ -239,15 +239,15 @@ fn mean_offset_deg(window: &SampleWindow) -> f64 {
 /// samples, or none fixing a model) Tukey weights about a running median.
 fn consensus_start(data: &TrainData) -> Vec<f64> {
     // Made where needed rather than held through the consensus (8 MB in a
-    // window of a million samples).
-    let angles = || -> Vec<f64> {
-        data.sin
-            .iter()
-            .zip(&data.cos)
-            .map(|(s, c)| s.atan2(*c))
-            .collect()
+    // window of a million samples), every `k`-th sample's.
+    let angles = |k: usize| -> Vec<f64> {
+        let (sin, cos) = (data.sin.iter().step_by(k), data.cos.iter().step_by(k));
+        sin.zip(cos).map(|(s, c)| s.atan2(*c)).collect()
     };
-    let spread = local_spread(&angles(), &data.correction, SIGMA_FLOOR);
+    // The rough noise scale from the samples a model's fit sees.
+    let every = models::fit_stride(data.len());
+    let correction: Vec<f64> = data.correction.iter().step_by(every).copied().collect();
+    let spread = local_spread(&angles(every), &correction, SIGMA_FLOOR);
     iron::consensus_weights(
         &data.cos,
         &data.sin,
@@ -256,7 +256,7 @@ fn consensus_start(data: &TrainData) -> Vec<f64> {
         SIGMA_FLOOR,
     )
     .unwrap_or_else(|| {
-        local_residuals(&angles(), &data.correction)
+        local_residuals(&angles(1), &data.correction)
             .iter()
             .map(|&r| tukey_weight(r, TUKEY_C * spread))
             .collect()
@@ -333,6 +333,14 @@ struct Settling<'a> {
 impl Reweighted for Settling<'_> {
     fn residuals(&self, out: &mut [f64]) {
         self.model.residuals(self.data, out);
+    }
+
+    fn residuals_at(&self, at: &[usize], out: &mut [f64]) {
+        self.model.residuals_at(self.data, at, out);
+    }
+
+    fn stride(&self) -> usize {
+        models::fit_stride(self.data.len())
     }
 
     fn refit(&mut self, weights: &[f64], sigma: f64) {

@@ -277,6 +277,12 @@ impl<F: Fn(&[f64]) -> Option<ShapeFit>> Reweighted for Settling<'_, F> {
         }
     }
 
+    fn residuals_at(&self, at: &[usize], out: &mut [f64]) {
+        for (o, &i) in out.iter_mut().zip(at) {
+            *o = self.shape.residual(&self.readings[i]);
+        }
+    }
+
     /// A singular refit (the weights left too few readings) keeps the
     /// previous shape; the gates then refuse the training.
     fn refit(&mut self, weights: &[f64], _sigma: f64) {

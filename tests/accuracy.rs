@@ -165,3 +165,81 @@ fn a_hard_iron_stronger_than_the_field_is_refused_with_the_reason() {
         }
     }
 }
+
+/// A window of 200,000 samples, where every fit sees every 4th sample and
+/// the reweighting rounds those alone (a full pass before each run scan):
+/// at 6.25 and 12.5 % disturbed, as close to the noise floor as the paper
+/// protocol's 960 samples, the disturbed samples rejected in every part of
+/// the window, and a cross-validated estimate within 10 %.
+#[test]
+fn a_large_window_trains_to_the_noise_floor() {
+    let n = 200_000;
+    for (fraction, draw) in [(0.0625, 1000), (0.125, 1001)] {
+        let cfg = SimConfig {
+            samples: n,
+            ..SimConfig::paper(fraction)
+        };
+        let s = paper_draw(&cfg, draw);
+        let config = Config {
+            max_samples: n as u32,
+            ..Config::default()
+        };
+        let mut cal = Calibrator::new(config).unwrap();
+        for x in &s.training {
+            cal.add_sample(x.compass_deg, x.reference_deg).unwrap();
+        }
+        let report = cal.train().unwrap();
+        let sc = score(&s.errors, 960, cfg.noise_sd, 5000, |c| {
+            cal.correct(c).unwrap()
+        });
+        let level = fraction * 100.0;
+        assert!(
+            sc.noisy_rms_deg - sc.floor_rms_deg <= 0.02,
+            "{level} %: noisy RMS {:.3}, floor {:.3}",
+            sc.noisy_rms_deg,
+            sc.floor_rms_deg
+        );
+        assert!(
+            sc.clean_rms_deg <= 0.15,
+            "{level} %: noise-free RMS {:.3}",
+            sc.clean_rms_deg
+        );
+        assert!(
+            (report.cv_rms_deg - sc.noisy_rms_deg).abs() <= 0.1 * sc.noisy_rms_deg,
+            "{level} %: CV {:.3} against {:.3}",
+            report.cv_rms_deg,
+            sc.noisy_rms_deg
+        );
+        // Rejections in each tenth of the window: the disturbed samples
+        // that turn the heading by more than five noise sigmas (ten
+        // degrees) go, and few clean ones (the fits saw every 4th sample;
+        // the weights are every sample's).
+        let rejected: Vec<bool> = cal.samples().map(|x| x.rejected).collect();
+        let harmful = |x: &magcal::sim::SimSample| {
+            let clean = s
+                .errors
+                .compass_of(s.errors.measure(x.true_deg, [0.0, 0.0]));
+            let off = (x.compass_deg - clean).rem_euclid(360.0);
+            x.disturbed && off.min(360.0 - off) > 10.0
+        };
+        for part in 0..10 {
+            let range = part * n / 10..(part + 1) * n / 10;
+            let harmful_here = range.clone().filter(|&i| harmful(&s.training[i])).count();
+            let kept = range
+                .clone()
+                .filter(|&i| harmful(&s.training[i]) && !rejected[i])
+                .count();
+            let wrongly = range
+                .filter(|&i| !s.training[i].disturbed && rejected[i])
+                .count();
+            assert!(
+                kept * 50 <= harmful_here.max(50),
+                "{level} %, tenth {part}: {kept} of {harmful_here} harmful samples kept"
+            );
+            assert!(
+                wrongly * 50 <= n / 10,
+                "{level} %, tenth {part}: {wrongly} clean samples rejected"
+            );
+        }
+    }
+}

@@ -19,9 +19,6 @@ use crate::config::{Config, ModelKind};
 use crate::error::Error;
 use crate::field::{SensorField, Variant};
 
-/// Most samples a field least-squares solve sees (a six-coefficient model
-/// gains nothing from more).
-const SOLVE_SAMPLES: usize = 50_000;
 /// Most solves before each run scan while reweighting the linear model.
 const ROUNDS: usize = 40;
 
@@ -60,7 +57,7 @@ impl FieldFit {
     /// One weighted solve of the linear model, on every `stride`-th sample
     /// of a large window.
     fn solve(data: &TrainData, weights: &[f64], variant: Variant) -> Option<SensorField> {
-        let stride = data.len().div_ceil(SOLVE_SAMPLES).max(1);
+        let stride = super::fit_stride(data.len());
         SensorField::fit(
             variant,
             (0..data.len())

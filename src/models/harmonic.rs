@@ -18,10 +18,6 @@ use crate::error::Error;
 
 /// Most coefficients a series has.
 const MAX_COEFFICIENTS: usize = 2 * MAX_HARMONIC_ORDER as usize + 1;
-/// Most samples a solve sees: beyond it an evenly strided subset carries it
-/// (a series of at most 65 coefficients gains nothing from more); every
-/// sample still gets its weight.
-const SOLVE_SAMPLES: usize = 50_000;
 /// Most solves before each run scan while reweighting.
 const ROUNDS: usize = 40;
 
@@ -210,7 +206,7 @@ impl HarmonicFit {
 
     /// One solve, on every `stride`-th sample of a large window.
     fn solve(&self, data: &TrainData, weights: &[f64]) -> Option<Harmonic> {
-        let stride = data.len().div_ceil(SOLVE_SAMPLES).max(1);
+        let stride = super::fit_stride(data.len());
         fit_series_strided(
             &data.cos,
             &data.sin,

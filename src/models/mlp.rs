@@ -266,6 +266,20 @@ fn forward_rows_inline<const D: usize>(
     }
 }
 
+/// Which samples a network fit's rows hold.
+#[derive(Debug, Clone, Copy)]
+enum Pick {
+    /// Every k-th kept sample, to at most about this many rows (as
+    /// [`Rows::strided`] would take them, without a copy of every sample
+    /// first): a cross-validation fold, whose held-out samples a stride of
+    /// indices could line up with.
+    Kept(usize),
+    /// The kept samples among those at every k-th index: a fit's own, which
+    /// the other samples' robust weights do not move, so the reweighting
+    /// settles on them ([`crate::models::fit_stride`]).
+    Index(usize),
+}
+
 /// The rows a network fit sees: inputs (one column per input), targets and
 /// row scales `sqrt(weight) / sigma`.
 #[derive(Debug, Clone)]
@@ -277,28 +291,39 @@ struct Rows<const D: usize> {
 }
 
 impl<const D: usize> Rows<D> {
-    /// The samples with a positive least-squares weight, every k-th of
-    /// them to at most about `max` rows (as [`Rows::strided`] would take
-    /// them, without a copy of every sample first).
+    /// The samples with a positive least-squares weight that `pick` takes,
+    /// each row scaled by `sqrt(k)` for the stride `k` it picks at, so the
+    /// data term keeps its weight against the decay.
     fn new<E: Encoding<D>>(
         data: &TrainData,
         hidden: usize,
         weights: &[f64],
         sigma: f64,
-        max: usize,
+        pick: Pick,
     ) -> Self {
         let sigma = sigma / E::RAD_PER_UNIT;
-        let count = weights.iter().filter(|&&w| w > 0.0).count();
-        let k = count.div_ceil(max.max(1)).max(1);
-        let factor = (k as f64).sqrt();
+        let kept = |i: &(usize, &f64)| *i.1 > 0.0;
+        // Every `index`-th sample, of those the kept every `then`-th.
+        let (index, then) = match pick {
+            Pick::Kept(max) => {
+                let count = weights.iter().filter(|&&w| w > 0.0).count();
+                (1, count.div_ceil(max.max(1)).max(1))
+            }
+            Pick::Index(k) => (k.max(1), 1),
+        };
+        let picked = || {
+            let by_index = weights.iter().enumerate().step_by(index);
+            by_index.filter(kept).step_by(then)
+        };
+        let count = picked().count();
+        let factor = ((index * then) as f64).sqrt();
         let mut rows = Rows {
             hidden,
-            x: std::array::from_fn(|_| Vec::with_capacity(count.div_ceil(k))),
-            target: Vec::with_capacity(count.div_ceil(k)),
-            scale: Vec::with_capacity(count.div_ceil(k)),
+            x: std::array::from_fn(|_| Vec::with_capacity(count)),
+            target: Vec::with_capacity(count),
+            scale: Vec::with_capacity(count),
         };
-        let kept = weights.iter().enumerate().filter(|(_, &w)| w > 0.0);
-        for (i, &w) in kept.step_by(k) {
+        for (i, &w) in picked() {
             let x = E::input(data, i);
             for d in 0..D {
                 rows.x[d].push(x[d]);
@@ -441,11 +466,6 @@ pub(crate) trait Encoding<const D: usize> {
     fn correction(net: &Mlp<D>, offset_deg: f64) -> crate::models::Correction;
 }
 
-/// Most samples a fit sees: beyond it an evenly strided subset carries the
-/// fit. The network's few dozen weights gain nothing measurable from more,
-/// and the Jacobian of ten million samples would need gigabytes; robust
-/// weights are still set for every sample.
-const FIT_SAMPLES: usize = 50_000;
 /// Most samples the restarts see, so their cost does not grow with the
 /// data; the winner is then refined on the larger subset.
 const RESTART_SAMPLES: usize = 2000;
@@ -514,8 +534,14 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
         d
     }
 
-    fn rows(&self, data: &TrainData, weights: &[f64], sigma: f64, max: usize) -> Rows<D> {
-        Rows::new::<E>(data, self.settings.hidden, weights, sigma, max)
+    fn rows(&self, data: &TrainData, weights: &[f64], sigma: f64, pick: Pick) -> Rows<D> {
+        Rows::new::<E>(data, self.settings.hidden, weights, sigma, pick)
+    }
+
+    /// The rows of a fit (as against a cross-validation fold's).
+    fn fit_rows(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Rows<D> {
+        let stride = crate::models::fit_stride(data.len());
+        self.rows(data, weights, sigma, Pick::Index(stride))
     }
 
     /// The fitted network, checked.
@@ -528,7 +554,7 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
     /// A copy refitted for a cross-validation fold: a few iterations from
     /// the current weights, on at most `CV_SAMPLES` samples.
     pub(crate) fn fold(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Self {
-        let rows = self.rows(data, weights, sigma, CV_SAMPLES);
+        let rows = self.rows(data, weights, sigma, Pick::Kept(CV_SAMPLES));
         let mut fold = self.clone();
         levenberg_marquardt_within(
             &rows,
@@ -568,13 +594,13 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
     }
 
     /// Seeded restarts, each screened by a short run on a strided subset;
-    /// the best is run to convergence on the subset, then on up to
-    /// `FIT_SAMPLES` samples.
+    /// the best is run to convergence on the subset, then on the fit's
+    /// rows.
     fn fit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> Result<usize, Error> {
         let s = self.settings;
         let decay = self.decay();
         let mut rng = Rng::new(s.seed);
-        let active = self.rows(data, weights, sigma, FIT_SAMPLES);
+        let active = self.fit_rows(data, weights, sigma);
         let scratch = &mut self.scratch.borrow_mut();
         if self.warm {
             // From the previous model: a few steps from the optimum.
@@ -614,7 +640,7 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
     }
 
     fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> usize {
-        let active = self.rows(data, weights, sigma, FIT_SAMPLES);
+        let active = self.fit_rows(data, weights, sigma);
         let decay = self.decay();
         levenberg_marquardt(
             &active,

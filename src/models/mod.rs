@@ -23,6 +23,21 @@ pub(crate) use data::TrainData;
 pub(crate) use field::FieldFit;
 pub(crate) use harmonic::{fit_series, HarmonicFit};
 
+/// Most samples a model's solve sees: beyond it the samples at every
+/// [`fit_stride`]-th index carry the fit. A network's few dozen weights or
+/// a series' 65 coefficients gain nothing measurable from more, and the
+/// Jacobian of ten million samples would need gigabytes; robust weights are
+/// still set for every sample.
+const FIT_SAMPLES: usize = 50_000;
+
+/// The stride of the samples a model's solve sees in a window of `len`:
+/// indices `0, k, 2k, ...` (those still weighted), the same for every
+/// model kind, so that a field model's linear fit and its network see the
+/// same samples and the reweighting knows which ones move the fit.
+pub(crate) fn fit_stride(len: usize) -> usize {
+    len.div_ceil(FIT_SAMPLES).max(1)
+}
+
 /// What a model reads from each sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Input {

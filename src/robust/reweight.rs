@@ -30,6 +30,13 @@ const SETTLED: f64 = 1e-3;
 pub(crate) trait Reweighted {
     /// Each sample's residual, radians, into `out`.
     fn residuals(&self, out: &mut [f64]);
+    /// The residuals of the samples `at` alone, into `out` (one each).
+    fn residuals_at(&self, at: &[usize], out: &mut [f64]);
+    /// The refit sees the samples at every `k`-th index alone (`k` returned
+    /// here): the others' weights take no part in it.
+    fn stride(&self) -> usize {
+        1
+    }
     /// Refits with the samples' robust `weights` and noise scale `sigma`
     /// (radians), starting from the current fit.
     fn refit(&mut self, weights: &[f64], sigma: f64);
@@ -39,17 +46,32 @@ pub(crate) trait Reweighted {
 /// `rounds_per_scan` refits before each run scan; `weights` holds the start
 /// weights and receives the final ones (0 marks a rejected sample).
 /// Returns the final noise scale, radians.
+///
+/// Where the refit sees every `k`-th sample alone ([`Reweighted::stride`]),
+/// the rounds reweight those samples alone: the fit settles on them as it
+/// would on all, while the others' weights, which no refit reads, would
+/// move with each refit's noise-level changes and keep the rounds from
+/// settling. Every sample is reweighted once the rounds end, before each
+/// run scan (which looks for runs among all of them) and at the end.
 pub(crate) fn settle(fit: &mut dyn Reweighted, weights: &mut [f64], rounds_per_scan: usize) -> f64 {
     let n = weights.len();
+    let stride = fit.stride().max(1);
     let mut residuals = vec![0.0; n];
     let mut in_runs = vec![false; n];
     let mut sigma = SIGMA_FLOOR;
+    // The refit's samples, their weights and run flags, when a subset.
+    let mut fitted = (stride > 1).then(|| Subset::new(n, stride, weights));
     for scan in 0..=RUN_SCANS {
         let mut current = false;
         for _ in 0..rounds_per_scan {
-            fit.residuals(&mut residuals);
             let change;
-            (sigma, change) = reweight(&residuals, weights, &in_runs, REJECT_C, SIGMA_FLOOR);
+            (sigma, change) = match fitted.as_mut() {
+                Some(subset) => subset.reweight(fit, weights),
+                None => {
+                    fit.residuals(&mut residuals);
+                    reweight(&residuals, weights, &in_runs, REJECT_C, SIGMA_FLOOR)
+                }
+            };
             current = true;
             if change < SETTLED {
                 break;
@@ -57,17 +79,71 @@ pub(crate) fn settle(fit: &mut dyn Reweighted, weights: &mut [f64], rounds_per_s
             fit.refit(weights, sigma);
             current = false;
         }
+        if let Some(subset) = fitted.as_mut() {
+            fit.residuals(&mut residuals);
+            (sigma, _) = reweight(&residuals, weights, &in_runs, REJECT_C, SIGMA_FLOOR);
+            subset.gather(weights, &in_runs);
+        } else if !current {
+            fit.residuals(&mut residuals);
+        }
         if scan == RUN_SCANS {
             break;
-        }
-        if !current {
-            fit.residuals(&mut residuals);
         }
         if flag_runs(&residuals, weights, sigma, &mut in_runs) == 0 {
             break;
         }
+        if let Some(subset) = fitted.as_mut() {
+            subset.gather(weights, &in_runs);
+        }
     }
     sigma
+}
+
+/// The samples a strided refit sees, with their weights and run flags as
+/// the rounds set them.
+struct Subset {
+    at: Vec<usize>,
+    weights: Vec<f64>,
+    excluded: Vec<bool>,
+    residuals: Vec<f64>,
+}
+
+impl Subset {
+    fn new(n: usize, stride: usize, weights: &[f64]) -> Self {
+        let at: Vec<usize> = (0..n).step_by(stride).collect();
+        Subset {
+            weights: at.iter().map(|&i| weights[i]).collect(),
+            excluded: vec![false; at.len()],
+            residuals: vec![0.0; at.len()],
+            at,
+        }
+    }
+
+    /// The subset's weights and run flags from every sample's.
+    fn gather(&mut self, weights: &[f64], excluded: &[bool]) {
+        for (j, &i) in self.at.iter().enumerate() {
+            self.weights[j] = weights[i];
+            self.excluded[j] = excluded[i];
+        }
+    }
+
+    /// One reweighting step on the subset alone, its new weights written
+    /// into every sample's `weights` for the refit: [`reweight`]'s scale
+    /// and largest change.
+    fn reweight(&mut self, fit: &dyn Reweighted, weights: &mut [f64]) -> (f64, f64) {
+        fit.residuals_at(&self.at, &mut self.residuals);
+        let step = reweight(
+            &self.residuals,
+            &mut self.weights,
+            &self.excluded,
+            REJECT_C,
+            SIGMA_FLOOR,
+        );
+        for (&i, &w) in self.at.iter().zip(&self.weights) {
+            weights[i] = w;
+        }
+        step
+    }
 }
 
 /// One reweighting step: the noise scale of `residuals` over the samples
@@ -146,28 +222,53 @@ mod tests {
     use super::*;
     use crate::rng::Rng;
 
-    /// A constant fitted by weighted mean.
+    /// A constant fitted by weighted mean of every `stride`-th value.
     struct Level<'a> {
         values: &'a [f64],
         level: f64,
+        stride: usize,
         refits: usize,
+        /// Residuals of every sample computed, and of a subset.
+        full_passes: std::cell::Cell<usize>,
+        subset_passes: std::cell::Cell<usize>,
+    }
+
+    impl<'a> Level<'a> {
+        fn new(values: &'a [f64], stride: usize) -> Self {
+            Level {
+                values,
+                level: 0.3,
+                stride,
+                refits: 0,
+                full_passes: Default::default(),
+                subset_passes: Default::default(),
+            }
+        }
     }
 
     impl Reweighted for Level<'_> {
         fn residuals(&self, out: &mut [f64]) {
+            self.full_passes.set(self.full_passes.get() + 1);
             for (o, v) in out.iter_mut().zip(self.values) {
                 *o = v - self.level;
             }
         }
+        fn residuals_at(&self, at: &[usize], out: &mut [f64]) {
+            self.subset_passes.set(self.subset_passes.get() + 1);
+            for (o, &i) in out.iter_mut().zip(at) {
+                *o = self.values[i] - self.level;
+            }
+        }
+        fn stride(&self) -> usize {
+            self.stride
+        }
         fn refit(&mut self, weights: &[f64], _sigma: f64) {
-            let w: f64 = weights.iter().sum();
-            self.level = self
-                .values
-                .iter()
-                .zip(weights)
-                .map(|(v, w)| v * w)
-                .sum::<f64>()
-                / w;
+            let (mut sum, mut w) = (0.0, 0.0);
+            for i in (0..self.values.len()).step_by(self.stride) {
+                sum += self.values[i] * weights[i];
+                w += weights[i];
+            }
+            self.level = sum / w;
             self.refits += 1;
         }
     }
@@ -233,11 +334,7 @@ mod tests {
         for v in &mut values[500..530] {
             *v += 0.02; // a run at two sigmas: hidden one by one
         }
-        let mut fit = Level {
-            values: &values,
-            level: 0.3,
-            refits: 0,
-        };
+        let mut fit = Level::new(&values, 1);
         let mut weights = vec![1.0; values.len()];
         let sigma = settle(&mut fit, &mut weights, 10);
         assert!(fit.level.abs() < 2e-3, "level {}", fit.level);
@@ -246,5 +343,54 @@ mod tests {
         let run_rejected = weights[500..530].iter().filter(|&&w| w == 0.0).count();
         assert!(run_rejected >= 24, "{run_rejected} of 30");
         assert!(fit.refits >= 2);
+        assert_eq!(fit.subset_passes.get(), 0);
+    }
+
+    /// A refit that sees every 7th sample: the rounds reweight those alone,
+    /// every sample is reweighted once a scan (the outliers and the run
+    /// between the fit's samples rejected too), and the result is the
+    /// unstrided one's within the subset's noise.
+    #[test]
+    fn a_strided_fit_settles_on_its_samples_and_weighs_every_sample() {
+        let mut rng = Rng::new(9);
+        let mut values: Vec<f64> = (0..20_000).map(|_| 0.01 * rng.normal()).collect();
+        for v in values.iter_mut().skip(3).step_by(50) {
+            *v += 1.0; // far outliers, among the fit's samples and between
+        }
+        for v in &mut values[5000..5200] {
+            *v += 0.02;
+        }
+        let mut all = Level::new(&values, 1);
+        let mut w_all = vec![1.0; values.len()];
+        let sigma_all = settle(&mut all, &mut w_all, 4);
+        let mut strided = Level::new(&values, 7);
+        let mut weights = vec![1.0; values.len()];
+        let sigma = settle(&mut strided, &mut weights, 4);
+        assert!(strided.subset_passes.get() >= 2);
+        assert!(strided.full_passes.get() <= RUN_SCANS + 1);
+        assert!(
+            (strided.level - all.level).abs() < 5e-4,
+            "{} {}",
+            strided.level,
+            all.level
+        );
+        assert!(
+            (sigma - sigma_all).abs() < 0.03 * sigma_all,
+            "{sigma} {sigma_all}"
+        );
+        assert!(values
+            .iter()
+            .zip(&weights)
+            .all(|(v, &w)| *v < 0.5 || w == 0.0));
+        let run_rejected = weights[5000..5200].iter().filter(|&&w| w == 0.0).count();
+        assert!(run_rejected >= 180, "{run_rejected} of 200");
+        // Every sample's weight is its Tukey weight about the final level
+        // at the final scale, unless a run took it.
+        let cut = REJECT_C * sigma;
+        for (i, (&v, &w)) in values.iter().zip(&weights).enumerate() {
+            if w > 0.0 || !(5000..5200).contains(&i) {
+                assert_eq!(w, tukey_weight(v - strided.level, cut), "{i}");
+            }
+        }
     }
 }

@@ -67,11 +67,16 @@ pub(crate) fn flag_runs(
         // sums over `m`).
         let sum = |s: usize| prefix[s + m] - prefix[s];
         // The lower quartile of the run means' magnitudes, without a copy
-        // of them.
+        // of them; in a large window, of the runs starting at every k-th
+        // kept sample, as many as a model's fit sees (a spread read off
+        // fifty thousand run means is as good as off a million).
         let starts = kept.len() - m + 1;
-        let q = starts / 4;
-        let [quartile, _] = crate::robust::smallest_abs(starts, sum, |_| true, |_| [q, q])
-            .expect("at least one run start");
+        let every = crate::models::fit_stride(starts);
+        let sampled = starts.div_ceil(every);
+        let q = sampled / 4;
+        let [quartile, _] =
+            crate::robust::smallest_abs(sampled, |j| sum(j * every), |_| true, |_| [q, q])
+                .expect("at least one run start");
         let measured = quartile / m as f64 / QUARTILE_TO_SIGMA;
         let independent = sigma / (m as f64).sqrt();
         let limit = (RUN_Z * independent.max(measured)).max(MIN_OFFSET_SIGMAS * sigma);
@@ -87,7 +92,13 @@ pub(crate) fn flag_runs(
             }
         }
     }
-    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    // (Every candidate differs in start or length, so the order is total
+    // and an unstable sort gives it.)
+    candidates.sort_unstable_by(|a, b| {
+        (b.0.total_cmp(&a.0))
+            .then(a.1.cmp(&b.1))
+            .then(a.2.cmp(&b.2))
+    });
     let mut taken = vec![false; kept.len()];
     let mut newly = 0;
     for (_, start, m) in candidates {
@@ -129,6 +140,43 @@ mod tests {
         assert!(outside <= 8, "{outside} false alarms");
         // A second scan with the run flagged finds nothing new.
         assert_eq!(flag_runs(&r, &w, 1.0, &mut flagged), 0);
+    }
+
+    /// In a window of 300,000 the spread is read off every 6th run's mean:
+    /// stretches the noise hides are found as in a small window, and
+    /// slowly wandering noise is left alone.
+    #[test]
+    fn a_large_window_reads_the_spread_off_a_subset_of_runs() {
+        let mut rng = Rng::new(17);
+        let n = 300_000;
+        let mut r: Vec<f64> = (0..n).map(|_| rng.normal()).collect();
+        let stretches: Vec<usize> = (0..30).map(|k| 5000 + k * 9973).collect();
+        for &s in &stretches {
+            for x in &mut r[s..s + 20] {
+                *x += 2.0;
+            }
+        }
+        let mut flagged = vec![false; n];
+        flag_runs(&r, &vec![1.0; n], 1.0, &mut flagged);
+        let inside: usize = stretches
+            .iter()
+            .map(|&s| flagged[s..s + 20].iter().filter(|&&f| f).count())
+            .sum();
+        assert!(inside >= 30 * 16, "found {inside} of 600");
+        let outside = flagged.iter().filter(|&&f| f).count() - inside;
+        assert!(outside <= 30 * 8, "{outside} false alarms");
+
+        let mut x = 0.0;
+        let wandering: Vec<f64> = (0..n)
+            .map(|_| {
+                x = 0.95 * x + 0.312 * rng.normal();
+                x
+            })
+            .collect();
+        let sigma = crate::robust::mad_sigma(&wandering, 0.0);
+        let mut flagged = vec![false; n];
+        let newly = flag_runs(&wandering, &vec![1.0; n], sigma, &mut flagged);
+        assert!(newly * 100 < n, "{newly} of {n} flagged");
     }
 
     #[test]
