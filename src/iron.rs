@@ -48,7 +48,7 @@ impl IronModel {
     /// sample with compass heading `(cc, sc)` and true heading `(c, s)`.
     pub(crate) fn residual(&self, cc: f64, sc: f64, c: f64, s: f64) -> f64 {
         let (wx, wy) = self.field(c, s);
-        (sc * wx - cc * wy).atan2(cc * wx + sc * wy)
+        crate::angle::atan2(sc * wx - cc * wy, cc * wx + sc * wy)
     }
 
     /// The model through five samples' equation rows exactly: their null
@@ -197,7 +197,7 @@ fn truncated_cost(
         let r = if out_kept && out_turned {
             f64::NAN
         } else {
-            cross.atan2(dot)
+            crate::angle::atan2(cross, dot)
         };
         // The sign fix counts the residuals inside a quarter turn: those
         // with a clearly positive dot, and where atan2 could round to a
@@ -205,7 +205,11 @@ fn truncated_cost(
         if cross.abs() < 1e10 * dot.abs() {
             along += usize::from(dot > 0.0);
         } else {
-            let r = if r.is_nan() { cross.atan2(dot) } else { r };
+            let r = if r.is_nan() {
+                crate::angle::atan2(cross, dot)
+            } else {
+                r
+            };
             along += usize::from(r.abs() < FRAC_PI_2);
         }
         kept += if out_kept { tau2 } else { (r * r).min(tau2) };

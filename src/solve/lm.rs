@@ -88,9 +88,11 @@ fn normal_equations<P: LeastSquares>(
     assert_eq!(product.len(), m * m);
     assert_eq!(normal.shape(), (np, np));
     assert_eq!(grad.len(), np);
+    // (As slices: nalgebra's `fill` walks a matrix element by element, a
+    // tenth of an iteration's own time outside the Gram kernel.)
     product.fill(0.0);
-    normal.fill(0.0);
-    grad.fill(0.0);
+    normal.as_mut_slice().fill(0.0);
+    grad.as_mut_slice().fill(0.0);
     let mut gram = true;
     let mut start = 0;
     while start < n {
