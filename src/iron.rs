@@ -20,7 +20,6 @@
 use nalgebra::{Matrix6, SymmetricEigen, Vector6};
 
 use crate::robust::consensus::Consensus;
-use crate::robust::{mad_sigma_kept, tukey_weight, TUKEY_C};
 
 /// Random five-sample subsets the consensus tries.
 const TRIALS: usize = 300;
@@ -28,8 +27,6 @@ const TRIALS: usize = 300;
 const SCORED: usize = 2000;
 /// Fixed seed: the same data give the same consensus.
 const SEED: u64 = 0x1e0_f1e1d;
-/// Reweighted refits of the consensus model.
-const REFITS: usize = 5;
 
 /// `P` (row-major) and `q` of the model, up to a common scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -270,7 +267,7 @@ pub(crate) fn consensus_weights(
         seed: SEED,
         tau2,
     };
-    let mut model = consensus.best_by_cost(
+    let model = consensus.best_by_cost(
         n,
         |subset| {
             let mut rows = [[0.0; 6]; 5];
@@ -281,32 +278,29 @@ pub(crate) fn consensus_weights(
         },
         |model, bound| truncated_cost(model, &scored, tau2, bound),
     )?;
-    // The refits see the samples a model's fit sees (all but in a large
-    // window, there every k-th): a six-coefficient model gains nothing
-    // from more. Every sample's weight comes from the last refit.
-    let every = crate::models::fit_stride(n);
-    let fitted: Vec<(f64, f64, f64, f64)> = (0..n).step_by(every).map(pair).collect();
-    // The consensus's inliers set the first noise scale; each refit's kept
-    // samples the next.
-    let mut weights: Vec<f64> = residuals(&mut model, fitted.iter().copied())
-        .iter()
-        .map(|x| if x * x < tau2 { 1.0 } else { 0.0 })
-        .collect();
-    for round in 0..=REFITS {
-        if round > 0 {
-            model = IronModel::fit(fitted.iter().map(row_of).zip(weights.iter().copied()))?;
+    // The pairs of the samples the refits see, made once.
+    let refitted = crate::models::fit_stride(n);
+    let fitted: Vec<(f64, f64, f64, f64)> = (0..n).step_by(refitted).map(pair).collect();
+    let pairs = |every: usize| -> Box<dyn Iterator<Item = (f64, f64, f64, f64)> + '_> {
+        if every == refitted {
+            Box::new(fitted.iter().copied())
+        } else {
+            Box::new((0..n).step_by(every).map(pair))
         }
-        let r = residuals(&mut model, fitted.iter().copied());
-        let s = mad_sigma_kept(&r, &weights, floor);
-        if round == REFITS && every > 1 {
-            let r = residuals(&mut model, (0..n).map(pair));
-            return Some(r.iter().map(|&x| tukey_weight(x, TUKEY_C * s)).collect());
-        }
-        for (w, &x) in weights.iter_mut().zip(&r) {
-            *w = tukey_weight(x, TUKEY_C * s);
-        }
-    }
-    Some(weights)
+    };
+    consensus.refine(
+        n,
+        model,
+        |every, weights| {
+            IronModel::fit(
+                pairs(every)
+                    .map(|p| row_of(&p))
+                    .zip(weights.iter().copied()),
+            )
+        },
+        |model, every| residuals(model, pairs(every)),
+        floor,
+    )
 }
 
 #[cfg(test)]

@@ -56,7 +56,7 @@ use crate::unreferenced;
 /// network's worst draws then end several times worse, while at 6.25 % the
 /// stiffer start costs nothing measurable (`examples/paper_tables` prints
 /// both levels).
-const PREFIT_ORDER: usize = 4;
+pub(crate) const PREFIT_ORDER: usize = 4;
 
 /// What a successful training leaves.
 pub(crate) struct Trained {

@@ -250,7 +250,7 @@ fn consensus_weights(
         n,
         n.div_ceil(SCORED),
         |subset| fit(&mut subset.iter().map(|&i| (&readings[i], 1.0))),
-        |weights| fit(&mut readings.iter().zip(weights.iter().copied())),
+        |every, weights| fit(&mut readings.iter().step_by(every).zip(weights.iter().copied())),
         |shape, stride| {
             readings
                 .iter()

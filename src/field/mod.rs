@@ -269,15 +269,16 @@ pub(crate) fn consensus_weights(
                 subset.iter().map(|&i| (readings[i], psi[i], 1.0)),
             )
         },
-        |weights| {
+        |every, weights| {
+            let rows = (0..n).step_by(every).zip(weights);
             SensorField::fit(
                 consensus_variant,
-                (0..n).map(|i| (readings[i], psi[i], weights[i])),
+                rows.map(|(i, &w)| (readings[i], psi[i], w)),
             )
         },
         |model, stride| {
             #[cfg(target_arch = "x86_64")]
-            if let (SensorField::Levelled(m), 1) = (model, stride) {
+            if let (SensorField::Levelled(m), 1) = (&*model, stride) {
                 if std::arch::is_x86_feature_detected!("avx2") {
                     let mut out = vec![0.0; n];
                     // SAFETY: the CPU has AVX2 (checked just above).

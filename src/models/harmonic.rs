@@ -158,26 +158,15 @@ fn fit_series_strided(
     stride: usize,
 ) -> Option<Harmonic> {
     let p = 2 * order + 1;
-    let mut atb = DVector::<f64>::zeros(p);
-    let mut basis = vec![0.0; p];
-    // The lower triangle row by row, each row's entries adjacent, so that
-    // a sample's products run down a row in one vectorised loop.
-    let mut lower = vec![0.0; p * p];
-    for i in (0..cos.len()).step_by(stride.max(1)) {
-        let w = weights[i];
-        if w == 0.0 {
-            continue;
-        }
-        fill_basis(cos[i], sin[i], &mut basis);
-        for a in 0..p {
-            let wa = w * basis[a];
-            atb[a] += wa * target[i];
-            let row = &mut lower[a * p..a * p + a + 1];
-            for (x, &b) in row.iter_mut().zip(&basis[..=a]) {
-                *x += wa * b;
-            }
-        }
-    }
+    // The pre-fit's order 4 with its size known to the compiler, so that
+    // a sample's short rows of products unroll (a tenth of the pre-fit's
+    // time went to their loop and bounds checks); the same sums.
+    const PREFIT: usize = 2 * crate::pipeline::PREFIT_ORDER + 1;
+    let (atb, lower) = if p == PREFIT {
+        normal_equations::<PREFIT>(cos, sin, target, weights, p, stride)
+    } else {
+        normal_equations::<0>(cos, sin, target, weights, p, stride)
+    };
     let mut ata = DMatrix::<f64>::from_fn(p, p, |a, b| lower[a.max(b) * p + a.min(b)]);
     for a in 0..p {
         ata[(a, a)] += 1e-9 * (1.0 + ata[(a, a)]);
@@ -187,6 +176,39 @@ fn fit_series_strided(
     Some(Harmonic {
         coefficients: x.iter().copied().collect(),
     })
+}
+
+/// The weighted normal equations of a series with `p` coefficients over
+/// every `stride`-th sample: `A^T b`, and `A^T A`'s lower triangle row by
+/// row, each row's entries adjacent, so that a sample's products run down
+/// a row in one loop. `P`, when not 0, is `p` known at compile time.
+fn normal_equations<const P: usize>(
+    cos: &[f64],
+    sin: &[f64],
+    target: &[f64],
+    weights: &[f64],
+    p: usize,
+    stride: usize,
+) -> (DVector<f64>, Vec<f64>) {
+    let p = if P > 0 { P } else { p };
+    let (mut atb, mut basis, mut lower) = (vec![0.0; p], vec![0.0; p], vec![0.0; p * p]);
+    let (atb_p, basis, lower_p) = (&mut atb[..p], &mut basis[..p], &mut lower[..p * p]);
+    for i in (0..cos.len()).step_by(stride.max(1)) {
+        let w = weights[i];
+        if w == 0.0 {
+            continue;
+        }
+        fill_basis(cos[i], sin[i], basis);
+        for a in 0..p {
+            let wa = w * basis[a];
+            atb_p[a] += wa * target[i];
+            let row = &mut lower_p[a * p..a * p + a + 1];
+            for (x, &b) in row.iter_mut().zip(&basis[..=a]) {
+                *x += wa * b;
+            }
+        }
+    }
+    (DVector::from_vec(atb), lower)
 }
 
 /// The harmonic model in training.

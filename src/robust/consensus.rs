@@ -86,36 +86,63 @@ const REFITS: usize = 5;
 impl Consensus {
     /// Start weights for a robust fit: the consensus model of `n` samples
     /// ([`Consensus::best`], residuals scored on every `stride`-th sample),
-    /// its inliers (`r^2 < tau2`) refitted with `fit_weighted` and then
-    /// Tukey-reweighted `REFITS` times (noise scale over the kept samples,
-    /// at least `floor`). `None` with fewer than ten samples or when no
-    /// subset gives a model.
+    /// refined ([`Consensus::refine`]). `None` with fewer than ten samples
+    /// or when no subset gives a model.
     pub(crate) fn start_weights<M>(
         &self,
         n: usize,
         stride: usize,
         fit_subset: impl FnMut(&[usize]) -> Option<M>,
-        fit_weighted: impl Fn(&[f64]) -> Option<M>,
-        residuals: impl Fn(&M, usize) -> Vec<f64>,
+        fit_weighted: impl Fn(usize, &[f64]) -> Option<M>,
+        mut residuals: impl FnMut(&mut M, usize) -> Vec<f64>,
         floor: f64,
     ) -> Option<Vec<f64>> {
         if n < 10 {
             return None;
         }
-        let mut model = self.best(n, fit_subset, |m| residuals(m, stride.max(1)))?;
-        let r = residuals(&model, 1);
-        let mut weights: Vec<f64> = r
+        let model = self.best(n, fit_subset, |m| residuals(m, stride.max(1)))?;
+        self.refine(n, model, fit_weighted, residuals, floor)
+    }
+
+    /// Each of `n` samples' weight under the consensus `model` refined: its
+    /// inliers (`r^2 < tau2`) refitted with `fit_weighted` and then
+    /// Tukey-reweighted `REFITS` times, the noise scale over the kept
+    /// samples (at least `floor`). The refits see the samples a model's
+    /// fit sees (all but in a large window, there every k-th,
+    /// [`crate::models::fit_stride`]); every sample's weight comes from
+    /// the last refit. `fit_weighted(k, w)` fits samples `0, k, 2k, ...`
+    /// with weights `w`; `residuals(model, k)` gives those samples'
+    /// residuals (it may normalise the model, as a homogeneous model's
+    /// sign). `None` when a refit gives no model.
+    pub(crate) fn refine<M>(
+        &self,
+        n: usize,
+        mut model: M,
+        fit_weighted: impl Fn(usize, &[f64]) -> Option<M>,
+        mut residuals: impl FnMut(&mut M, usize) -> Vec<f64>,
+        floor: f64,
+    ) -> Option<Vec<f64>> {
+        let every = crate::models::fit_stride(n);
+        let mut weights: Vec<f64> = residuals(&mut model, every)
             .iter()
             .map(|x| if x * x < self.tau2 { 1.0 } else { 0.0 })
             .collect();
         for round in 0..=REFITS {
             if round > 0 {
-                model = fit_weighted(&weights)?;
+                model = fit_weighted(every, &weights)?;
             }
-            let r = residuals(&model, 1);
+            let r = residuals(&mut model, every);
             let s = super::mad_sigma_kept(&r, &weights, floor);
-            for i in 0..n {
-                weights[i] = super::tukey_weight(r[i], super::TUKEY_C * s);
+            if round == REFITS && every > 1 {
+                let r = residuals(&mut model, 1);
+                return Some(
+                    r.iter()
+                        .map(|&x| super::tukey_weight(x, super::TUKEY_C * s))
+                        .collect(),
+                );
+            }
+            for (w, &x) in weights.iter_mut().zip(&r) {
+                *w = super::tukey_weight(x, super::TUKEY_C * s);
             }
         }
         Some(weights)
