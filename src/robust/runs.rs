@@ -165,18 +165,7 @@ mod tests {
         assert!(inside >= 30 * 16, "found {inside} of 600");
         let outside = flagged.iter().filter(|&&f| f).count() - inside;
         assert!(outside <= 30 * 8, "{outside} false alarms");
-
-        let mut x = 0.0;
-        let wandering: Vec<f64> = (0..n)
-            .map(|_| {
-                x = 0.95 * x + 0.312 * rng.normal();
-                x
-            })
-            .collect();
-        let sigma = crate::robust::mad_sigma(&wandering, 0.0);
-        let mut flagged = vec![false; n];
-        let newly = flag_runs(&wandering, &vec![1.0; n], sigma, &mut flagged);
-        assert!(newly * 100 < n, "{newly} of {n} flagged");
+        leaves_wandering_noise_alone(n, 18);
     }
 
     #[test]
@@ -196,10 +185,14 @@ mod tests {
 
     #[test]
     fn leaves_correlated_noise_alone() {
-        // Noise that wanders slowly (an AR(1) process with a correlation
-        // time of about 20 samples): long runs of like sign everywhere.
-        let mut rng = Rng::new(9);
-        let n = 5000;
+        leaves_wandering_noise_alone(5000, 9);
+    }
+
+    /// Noise that wanders slowly (an AR(1) process with a correlation time
+    /// of about 20 samples): long runs of like sign everywhere, and fewer
+    /// than 1 % of `n` samples flagged.
+    fn leaves_wandering_noise_alone(n: usize, seed: u64) {
+        let mut rng = Rng::new(seed);
         let mut x = 0.0;
         let r: Vec<f64> = (0..n)
             .map(|_| {
