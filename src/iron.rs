@@ -154,81 +154,199 @@ fn residuals(model: &mut IronModel, pairs: impl Iterator<Item = (f64, f64, f64, 
     r
 }
 
-/// `sum min(r^2, tau2)` over the residuals [`residuals`] gives for
-/// `pairs` (and its sign fix of `model`), to the bit, without their
-/// `atan2` where a residual lies surely outside `tau`: there a sample
-/// costs `tau2` whatever its residual, and for most candidates most
-/// samples do. One pass: the sign fix is known only at the end, so both
-/// signs' sums are kept (a sample inside `tau` for one sign is outside it
-/// for the other); it stops once both reach `bound` (the candidate then
-/// loses the consensus, whatever its sign).
-fn truncated_cost(
+/// Samples as a candidate's scoring reads them: compass cosines and sines
+/// (`cc`, `sc`) and reference ones (`c`, `s`), column by column, so that a
+/// block of samples loads as vectors.
+#[derive(Debug, Default)]
+struct Scored {
+    cc: Vec<f64>,
+    sc: Vec<f64>,
+    c: Vec<f64>,
+    s: Vec<f64>,
+}
+
+impl Scored {
+    fn from_pairs(pairs: impl Iterator<Item = (f64, f64, f64, f64)>) -> Self {
+        let mut scored = Scored::default();
+        for (cc, sc, c, s) in pairs {
+            scored.cc.push(cc);
+            scored.sc.push(sc);
+            scored.c.push(c);
+            scored.s.push(s);
+        }
+        scored
+    }
+}
+
+/// Samples a candidate's scoring takes at a time: their terms computed
+/// side by side, then added in order.
+const LANES: usize = 8;
+
+/// `sum min(r^2, tau2)` over the residuals [`residuals`] gives for the
+/// `scored` samples (and its sign fix of `model`), to the bit. One pass:
+/// the sign fix is known only at the end, so both signs' sums are kept (a
+/// sample inside `tau` for one sign is outside it for the other); it stops
+/// once both reach `bound` (the candidate then loses the consensus,
+/// whatever its sign), checked every [`LANES`] samples. Each block's
+/// terms are computed branch-free side by side (eight wide with AVX-512,
+/// four with AVX2, the same operations in each lane), and added to the
+/// sums one by one in the samples' order, so the sums are those of a
+/// sample-by-sample loop.
+fn truncated_cost(model: &mut IronModel, scored: &Scored, tau2: f64, bound: f64) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, all the function needs.
+            return unsafe { truncated_cost_avx512(model, scored, tau2, bound) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, all the function needs.
+            return unsafe { truncated_cost_avx2(model, scored, tau2, bound) };
+        }
+    }
+    truncated_cost_inline(model, scored, tau2, bound)
+}
+
+/// [`truncated_cost_inline`] compiled for AVX-512 (no fused multiply-adds:
+/// the same bits).
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn truncated_cost_avx512(
     model: &mut IronModel,
-    pairs: &[(f64, f64, f64, f64)],
+    scored: &Scored,
     tau2: f64,
     bound: f64,
 ) -> f64 {
-    use std::f64::consts::{FRAC_PI_2, PI};
-    // A residual surely beyond tau: atan(|cross| / dot) past tau with room
-    // for atan2's rounding, or a dot on the far side (tau is below a
-    // quarter turn). A flipped model's residual is the turned one's.
-    let tau = tau2.sqrt();
-    let beyond = if tau < 1.5 {
-        (tau * (1.0 + 1e-9) + 1e-12).tan()
-    } else {
-        f64::INFINITY
-    };
-    let t = model.theta;
-    let (mut along, mut seen) = (0usize, 0usize);
-    // The cost as the model is, and with its sign turned.
-    let (mut kept, mut turned) = (0.0, 0.0);
-    for &(cc, sc, c, s) in pairs {
-        // The sample's cross and dot products with the predicted field:
-        // its residual is atan2(cross, dot).
-        let (wx, wy) = (t[0] * c + t[1] * s + t[4], t[2] * c + t[3] * s + t[5]);
-        let (cross, dot) = (sc * wx - cc * wy, cc * wx + sc * wy);
-        // (A zero dot with a zero cross is atan2's corner: computed.)
-        let outside =
-            |facing: f64| beyond.is_finite() && (facing < 0.0 || cross.abs() > beyond * facing);
-        let (out_kept, out_turned) = (outside(dot), outside(-dot));
-        let r = if out_kept && out_turned {
-            f64::NAN
+    truncated_cost_inline(model, scored, tau2, bound)
+}
+
+/// [`truncated_cost_inline`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn truncated_cost_avx2(
+    model: &mut IronModel,
+    scored: &Scored,
+    tau2: f64,
+    bound: f64,
+) -> f64 {
+    truncated_cost_inline(model, scored, tau2, bound)
+}
+
+#[inline(always)]
+fn truncated_cost_inline(model: &mut IronModel, scored: &Scored, tau2: f64, bound: f64) -> f64 {
+    let n = scored.cc.len();
+    let (cc, sc, c, s) = (
+        &scored.cc[..n],
+        &scored.sc[..n],
+        &scored.c[..n],
+        &scored.s[..n],
+    );
+    let term = Term::new(model, tau2);
+    let (mut along, mut kept, mut turned) = (0usize, 0.0, 0.0);
+    let mut start = 0;
+    while start < n {
+        let m = LANES.min(n - start);
+        let (mut k, mut t, mut a) = ([0.0; LANES], [0.0; LANES], [false; LANES]);
+        if m == LANES {
+            for l in 0..LANES {
+                let i = start + l;
+                (k[l], t[l], a[l]) = term.of(cc[i], sc[i], c[i], s[i]);
+            }
         } else {
-            crate::angle::atan2(cross, dot)
-        };
-        // The sign fix counts the residuals inside a quarter turn: those
-        // with a clearly positive dot, and where atan2 could round to a
-        // quarter turn, as atan2 says.
-        if cross.abs() < 1e10 * dot.abs() {
-            along += usize::from(dot > 0.0);
-        } else {
-            let r = if r.is_nan() {
-                crate::angle::atan2(cross, dot)
-            } else {
-                r
-            };
-            along += usize::from(r.abs() < FRAC_PI_2);
+            for l in 0..m {
+                let i = start + l;
+                (k[l], t[l], a[l]) = term.of(cc[i], sc[i], c[i], s[i]);
+            }
         }
-        kept += if out_kept { tau2 } else { (r * r).min(tau2) };
-        turned += if out_turned {
-            tau2
-        } else {
-            let r = crate::angle::wrap_pi(r + PI);
-            (r * r).min(tau2)
-        };
-        seen += 1;
+        for l in 0..m {
+            kept += k[l];
+            turned += t[l];
+            along += usize::from(a[l]);
+        }
+        start += m;
         if kept >= bound && turned >= bound {
-            break;
+            return kept.min(turned);
         }
     }
-    if seen < pairs.len() {
-        return kept.min(turned);
-    }
-    if 2 * along < pairs.len() {
+    if 2 * along < n {
         model.theta = -model.theta;
         turned
     } else {
         kept
+    }
+}
+
+/// One sample's part of [`truncated_cost`]: what it adds to the cost as
+/// the model is and with its sign turned, and whether its residual lies
+/// within a quarter turn (the sign fix's count).
+struct Term {
+    theta: Vector6<f64>,
+    tau2: f64,
+    /// Beyond this `|cross| / dot` a residual is surely past `tau`
+    /// (`atan`'s rounding allowed for); infinite when `tau` is not below a
+    /// quarter turn.
+    beyond: f64,
+}
+
+impl Term {
+    fn new(model: &IronModel, tau2: f64) -> Self {
+        let tau = tau2.sqrt();
+        let beyond = if tau < 1.5 {
+            (tau * (1.0 + 1e-9) + 1e-12).tan()
+        } else {
+            f64::INFINITY
+        };
+        Term {
+            theta: model.theta,
+            tau2,
+            beyond,
+        }
+    }
+
+    /// For compass heading `(cc, sc)` and true heading `(c, s)`: the terms
+    /// [`residuals`]' residual gives, `min(r^2, tau2)` for the model and
+    /// for its sign turned (`tau2` wherever the residual is surely beyond
+    /// `tau`), branch-free.
+    #[inline(always)]
+    fn of(&self, cc: f64, sc: f64, c: f64, s: f64) -> (f64, f64, bool) {
+        use std::f64::consts::{FRAC_PI_2, PI, TAU};
+        let (t, tau2, beyond) = (&self.theta, self.tau2, self.beyond);
+        // The sample's cross and dot products with the predicted field:
+        // its residual is atan2(cross, dot).
+        let (wx, wy) = (t[0] * c + t[1] * s + t[4], t[2] * c + t[3] * s + t[5]);
+        let (cross, dot) = (sc * wx - cc * wy, cc * wx + sc * wy);
+        let outside =
+            |facing: f64| beyond.is_finite() && (facing < 0.0 || cross.abs() > beyond * facing);
+        let (out_kept, out_turned) = (outside(dot), outside(-dot));
+        let r = crate::angle::atan2(cross, dot);
+        // The sign fix counts the residuals inside a quarter turn: those
+        // with a clearly positive dot, and where atan2 could round to a
+        // quarter turn, as atan2 says.
+        let along = if cross.abs() < 1e10 * dot.abs() {
+            dot > 0.0
+        } else {
+            r.abs() < FRAC_PI_2
+        };
+        let kept = if out_kept { tau2 } else { (r * r).min(tau2) };
+        // wrap_pi(r + pi): r + pi lies in [0, 2 pi], one turn off at most.
+        let r_turned = r + PI;
+        let r_turned = if r_turned >= PI {
+            r_turned - TAU
+        } else {
+            r_turned
+        };
+        let turned = if out_turned {
+            tau2
+        } else {
+            (r_turned * r_turned).min(tau2)
+        };
+        (kept, turned, along)
     }
 }
 
@@ -260,7 +378,7 @@ pub(crate) fn consensus_weights(
     let tau2 = (3.0 * sigma).max(1e-9).powi(2);
     // Candidates are scored on an evenly strided subset of a large window.
     let stride = n.div_ceil(SCORED).max(1);
-    let scored: Vec<(f64, f64, f64, f64)> = (0..n).step_by(stride).map(pair).collect();
+    let scored = Scored::from_pairs((0..n).step_by(stride).map(pair));
     let consensus = Consensus {
         subset_size: 5,
         trials: TRIALS,
@@ -418,15 +536,36 @@ mod tests {
         );
     }
 
+    /// [`truncated_cost`] on every path the CPU has.
+    fn paths() -> Vec<fn(&mut IronModel, &Scored, f64, f64) -> f64> {
+        let mut paths: Vec<fn(&mut IronModel, &Scored, f64, f64) -> f64> =
+            vec![truncated_cost_inline];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2.
+                paths.push(|m, p, t, b| unsafe { truncated_cost_avx2(m, p, t, b) });
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has AVX-512F.
+                paths.push(|m, p, t, b| unsafe { truncated_cost_avx512(m, p, t, b) });
+            }
+        }
+        paths
+    }
+
     /// The one-pass truncated cost is the plain one over [`residuals`] to
-    /// the bit, with the same sign fix; stopped at a bound, it returns at
-    /// least the bound exactly when the plain cost reaches it.
+    /// the bit on every path, with the same sign fix; stopped at a bound,
+    /// it returns at least the bound exactly when the plain cost reaches
+    /// it. (Every length of a last, partial block.)
     #[test]
     fn truncated_cost_is_the_plain_sum() {
-        let pairs = paper_pairs(3004);
+        let all = paper_pairs(3004);
         let mut rng = crate::rng::Rng::new(9);
         for trial in 0..300 {
-            let rows = random_five(&pairs, &mut rng);
+            let pairs = &all[..all.len() - trial % LANES];
+            let scored = Scored::from_pairs(pairs.iter().copied());
+            let rows = random_five(pairs, &mut rng);
             let Some(candidate) = IronModel::through(&rows) else {
                 continue;
             };
@@ -436,16 +575,18 @@ mod tests {
             let mut plain_model = candidate;
             let r = residuals(&mut plain_model, pairs.iter().copied());
             let plain: f64 = r.iter().map(|x| (x * x).min(tau2)).sum();
-            let mut model = candidate;
-            let cost = truncated_cost(&mut model, &pairs, tau2, f64::INFINITY);
-            assert_eq!(cost.to_bits(), plain.to_bits(), "trial {trial}");
-            assert_eq!(model, plain_model, "trial {trial}");
-            let bound = plain * [0.5, 1.0, 2.0][trial % 3];
-            let mut model = candidate;
-            let stopped = truncated_cost(&mut model, &pairs, tau2, bound);
-            assert_eq!(stopped >= bound, plain >= bound, "trial {trial}");
-            if plain < bound {
-                assert_eq!(stopped.to_bits(), plain.to_bits());
+            for cost_of in paths() {
+                let mut model = candidate;
+                let cost = cost_of(&mut model, &scored, tau2, f64::INFINITY);
+                assert_eq!(cost.to_bits(), plain.to_bits(), "trial {trial}");
+                assert_eq!(model, plain_model, "trial {trial}");
+                let bound = plain * [0.5, 1.0, 2.0][trial % 3];
+                let mut model = candidate;
+                let stopped = cost_of(&mut model, &scored, tau2, bound);
+                assert_eq!(stopped >= bound, plain >= bound, "trial {trial}");
+                if plain < bound {
+                    assert_eq!(stopped.to_bits(), plain.to_bits());
+                }
             }
         }
     }
