@@ -536,10 +536,12 @@ mod tests {
         );
     }
 
+    /// A way to compute [`truncated_cost`].
+    type CostPath = fn(&mut IronModel, &Scored, f64, f64) -> f64;
+
     /// [`truncated_cost`] on every path the CPU has.
-    fn paths() -> Vec<fn(&mut IronModel, &Scored, f64, f64) -> f64> {
-        let mut paths: Vec<fn(&mut IronModel, &Scored, f64, f64) -> f64> =
-            vec![truncated_cost_inline];
+    fn paths() -> Vec<CostPath> {
+        let mut paths: Vec<CostPath> = vec![truncated_cost_inline];
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
