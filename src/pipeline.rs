@@ -454,6 +454,33 @@ mod tests {
         }
     }
 
+    /// The tables come from each kind's evaluation of many headings
+    /// together: its one-heading evaluation's bits.
+    #[test]
+    fn every_kind_evaluates_many_headings_as_one() {
+        let f = |x: f64| 0.3 * x.sin() + 0.1 * (2.0 * x).cos() - 0.05;
+        let w = window_from(f, 400, |_| 0.0);
+        let at: Vec<f64> = (0..=720).map(|j| j as f64 * 0.5).collect();
+        for model in [
+            ModelKind::Network,
+            ModelKind::Harmonic,
+            ModelKind::PaperNetwork,
+        ] {
+            let t = train(&w, &config(model), None).unwrap();
+            let correction = t.model.correction();
+            let mut all = vec![(0.0, 0.0); at.len()];
+            correction.eval_deg_all(&at, &mut all);
+            for (&x, &(y, dy)) in at.iter().zip(&all) {
+                let (want, want_dy) = correction.eval_deg(x);
+                assert_eq!(
+                    (y.to_bits(), dy.to_bits()),
+                    (want.to_bits(), want_dy.to_bits()),
+                    "{model:?} at {x}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn the_paper_network_breaks_at_the_seam() {
         // A constant correction of 40 degrees: the true heading as a function

@@ -61,14 +61,12 @@ impl Cubic {
 
 impl Table {
     /// Tabulates `f(x) = (correction, slope in degrees per degree)`.
-    fn new(f: impl Fn(f64) -> (f64, f64)) -> Self {
+    fn new(f: impl Fn(&[f64], &mut [(f64, f64)])) -> Self {
         let step_deg = 360.0 / TABLE_NODES as f64;
-        let nodes: Vec<[f64; 2]> = (0..=TABLE_NODES)
-            .map(|j| {
-                let (y, dy) = f(j as f64 * step_deg);
-                [y, dy * step_deg]
-            })
-            .collect();
+        let at: Vec<f64> = (0..=TABLE_NODES).map(|j| j as f64 * step_deg).collect();
+        let mut values = vec![(0.0, 0.0); at.len()];
+        f(&at, &mut values);
+        let nodes: Vec<[f64; 2]> = values.iter().map(|&(y, dy)| [y, dy * step_deg]).collect();
         Self::from_nodes(&nodes)
     }
 
@@ -254,10 +252,10 @@ pub struct TrainedModel {
 impl TrainedModel {
     /// Tabulates a trained correction.
     pub(crate) fn new(correction: Correction) -> Self {
-        let table = Table::new(|x| correction.eval_deg(x));
+        let table = Table::new(|x, out| correction.eval_deg_all(x, out));
         let field = correction.field().copied();
-        let compass = match correction.compass_eval_deg() {
-            Some(network) => Some(Table::new(network)),
+        let compass = match correction.compass() {
+            Some(network) => Some(Table::new(|x, out| network.eval_deg_all(x, out))),
             None => field.and_then(|f| compass_table(&f, &table)),
         };
         let kernel = field.as_ref().map(|f| FieldKernel::new(f, &correction));
@@ -521,7 +519,11 @@ fn compass_table(field: &SensorField, field_table: &Table) -> Option<Table> {
         let true_deg = t0 + u * (t1 - t0);
         (wrap_180(true_deg - c), (t1 - t0) / (c1 - c0) - 1.0)
     };
-    Some(Table::new(at))
+    Some(Table::new(|x, out| {
+        for (o, &c) in out.iter_mut().zip(x) {
+            *o = at(c);
+        }
+    }))
 }
 
 /// [`wrap_360`] without the division for the usual inputs within one turn.

@@ -237,6 +237,13 @@ impl HeadingCorrection for Trained {
         }
     }
 
+    fn eval_deg_all(&self, compass_deg: &[f64], out: &mut [(f64, f64)]) {
+        match &self.residual {
+            Some(r) => r.eval_deg_all(compass_deg, out),
+            None => out[..compass_deg.len()].fill((0.0, 0.0)),
+        }
+    }
+
     fn offset_deg(&self) -> f64 {
         self.residual.as_ref().map_or(0.0, |r| r.offset_deg())
     }

@@ -153,6 +153,95 @@ impl<const D: usize> Mlp<D> {
     }
 }
 
+impl<const D: usize> Mlp<D> {
+    /// [`Mlp::eval_with_gradient`] of every row of the input columns `x`,
+    /// outputs into `y` and the gradient's components into `grad`: neuron
+    /// after neuron over all rows, so that the loops vectorise (AVX-512 or
+    /// AVX2 where the CPU has them), each row's sums in the order of the
+    /// one-row form, to the bit its result. A model's 2049 table nodes
+    /// were an eighth of the time a model took to load.
+    pub(crate) fn eval_with_gradient_rows(
+        &self,
+        x: [&[f64]; D],
+        y: &mut [f64],
+        grad: [&mut [f64]; D],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has AVX-512F, all the function needs.
+                unsafe { gradient_rows_avx512(self, x, y, grad) };
+                return;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2, all the function needs.
+                unsafe { gradient_rows_avx2(self, x, y, grad) };
+                return;
+            }
+        }
+        gradient_rows_inline(self, x, y, grad);
+    }
+}
+
+/// [`gradient_rows_inline`] compiled for AVX-512 (no fused multiply-adds:
+/// the same bits).
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn gradient_rows_avx512<const D: usize>(
+    net: &Mlp<D>,
+    x: [&[f64]; D],
+    y: &mut [f64],
+    grad: [&mut [f64]; D],
+) {
+    gradient_rows_inline(net, x, y, grad);
+}
+
+/// [`gradient_rows_inline`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gradient_rows_avx2<const D: usize>(
+    net: &Mlp<D>,
+    x: [&[f64]; D],
+    y: &mut [f64],
+    grad: [&mut [f64]; D],
+) {
+    gradient_rows_inline(net, x, y, grad);
+}
+
+#[inline(always)]
+fn gradient_rows_inline<const D: usize>(
+    net: &Mlp<D>,
+    x: [&[f64]; D],
+    y: &mut [f64],
+    mut grad: [&mut [f64]; D],
+) {
+    let (h, t) = (net.hidden, &net.theta);
+    let n = y.len();
+    let x: [&[f64]; D] = std::array::from_fn(|d| &x[d][..n]);
+    y.fill(t[(D + 2) * h]);
+    for g in grad.iter_mut() {
+        g[..n].fill(0.0);
+    }
+    for k in 0..h {
+        let v = t[(D + 1) * h + k];
+        for i in 0..n {
+            let xi: [f64; D] = std::array::from_fn(|d| x[d][i]);
+            let z = logsig(pre_activation(t, h, &xi, k));
+            y[i] += v * z;
+            let dz = v * z * (1.0 - z);
+            for (d, g) in grad.iter_mut().enumerate() {
+                g[i] += dz * t[d * h + k];
+            }
+        }
+    }
+}
+
 /// Neuron `k`'s input `sum_d w_dk x_d + b_k`: the one place it is computed.
 #[inline]
 fn pre_activation<const D: usize>(theta: &[f64], h: usize, x: &[f64; D], k: usize) -> f64 {
@@ -813,6 +902,58 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The gradient rows are the one-row form's to the bit, for one input
+    /// and two, on every path the CPU has.
+    #[test]
+    fn gradient_rows_are_eval_with_gradient() {
+        fn check<const D: usize>(rng: &mut Rng) {
+            let h = 5;
+            let theta: Vec<f64> = (0..Mlp::<D>::param_count(h))
+                .map(|_| 3.0 * rng.normal())
+                .collect();
+            let net = Mlp::<D>::new(h, theta).unwrap();
+            for n in [0, 1, 7, 8, 9, 2049] {
+                let x: [Vec<f64>; D] =
+                    std::array::from_fn(|_| (0..n).map(|_| rng.range(-1.5, 1.5)).collect());
+                type Path<const D: usize> = fn(&Mlp<D>, [&[f64]; D], &mut [f64], [&mut [f64]; D]);
+                let mut paths: Vec<Path<D>> = vec![|m, x, y, g| m.eval_with_gradient_rows(x, y, g)];
+                paths.push(gradient_rows_inline::<D>);
+                #[cfg(target_arch = "x86_64")]
+                {
+                    if std::arch::is_x86_feature_detected!("avx2") {
+                        // SAFETY: the CPU has AVX2.
+                        paths.push(|m, x, y, g| unsafe { gradient_rows_avx2(m, x, y, g) });
+                    }
+                    if std::arch::is_x86_feature_detected!("avx512f") {
+                        // SAFETY: the CPU has AVX-512F.
+                        paths.push(|m, x, y, g| unsafe { gradient_rows_avx512(m, x, y, g) });
+                    }
+                }
+                for path in paths {
+                    let mut y = vec![0.0; n];
+                    let mut g: [Vec<f64>; D] = std::array::from_fn(|_| vec![1.0; n]);
+                    let columns: [&[f64]; D] = std::array::from_fn(|d| x[d].as_slice());
+                    let grads: [&mut [f64]; D] = {
+                        let mut it = g.iter_mut();
+                        std::array::from_fn(|_| it.next().unwrap().as_mut_slice())
+                    };
+                    path(&net, columns, &mut y, grads);
+                    for i in 0..n {
+                        let (want, want_g) =
+                            net.eval_with_gradient(&std::array::from_fn(|d| x[d][i]));
+                        assert_eq!(y[i].to_bits(), want.to_bits());
+                        for d in 0..D {
+                            assert_eq!(g[d][i].to_bits(), want_g[d].to_bits());
+                        }
+                    }
+                }
+            }
+        }
+        let mut rng = Rng::new(12);
+        check::<1>(&mut rng);
+        check::<2>(&mut rng);
     }
 
     #[test]

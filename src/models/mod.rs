@@ -152,6 +152,14 @@ pub(crate) trait HeadingCorrection {
     /// at a compass heading in `[0, 360]`, evaluated from the model itself.
     fn eval_deg(&self, compass_deg: f64) -> (f64, f64);
 
+    /// [`HeadingCorrection::eval_deg`] of every heading into `out` (one
+    /// each), to the bit, as fast as the model evaluates many together.
+    fn eval_deg_all(&self, compass_deg: &[f64], out: &mut [(f64, f64)]) {
+        for (o, &x) in out.iter_mut().zip(compass_deg) {
+            *o = self.eval_deg(x);
+        }
+    }
+
     /// Constant part of the correction, degrees.
     fn offset_deg(&self) -> f64;
 
@@ -215,6 +223,11 @@ impl Correction {
         self.model().eval_deg(compass_deg)
     }
 
+    /// [`Correction::eval_deg`] of every heading into `out` (one each).
+    pub(crate) fn eval_deg_all(&self, compass_deg: &[f64], out: &mut [(f64, f64)]) {
+        self.model().eval_deg_all(compass_deg, out)
+    }
+
     /// Constant part of the correction, degrees: declination plus mounting
     /// offset (0 for the paper's network, which has none).
     pub fn offset_deg(&self) -> f64 {
@@ -228,9 +241,9 @@ impl Correction {
     }
 
     /// A field model's heading network for compass headings, if it keeps
-    /// one: its correction and slope at a compass heading.
-    pub(crate) fn compass_eval_deg(&self) -> Option<impl Fn(f64) -> (f64, f64) + '_> {
-        self.model().compass().map(|c| move |x| c.eval_deg(x))
+    /// one.
+    pub(crate) fn compass(&self) -> Option<&dyn HeadingCorrection> {
+        self.model().compass()
     }
 
     /// A field model with `heading` (a trained default network on the same

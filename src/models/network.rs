@@ -103,6 +103,23 @@ impl HeadingCorrection for Trained {
         (self.offset_deg + y.to_degrees(), g[1] * cos - g[0] * sin)
     }
 
+    /// [`Trained::eval_deg`] of every heading, the network's rows together.
+    fn eval_deg_all(&self, compass_deg: &[f64], out: &mut [(f64, f64)]) {
+        let n = compass_deg.len();
+        let (sin, cos): (Vec<f64>, Vec<f64>) =
+            compass_deg.iter().map(|d| d.to_radians().sin_cos()).unzip();
+        let (mut y, mut g0, mut g1) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.network
+            .0
+            .eval_with_gradient_rows([&cos, &sin], &mut y, [&mut g0, &mut g1]);
+        for (i, o) in out[..n].iter_mut().enumerate() {
+            *o = (
+                self.offset_deg + y[i].to_degrees(),
+                g1[i] * cos[i] - g0[i] * sin[i],
+            );
+        }
+    }
+
     fn offset_deg(&self) -> f64 {
         self.offset_deg
     }

@@ -70,6 +70,19 @@ impl HeadingCorrection for Trained {
         (360.0 * y - compass_deg, g[0] - 1.0)
     }
 
+    /// [`Trained::eval_deg`] of every heading, the network's rows together.
+    fn eval_deg_all(&self, compass_deg: &[f64], out: &mut [(f64, f64)]) {
+        let n = compass_deg.len();
+        let x: Vec<f64> = compass_deg.iter().map(|d| d / 360.0).collect();
+        let (mut y, mut g) = (vec![0.0; n], vec![0.0; n]);
+        self.network
+            .0
+            .eval_with_gradient_rows([&x], &mut y, [&mut g]);
+        for (i, o) in out[..n].iter_mut().enumerate() {
+            *o = (360.0 * y[i] - compass_deg[i], g[i] - 1.0);
+        }
+    }
+
     fn offset_deg(&self) -> f64 {
         0.0
     }

@@ -100,16 +100,25 @@ impl FieldKernel {
                 n: [m.n[0], m.n[1]],
             },
         };
-        let nodes: Vec<[f64; 2]> = (0..=TABLE_NODES)
+        // Each node's heading and its slope per node step: d deg / d p is
+        // 90 / (pi / 2) times the angle's slope per unit f, and a step is
+        // 1 / QUARTER.
+        let (deg, deg_slope): (Vec<f64>, Vec<f64>) = (0..=TABLE_NODES)
             .map(|j| {
                 let (quarter, f) = ((j / QUARTER) as f64, (j % QUARTER) as f64 / QUARTER as f64);
                 let (angle, slope) = quarter_angle(f);
-                let deg = 90.0 * quarter + angle.to_degrees();
-                let (corr, corr_slope) = correction.eval_deg(deg);
-                // Degrees per node step: d deg / d p is 90 / (pi / 2) times
-                // the angle's slope per unit f, and a step is 1 / QUARTER.
-                let deg_slope = slope.to_degrees() / QUARTER as f64;
-                [deg + corr, deg_slope * (1.0 + corr_slope)]
+                (
+                    90.0 * quarter + angle.to_degrees(),
+                    slope.to_degrees() / QUARTER as f64,
+                )
+            })
+            .unzip();
+        let mut corr = vec![(0.0, 0.0); deg.len()];
+        correction.eval_deg_all(&deg, &mut corr);
+        let nodes: Vec<[f64; 2]> = (0..deg.len())
+            .map(|j| {
+                let (c, c_slope) = corr[j];
+                [deg[j] + c, deg_slope[j] * (1.0 + c_slope)]
             })
             .collect();
         FieldKernel {
