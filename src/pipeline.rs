@@ -343,10 +343,14 @@ impl Reweighted for Settling<'_> {
         models::fit_stride(self.data.len())
     }
 
-    fn refit(&mut self, weights: &[f64], sigma: f64) {
+    fn rotates(&self) -> bool {
+        self.model.rotates()
+    }
+
+    fn refit(&mut self, weights: &[f64], sigma: f64, round: usize) {
         self.iterations += self
             .model
-            .refit(self.data, &self.data.balanced(weights), sigma);
+            .refit(self.data, &self.data.balanced(weights), sigma, round);
     }
 }
 

@@ -285,7 +285,7 @@ impl<F: Fn(&[f64]) -> Option<ShapeFit>> Reweighted for Settling<'_, F> {
 
     /// A singular refit (the weights left too few readings) keeps the
     /// previous shape; the gates then refuse the training.
-    fn refit(&mut self, weights: &[f64], _sigma: f64) {
+    fn refit(&mut self, weights: &[f64], _sigma: f64, _round: usize) {
         self.refits += 1;
         if let Some(shape) = (self.fit)(weights) {
             self.shape = shape;

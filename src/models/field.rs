@@ -54,14 +54,17 @@ impl FieldFit {
         }
     }
 
-    /// One weighted solve of the linear model, on every `stride`-th sample
-    /// of a large window.
-    fn solve(data: &TrainData, weights: &[f64], variant: Variant) -> Option<SensorField> {
-        let stride = super::fit_stride(data.len());
+    /// One weighted solve of the linear model, on the samples of
+    /// reweighting round `round` ([`super::fit_indices`]).
+    fn solve(
+        data: &TrainData,
+        weights: &[f64],
+        variant: Variant,
+        round: usize,
+    ) -> Option<SensorField> {
         SensorField::fit(
             variant,
-            (0..data.len())
-                .step_by(stride)
+            super::fit_indices(data.len(), round)
                 .map(|i| (data.readings[i], data.reference_rad(i), weights[i])),
         )
     }
@@ -83,8 +86,13 @@ impl FieldFit {
         TrainData::from_headings(pairs.into_iter(), offset)
     }
 
-    fn refit_linear(&mut self, data: &TrainData, weights: &[f64]) -> Result<(), Error> {
-        let linear = Self::solve(data, weights, self.variant).ok_or_else(|| {
+    fn refit_linear(
+        &mut self,
+        data: &TrainData,
+        weights: &[f64],
+        round: usize,
+    ) -> Result<(), Error> {
+        let linear = Self::solve(data, weights, self.variant, round).ok_or_else(|| {
             Error::TrainingFailed(
                 "the field fit is singular (too few distinct reference headings)".into(),
             )
@@ -129,7 +137,7 @@ impl Model for FieldFit {
 
     fn fit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> Result<usize, Error> {
         self.variant = Variant::for_tilt(&data.tilt);
-        self.refit_linear(data, weights)?;
+        self.refit_linear(data, weights, 0)?;
         Ok(1 + match self.network.as_mut() {
             Some(n) => n.fit(&self.inner, weights, sigma)?,
             None => 0,
@@ -138,18 +146,27 @@ impl Model for FieldFit {
 
     /// A singular solve (the weights left too few distinct headings) keeps
     /// the previous fit; the gates then refuse the training.
-    fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> usize {
-        if self.refit_linear(data, weights).is_err() {
+    /// With the network as the network does (the linear fit and the
+    /// network then see the same samples); alone too, since the pre-fit's
+    /// weights start the network's (on one subset the field network's
+    /// noise-free error was a quarter larger over 24 drives of 200 000
+    /// samples; with every fit rotating, as with the earlier moving subset).
+    fn rotates(&self) -> bool {
+        true
+    }
+
+    fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64, round: usize) -> usize {
+        if self.refit_linear(data, weights, round).is_err() {
             return 1;
         }
         1 + match self.network.as_mut() {
-            Some(n) => n.refit(&self.inner, weights, sigma),
+            Some(n) => n.refit(&self.inner, weights, sigma, round),
             None => 0,
         }
     }
 
     fn fold_fit(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Option<Box<dyn Model>> {
-        let linear = Self::solve(data, weights, self.variant)?;
+        let linear = Self::solve(data, weights, self.variant, 0)?;
         let (network, inner) = match &self.network {
             Some(n) => {
                 let inner = Self::inner_data(&linear, data);

@@ -144,18 +144,18 @@ pub(crate) fn fit_series(
     weights: &[f64],
     order: usize,
 ) -> Option<Harmonic> {
-    fit_series_strided(cos, sin, target, weights, order, 1)
+    normal_solve(cos, sin, target, weights, order, 0..cos.len())
 }
 
-/// [`fit_series`] on every `stride`-th sample alone (the others weighted
-/// 0, without a copy of the weights that says so).
-fn fit_series_strided(
+/// [`fit_series`] on the samples `at` alone (the others weighted 0,
+/// without a copy of the weights that says so).
+fn normal_solve(
     cos: &[f64],
     sin: &[f64],
     target: &[f64],
     weights: &[f64],
     order: usize,
-    stride: usize,
+    at: impl Iterator<Item = usize>,
 ) -> Option<Harmonic> {
     let p = 2 * order + 1;
     // The pre-fit's order 4 with its size known to the compiler, so that
@@ -163,9 +163,9 @@ fn fit_series_strided(
     // time went to their loop and bounds checks); the same sums.
     const PREFIT: usize = 2 * crate::pipeline::PREFIT_ORDER + 1;
     let (atb, lower) = if p == PREFIT {
-        normal_equations::<PREFIT>(cos, sin, target, weights, p, stride)
+        normal_equations::<PREFIT>(cos, sin, target, weights, p, at)
     } else {
-        normal_equations::<0>(cos, sin, target, weights, p, stride)
+        normal_equations::<0>(cos, sin, target, weights, p, at)
     };
     let mut ata = DMatrix::<f64>::from_fn(p, p, |a, b| lower[a.max(b) * p + a.min(b)]);
     for a in 0..p {
@@ -179,21 +179,21 @@ fn fit_series_strided(
 }
 
 /// The weighted normal equations of a series with `p` coefficients over
-/// every `stride`-th sample: `A^T b`, and `A^T A`'s lower triangle row by
-/// row, each row's entries adjacent, so that a sample's products run down
-/// a row in one loop. `P`, when not 0, is `p` known at compile time.
+/// the samples `at`: `A^T b`, and `A^T A`'s lower triangle row by row, each
+/// row's entries adjacent, so that a sample's products run down a row in
+/// one loop. `P`, when not 0, is `p` known at compile time.
 fn normal_equations<const P: usize>(
     cos: &[f64],
     sin: &[f64],
     target: &[f64],
     weights: &[f64],
     p: usize,
-    stride: usize,
+    at: impl Iterator<Item = usize>,
 ) -> (DVector<f64>, Vec<f64>) {
     let p = if P > 0 { P } else { p };
     let (mut atb, mut basis, mut lower) = (vec![0.0; p], vec![0.0; p], vec![0.0; p * p]);
     let (atb_p, basis, lower_p) = (&mut atb[..p], &mut basis[..p], &mut lower[..p * p]);
-    for i in (0..cos.len()).step_by(stride.max(1)) {
+    for i in at {
         let w = weights[i];
         if w == 0.0 {
             continue;
@@ -226,16 +226,16 @@ impl HarmonicFit {
         }
     }
 
-    /// One solve, on every `stride`-th sample of a large window.
-    fn solve(&self, data: &TrainData, weights: &[f64]) -> Option<Harmonic> {
-        let stride = super::fit_stride(data.len());
-        fit_series_strided(
+    /// One solve, on the samples of reweighting round `round`
+    /// ([`super::fit_indices`]).
+    fn solve(&self, data: &TrainData, weights: &[f64], round: usize) -> Option<Harmonic> {
+        normal_solve(
             &data.cos,
             &data.sin,
             &data.correction,
             weights,
             self.order,
-            stride,
+            super::fit_indices(data.len(), round),
         )
     }
 }
@@ -258,7 +258,7 @@ impl Model for HarmonicFit {
     }
 
     fn fit(&mut self, data: &TrainData, weights: &[f64], _sigma: f64) -> Result<usize, Error> {
-        self.series = Some(self.solve(data, weights).ok_or_else(|| {
+        self.series = Some(self.solve(data, weights, 0).ok_or_else(|| {
             Error::TrainingFailed(
                 "the harmonic fit is singular (too few distinct headings for its order)".into(),
             )
@@ -268,15 +268,15 @@ impl Model for HarmonicFit {
 
     /// A singular refit (the weights left too few distinct headings) keeps
     /// the previous series; the gates then refuse the training.
-    fn refit(&mut self, data: &TrainData, weights: &[f64], _sigma: f64) -> usize {
-        if let Some(s) = self.solve(data, weights) {
+    fn refit(&mut self, data: &TrainData, weights: &[f64], _sigma: f64, round: usize) -> usize {
+        if let Some(s) = self.solve(data, weights, round) {
             self.series = Some(s);
         }
         1
     }
 
     fn fold_fit(&self, data: &TrainData, weights: &[f64], _sigma: f64) -> Option<Box<dyn Model>> {
-        let series = self.solve(data, weights)?;
+        let series = self.solve(data, weights, 0)?;
         Some(Box::new(HarmonicFit {
             order: self.order,
             series: Some(series),

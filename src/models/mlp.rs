@@ -363,10 +363,10 @@ enum Pick {
     /// first): a cross-validation fold, whose held-out samples a stride of
     /// indices could line up with.
     Kept(usize),
-    /// The kept samples among those at every k-th index: a fit's own, which
-    /// the other samples' robust weights do not move, so the reweighting
-    /// settles on them ([`crate::models::fit_stride`]).
-    Index(usize),
+    /// The kept samples among those at every k-th index from an offset
+    /// ([`crate::models::fit_indices`]): a fit's own, which the other
+    /// samples' robust weights do not move.
+    Index { stride: usize, from: usize },
 }
 
 /// The rows a network fit sees: inputs (one column per input), targets and
@@ -392,16 +392,17 @@ impl<const D: usize> Rows<D> {
     ) -> Self {
         let sigma = sigma / E::RAD_PER_UNIT;
         let kept = |i: &(usize, &f64)| *i.1 > 0.0;
-        // Every `index`-th sample, of those the kept every `then`-th.
-        let (index, then) = match pick {
+        // Every `index`-th sample from `from` on, of those the kept every
+        // `then`-th.
+        let (index, from, then) = match pick {
             Pick::Kept(max) => {
                 let count = weights.iter().filter(|&&w| w > 0.0).count();
-                (1, count.div_ceil(max.max(1)).max(1))
+                (1, 0, count.div_ceil(max.max(1)).max(1))
             }
-            Pick::Index(k) => (k.max(1), 1),
+            Pick::Index { stride, from } => (stride.max(1), from, 1),
         };
         let picked = || {
-            let by_index = weights.iter().enumerate().step_by(index);
+            let by_index = weights.iter().enumerate().skip(from).step_by(index);
             by_index.filter(kept).step_by(then)
         };
         let count = picked().count();
@@ -627,10 +628,14 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
         Rows::new::<E>(data, self.settings.hidden, weights, sigma, pick)
     }
 
-    /// The rows of a fit (as against a cross-validation fold's).
-    fn fit_rows(&self, data: &TrainData, weights: &[f64], sigma: f64) -> Rows<D> {
+    /// The rows of a fit at reweighting round `round` (as against a
+    /// cross-validation fold's).
+    fn fit_rows(&self, data: &TrainData, weights: &[f64], sigma: f64, round: usize) -> Rows<D> {
         let stride = crate::models::fit_stride(data.len());
-        self.rows(data, weights, sigma, Pick::Index(stride))
+        let from = crate::models::fit_indices(data.len(), round)
+            .next()
+            .unwrap_or(0);
+        self.rows(data, weights, sigma, Pick::Index { stride, from })
     }
 
     /// The fitted network, checked.
@@ -689,7 +694,7 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
         let s = self.settings;
         let decay = self.decay();
         let mut rng = Rng::new(s.seed);
-        let active = self.fit_rows(data, weights, sigma);
+        let active = self.fit_rows(data, weights, sigma, 0);
         let scratch = &mut self.scratch.borrow_mut();
         if self.warm {
             // From the previous model: a few steps from the optimum.
@@ -728,8 +733,12 @@ impl<E: Encoding<D> + 'static, const D: usize> Model for NetworkFit<E, D> {
         Ok(iterations)
     }
 
-    fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> usize {
-        let active = self.fit_rows(data, weights, sigma);
+    fn rotates(&self) -> bool {
+        true
+    }
+
+    fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64, round: usize) -> usize {
+        let active = self.fit_rows(data, weights, sigma, round);
         let decay = self.decay();
         levenberg_marquardt(
             &active,

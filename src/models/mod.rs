@@ -38,6 +38,17 @@ pub(crate) fn fit_stride(len: usize) -> usize {
     len.div_ceil(FIT_SAMPLES).max(1)
 }
 
+/// The indices a model's solve sees in a window of `len` at reweighting
+/// round `round`: every [`fit_stride`]-th, from `round` modulo the stride
+/// on (all of them in a window of at most `FIT_SAMPLES`). Each round of a
+/// large window's reweighting refits on the next of these subsets, so
+/// that the fit, warm-started round after round, comes to rest on several
+/// of them rather than on one.
+pub(crate) fn fit_indices(len: usize, round: usize) -> std::iter::StepBy<std::ops::Range<usize>> {
+    let k = fit_stride(len);
+    ((round % k).min(len)..len).step_by(k)
+}
+
 /// What a model reads from each sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Input {
@@ -80,9 +91,19 @@ pub(crate) trait Model {
     /// The first fit, from the data alone. Returns the iterations taken.
     fn fit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> Result<usize, Error>;
 
-    /// A refit with new weights, warm-started from the current fit (a
-    /// reweighting round). Returns the iterations taken.
-    fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64) -> usize;
+    /// Whether the refits of a large window move on to the next subset
+    /// each reweighting round ([`fit_indices`]): a network's, warm-started
+    /// and stopped once a step gains little, then rests on several subsets
+    /// (on one alone its noise-free error was up to three times as large);
+    /// an exact linear solve keeps to the first, where its weights settle.
+    fn rotates(&self) -> bool {
+        false
+    }
+
+    /// A refit with new weights, warm-started from the current fit, on the
+    /// samples of reweighting round `round` ([`fit_indices`]; 0 unless the
+    /// model [`Model::rotates`]). Returns the iterations taken.
+    fn refit(&mut self, data: &TrainData, weights: &[f64], sigma: f64, round: usize) -> usize;
 
     /// A copy refitted for a cross-validation fold (its samples weighted 0),
     /// as cheaply as gives a fair estimate; `None` if the fold's samples fix

@@ -32,14 +32,23 @@ pub(crate) trait Reweighted {
     fn residuals(&self, out: &mut [f64]);
     /// The residuals of the samples `at` alone, into `out` (one each).
     fn residuals_at(&self, at: &[usize], out: &mut [f64]);
-    /// The refit sees the samples at every `k`-th index alone (`k` returned
-    /// here): the others' weights take no part in it.
+    /// A refit sees every `k`-th sample alone (`k` returned here), from
+    /// the round's number modulo `k` on: the others' weights take no part
+    /// in it.
     fn stride(&self) -> usize {
         1
     }
+    /// Whether each round's refit moves on to the next `k`-th samples
+    /// (a fit warm-started and stopped once it gains little, which then
+    /// comes to rest on several subsets), or every round's are the first
+    /// (an exact solve, which settles on them).
+    fn rotates(&self) -> bool {
+        false
+    }
     /// Refits with the samples' robust `weights` and noise scale `sigma`
-    /// (radians), starting from the current fit.
-    fn refit(&mut self, weights: &[f64], sigma: f64);
+    /// (radians), starting from the current fit, on the samples of
+    /// reweighting round `round` (see [`Reweighted::stride`]).
+    fn refit(&mut self, weights: &[f64], sigma: f64, round: usize);
 }
 
 /// Reweights and refits `fit` until its weights settle, with up to
@@ -47,42 +56,42 @@ pub(crate) trait Reweighted {
 /// weights and receives the final ones (0 marks a rejected sample).
 /// Returns the final noise scale, radians.
 ///
-/// Where the refit sees every `k`-th sample alone ([`Reweighted::stride`]),
-/// the rounds reweight those samples alone: the fit settles on them as it
-/// would on all, while the others' weights, which no refit reads, would
-/// move with each refit's noise-level changes and keep the rounds from
-/// settling. Every sample is reweighted once the rounds end, before each
-/// run scan (which looks for runs among all of them) and at the end.
+/// Where a refit sees every `k`-th sample alone ([`Reweighted::stride`]),
+/// each round reweights the samples its refit sees, and no others (a full
+/// pass over every sample each round was most of a large window's
+/// training), and where the fit rotates ([`Reweighted::rotates`]) the next
+/// round moves on to the next `k`-th. Every sample is reweighted once the rounds end, before each run scan
+/// (which looks for runs among all of them) and at the end.
 pub(crate) fn settle(fit: &mut dyn Reweighted, weights: &mut [f64], rounds_per_scan: usize) -> f64 {
     let n = weights.len();
     let stride = fit.stride().max(1);
     let mut residuals = vec![0.0; n];
     let mut in_runs = vec![false; n];
     let mut sigma = SIGMA_FLOOR;
-    // The refit's samples, their weights and run flags, when a subset.
-    let mut fitted = (stride > 1).then(|| Subset::new(n, stride, weights));
+    let mut round = 0;
     for scan in 0..=RUN_SCANS {
         let mut current = false;
         for _ in 0..rounds_per_scan {
             let change;
-            (sigma, change) = match fitted.as_mut() {
-                Some(subset) => subset.reweight(fit, weights),
-                None => {
-                    fit.residuals(&mut residuals);
-                    reweight(&residuals, weights, &in_runs, REJECT_C, SIGMA_FLOOR)
-                }
+            let on = if fit.rotates() { round } else { 0 };
+            (sigma, change) = if stride > 1 {
+                let at: Vec<usize> = crate::models::fit_indices(n, on).collect();
+                reweight_at(fit, &at, weights, &in_runs)
+            } else {
+                fit.residuals(&mut residuals);
+                reweight(&residuals, weights, &in_runs, REJECT_C, SIGMA_FLOOR)
             };
             current = true;
             if change < SETTLED {
                 break;
             }
-            fit.refit(weights, sigma);
+            fit.refit(weights, sigma, on);
+            round += 1;
             current = false;
         }
-        if let Some(subset) = fitted.as_mut() {
+        if stride > 1 {
             fit.residuals(&mut residuals);
             (sigma, _) = reweight(&residuals, weights, &in_runs, REJECT_C, SIGMA_FLOOR);
-            subset.gather(weights, &in_runs);
         } else if !current {
             fit.residuals(&mut residuals);
         }
@@ -92,58 +101,28 @@ pub(crate) fn settle(fit: &mut dyn Reweighted, weights: &mut [f64], rounds_per_s
         if flag_runs(&residuals, weights, sigma, &mut in_runs) == 0 {
             break;
         }
-        if let Some(subset) = fitted.as_mut() {
-            subset.gather(weights, &in_runs);
-        }
     }
     sigma
 }
 
-/// The samples a strided refit sees, with their weights and run flags as
-/// the rounds set them.
-struct Subset {
-    at: Vec<usize>,
-    weights: Vec<f64>,
-    excluded: Vec<bool>,
-    residuals: Vec<f64>,
-}
-
-impl Subset {
-    fn new(n: usize, stride: usize, weights: &[f64]) -> Self {
-        let at: Vec<usize> = (0..n).step_by(stride).collect();
-        Subset {
-            weights: at.iter().map(|&i| weights[i]).collect(),
-            excluded: vec![false; at.len()],
-            residuals: vec![0.0; at.len()],
-            at,
-        }
+/// One reweighting step on the samples `at` alone, their new weights
+/// written into every sample's `weights` for the refit: [`reweight`]'s
+/// scale and largest change.
+fn reweight_at(
+    fit: &dyn Reweighted,
+    at: &[usize],
+    weights: &mut [f64],
+    excluded: &[bool],
+) -> (f64, f64) {
+    let mut residuals = vec![0.0; at.len()];
+    fit.residuals_at(at, &mut residuals);
+    let mut subset: Vec<f64> = at.iter().map(|&i| weights[i]).collect();
+    let out: Vec<bool> = at.iter().map(|&i| excluded[i]).collect();
+    let step = reweight(&residuals, &mut subset, &out, REJECT_C, SIGMA_FLOOR);
+    for (&i, &w) in at.iter().zip(&subset) {
+        weights[i] = w;
     }
-
-    /// The subset's weights and run flags from every sample's.
-    fn gather(&mut self, weights: &[f64], excluded: &[bool]) {
-        for (j, &i) in self.at.iter().enumerate() {
-            self.weights[j] = weights[i];
-            self.excluded[j] = excluded[i];
-        }
-    }
-
-    /// One reweighting step on the subset alone, its new weights written
-    /// into every sample's `weights` for the refit: [`reweight`]'s scale
-    /// and largest change.
-    fn reweight(&mut self, fit: &dyn Reweighted, weights: &mut [f64]) -> (f64, f64) {
-        fit.residuals_at(&self.at, &mut self.residuals);
-        let step = reweight(
-            &self.residuals,
-            &mut self.weights,
-            &self.excluded,
-            REJECT_C,
-            SIGMA_FLOOR,
-        );
-        for (&i, &w) in self.at.iter().zip(&self.weights) {
-            weights[i] = w;
-        }
-        step
-    }
+    step
 }
 
 /// One reweighting step: the noise scale of `residuals` over the samples
@@ -227,7 +206,10 @@ mod tests {
         values: &'a [f64],
         level: f64,
         stride: usize,
+        rotating: bool,
         refits: usize,
+        /// The rounds each refit was asked for.
+        rounds: Vec<usize>,
         /// Residuals of every sample computed, and of a subset.
         full_passes: std::cell::Cell<usize>,
         subset_passes: std::cell::Cell<usize>,
@@ -239,7 +221,9 @@ mod tests {
                 values,
                 level: 0.3,
                 stride,
+                rotating: false,
                 refits: 0,
+                rounds: vec![],
                 full_passes: Default::default(),
                 subset_passes: Default::default(),
             }
@@ -262,14 +246,19 @@ mod tests {
         fn stride(&self) -> usize {
             self.stride
         }
-        fn refit(&mut self, weights: &[f64], _sigma: f64) {
+        fn rotates(&self) -> bool {
+            self.rotating
+        }
+        fn refit(&mut self, weights: &[f64], _sigma: f64, round: usize) {
             let (mut sum, mut w) = (0.0, 0.0);
-            for i in (0..self.values.len()).step_by(self.stride) {
+            let n = self.values.len();
+            for i in (round % self.stride..n).step_by(self.stride) {
                 sum += self.values[i] * weights[i];
                 w += weights[i];
             }
             self.level = sum / w;
             self.refits += 1;
+            self.rounds.push(round);
         }
     }
 
@@ -346,7 +335,8 @@ mod tests {
         assert_eq!(fit.subset_passes.get(), 0);
     }
 
-    /// A refit that sees every 7th sample: the rounds reweight those alone,
+    /// A refit that sees every 7th sample, the same ones or the next 7th
+    /// each round: the rounds reweight those alone,
     /// every sample is reweighted once a scan (the outliers and the run
     /// between the fit's samples rejected too), and the result is the
     /// unstrided one's within the subset's noise.
@@ -384,6 +374,21 @@ mod tests {
             .all(|(v, &w)| *v < 0.5 || w == 0.0));
         let run_rejected = weights[5000..5200].iter().filter(|&&w| w == 0.0).count();
         assert!(run_rejected >= 180, "{run_rejected} of 200");
+        assert!(strided.rounds.iter().all(|&r| r == 0));
+        // Rotating: each refit on the next 7th of the samples, the same
+        // outcome.
+        let mut rotating = Level::new(&values, 7);
+        rotating.rotating = true;
+        let mut w_rot = vec![1.0; values.len()];
+        let sigma_rot = settle(&mut rotating, &mut w_rot, 4);
+        assert!(rotating.rounds.windows(2).all(|r| r[1] == r[0] + 1));
+        assert!(rotating.rounds.len() >= 2, "{:?}", rotating.rounds);
+        assert!((rotating.level - all.level).abs() < 5e-4);
+        assert!((sigma_rot - sigma_all).abs() < 0.03 * sigma_all);
+        assert!(values
+            .iter()
+            .zip(&w_rot)
+            .all(|(v, &w)| *v < 0.5 || w == 0.0));
         // Every sample's weight is its Tukey weight about the final level
         // at the final scale, unless a run took it.
         let cut = REJECT_C * sigma;
