@@ -38,6 +38,10 @@ fn main() {
     } else {
         format!("lib{LIB_NAME}.so.{major}")
     };
+    // Cargo warns that the package "does not contain a cdylib target" even
+    // when `cargo rustc --crate-type cdylib` builds one, as CMake's build
+    // does, and in the tests' builds (their dev-dependency turns `capi`
+    // on): rust-lang/cargo#16487. The argument reaches the cdylib link.
     println!("cargo:rustc-cdylib-link-arg=-Wl,-soname,{soname}");
 
     for dir in output_dirs() {
