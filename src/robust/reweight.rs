@@ -60,8 +60,9 @@ pub(crate) trait Reweighted {
 /// each round reweights the samples its refit sees, and no others (a full
 /// pass over every sample each round was most of a large window's
 /// training), and where the fit rotates ([`Reweighted::rotates`]) the next
-/// round moves on to the next `k`-th. Every sample is reweighted once the rounds end, before each run scan
-/// (which looks for runs among all of them) and at the end.
+/// round moves on to the next `k`-th. Every sample is reweighted once the
+/// rounds end, before each run scan (which looks for runs among all of
+/// them) and at the end.
 pub(crate) fn settle(fit: &mut dyn Reweighted, weights: &mut [f64], rounds_per_scan: usize) -> f64 {
     let n = weights.len();
     let stride = fit.stride().max(1);
@@ -75,7 +76,7 @@ pub(crate) fn settle(fit: &mut dyn Reweighted, weights: &mut [f64], rounds_per_s
             let change;
             let on = if fit.rotates() { round } else { 0 };
             (sigma, change) = if stride > 1 {
-                let at: Vec<usize> = crate::models::fit_indices(n, on).collect();
+                let at: Vec<usize> = (on % stride..n).step_by(stride).collect();
                 reweight_at(fit, &at, weights, &in_runs)
             } else {
                 fit.residuals(&mut residuals);
