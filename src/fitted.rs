@@ -47,7 +47,11 @@ impl Fitted {
         let (heading, misfit) = self
             .model
             .correct_mag_with_misfit(mag, roll_deg, pitch_deg)?;
-        let spread = self.model.spread_deg(mag, roll_deg, pitch_deg);
+        // The fit's own uncertainty and the attitude's pull, independent.
+        let spread = self
+            .model
+            .spread_deg(mag, roll_deg, pitch_deg)
+            .hypot(self.model.attitude_deg(roll_deg, pitch_deg));
         Ok((
             heading,
             crate::accuracy::accuracy_deg(&self.report, misfit, spread),

@@ -33,12 +33,12 @@
 //! Everything is sequential and seeded: the same samples in the same order
 //! and the same configuration give a bit-identical model on one machine.
 
-use crate::angle::{circular_mean_deg, wrap_180};
+use crate::angle::{circular_mean_deg, wrap_180, wrap_pi};
 use crate::config::{Config, ModelKind};
 use crate::coverage;
 use crate::cross_validation::cv_rms_deg;
 use crate::error::Error;
-use crate::field::{self, SensorField, Spread};
+use crate::field::{self, AttitudeSpread, SensorField, Spread};
 use crate::gates;
 use crate::iron;
 use crate::models::{self, Correction, FieldFit, HarmonicFit, Input, Model, TrainData};
@@ -257,6 +257,21 @@ fn train_referenced(
         });
         if let Some(spread) = Spread::of(&linear, rows) {
             correction = correction.with_spread(spread);
+        }
+    }
+    // How its residuals grew with the attitude, for the accuracy in turns:
+    // every sample's, the rejected ones too.
+    if correction.field().is_some() {
+        let plain = TrainedModel::new(correction.clone());
+        let rows = (0..data.len()).map(|i| {
+            let r = &data.readings[i];
+            let residual = plain
+                .correct_mag(r.mag, r.roll_deg, r.pitch_deg)
+                .map_or(f64::NAN, |h| wrap_pi((h.to_radians()) - data.reference_rad(i)));
+            (r.roll_deg, r.pitch_deg, residual, fit.weights[i] > 0.0)
+        });
+        if let Some(attitude) = AttitudeSpread::of(rows) {
+            correction = correction.with_attitude(attitude);
         }
     }
     // 9. Report.

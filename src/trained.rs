@@ -267,6 +267,8 @@ pub struct TrainedModel {
     kernel: Option<FieldKernel>,
     /// A levelled field model's coefficient covariance.
     spread: Option<crate::field::Spread>,
+    /// A field model's residual growth with the attitude.
+    attitude: Option<crate::field::AttitudeSpread>,
 }
 
 impl TrainedModel {
@@ -282,6 +284,7 @@ impl TrainedModel {
         TrainedModel {
             field,
             spread: correction.spread().copied(),
+            attitude: correction.attitude().copied(),
             correction,
             table,
             compass,
@@ -406,6 +409,17 @@ impl TrainedModel {
             }
             _ => 0.0,
         }
+    }
+
+    /// The standard deviation, degrees, that a field model's residuals
+    /// grew by with the attitude's departure from the training's median
+    /// ([`crate::field::AttitudeSpread`]), at `roll_deg`, `pitch_deg`; 0
+    /// for a model that keeps none.
+    #[inline]
+    pub(crate) fn attitude_deg(&self, roll_deg: f64, pitch_deg: f64) -> f64 {
+        self.attitude
+            .as_ref()
+            .map_or(0.0, |a| a.excess_sd_rad(roll_deg, pitch_deg).to_degrees())
     }
 
     /// [`TrainedModel::correct_mag`] and, for a field model, how far the

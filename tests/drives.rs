@@ -75,9 +75,9 @@ fn online_the_readings_are_corrected_once_the_car_has_turned_half_the_circle() {
                 .count();
             let share = after as f64 / (drive.samples.len() - o.turned_half_at - 1) as f64;
             // The accuracy holds most errors (the issue's 60-75 % and
-            // 90-97 % are not met on every route yet).
+            // 90-97 % are not met on every route and seed yet).
             assert!(
-                o.scored.within(1.0) > 0.5 && o.scored.within(2.0) > 0.75,
+                o.scored.within(1.0) > 0.6 && o.scored.within(2.0) > 0.88,
                 "{route:?} {seed}: {} within the accuracy, {} within twice it",
                 o.scored.within(1.0),
                 o.scored.within(2.0)
@@ -219,5 +219,63 @@ fn without_a_reference_a_partial_circle_refuses_rather_than_misleads() {
     match half_split_unreferenced(&highway, &Config::default()).0 {
         Err(Error::InsufficientData(m)) => assert!(m.contains("do not lie on one ellipse"), "{m}"),
         other => panic!("{other:?}"),
+    }
+}
+
+/// In a turn the phone's accelerometer leans with the pull and the heading
+/// errs by several degrees: the accuracy of a turning reading grows with
+/// its attitude's departure (`field::AttitudeSpread`), so that its errors
+/// are within twice it about as often as a straight reading's. A saved
+/// and loaded calibration gives the same accuracy to the bit.
+#[test]
+fn the_accuracy_grows_in_turns_where_the_pull_tilts_the_phone() {
+    for route in [Route::UrbanGrid, Route::Roundabouts, Route::Commute] {
+        let (mut turning, mut straight) = (vec![], vec![]);
+        for seed in SEEDS {
+            let drive = unchanged(route, seed);
+            let n = drive.samples.len();
+            let mut cal = magcal::Calibrator::new(Config::default()).unwrap();
+            for s in drive.samples[..n / 2].iter().filter(|s| drives::referenced(s)) {
+                cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.course_deg)
+                    .unwrap();
+            }
+            cal.train().unwrap();
+            let loaded = magcal::Calibrator::from_bytes(&cal.to_bytes().unwrap()).unwrap();
+            for s in &drive.samples[n / 2..] {
+                let (h, acc) = cal
+                    .correct_mag_with_accuracy(s.mag, s.roll_deg, s.pitch_deg)
+                    .unwrap();
+                let again = loaded
+                    .correct_mag_with_accuracy(s.mag, s.roll_deg, s.pitch_deg)
+                    .unwrap();
+                assert_eq!((h.to_bits(), acc.to_bits()), (again.0.to_bits(), again.1.to_bits()));
+                let e = magcal::wrap_180(h - s.mean_true_deg).abs();
+                if s.load_on {
+                    continue;
+                }
+                if s.turned_deg > 5.0 {
+                    turning.push((e, acc));
+                } else {
+                    straight.push((e, acc));
+                }
+            }
+        }
+        let within2 = |v: &[(f64, f64)]| {
+            v.iter().filter(|(e, a)| *e <= 2.0 * a).count() as f64 / v.len() as f64
+        };
+        let mean_acc = |v: &[(f64, f64)]| v.iter().map(|p| p.1).sum::<f64>() / v.len() as f64;
+        let (t, s) = (within2(&turning), within2(&straight));
+        println!(
+            "{route:?}: turning {} readings {:.0} % within twice the accuracy (mean {:.1}), \
+             straight {:.0} % (mean {:.1})",
+            turning.len(),
+            100.0 * t,
+            mean_acc(&turning),
+            100.0 * s,
+            mean_acc(&straight)
+        );
+        assert!(turning.len() > 50, "{route:?}: {} turning readings", turning.len());
+        assert!(t >= 0.9, "{route:?}: turning readings {t} within twice the accuracy");
+        assert!(mean_acc(&turning) > 1.5 * mean_acc(&straight), "{route:?}");
     }
 }

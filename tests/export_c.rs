@@ -20,7 +20,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use magcal::sim::{paper_draw, vehicle_draw, SimConfig, VehicleConfig};
+use magcal::sim::{drive_draw, paper_draw, vehicle_draw, DriveConfig, Route, SimConfig, VehicleConfig};
 use magcal::{wrap_180, Calibrator, Config, FieldVariant, ModelKind};
 
 mod common;
@@ -150,6 +150,31 @@ fn field_case(
     }
 }
 
+/// A field model trained on the first half of a simulated drive (a phone
+/// whose accelerometer turns pull, `magcal::sim::drive_draw`): its accuracy
+/// grows with the attitude's departure; its readings are the whole drive's.
+fn drive_case() -> Case {
+    let drive = drive_draw(&DriveConfig::new(Route::UrbanGrid), 1);
+    let n = drive.samples.len();
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    for s in drive.samples[..n / 2].iter().filter(|s| s.speed_mps >= 2.0) {
+        cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.course_deg)
+            .unwrap();
+    }
+    cal.train().unwrap();
+    let training: Vec<[f64; 5]> = drive
+        .samples
+        .iter()
+        .map(|s| [s.mag[0], s.mag[1], s.mag[2], s.roll_deg, s.pitch_deg])
+        .collect();
+    Case {
+        name: "field_drive",
+        cal,
+        compass: headings(),
+        readings: readings(&training),
+    }
+}
+
 /// Every model kind and field form.
 fn cases() -> Vec<Case> {
     vec![
@@ -202,6 +227,7 @@ fn cases() -> Vec<Case> {
             ModelKind::HardSoftIron,
             FieldVariant::LevelledTilt,
         ),
+        drive_case(),
     ]
 }
 
@@ -402,10 +428,11 @@ fn have(tool: &str) -> bool {
 /// compiler `cc` finds and with clang where installed, and as C++17.
 #[test]
 fn the_export_corrects_as_the_library_does_on_the_host() {
-    let (mut refused_compass, mut field_compass) = (0, 0);
+    let (mut refused_compass, mut field_compass, mut attitude) = (0, 0, 0);
     for case in cases() {
         let dir = write_case("export_c", &case);
         let header = fs::read_to_string(dir.join("mc.h")).unwrap();
+        attitude += header.contains("_impl_attitude2(roll_deg, pitch_deg)") as usize;
         if header.contains("#define MC_CORRECTS_COMPASS 0") {
             refused_compass += 1;
         } else if header.contains("#define MC_READS_FIELD 1") {
@@ -445,6 +472,8 @@ fn the_export_corrects_as_the_library_does_on_the_host() {
         field_compass >= 2,
         "field models correcting compass headings: {field_compass}"
     );
+    // The drive's accuracy with its attitude term, written out.
+    assert!(attitude >= 1, "no case exported the attitude term");
 }
 
 /// The header's shape: its two includes only, no file-scope object that is

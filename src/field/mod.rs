@@ -19,6 +19,7 @@
 //! ([`Consensus`]) finds the clean majority before any least squares, as
 //! [`crate::iron`] does for headings.
 
+mod attitude;
 mod body;
 mod change;
 mod levelled;
@@ -29,6 +30,7 @@ mod spread;
 
 use serde::{Deserialize, Serialize};
 
+pub(crate) use attitude::AttitudeSpread;
 pub(crate) use body::BodyFieldModel;
 pub(crate) use change::change_point;
 pub(crate) use levelled::{tilt_terms, LevelledFieldModel};

@@ -17,7 +17,7 @@ use super::{check_kind, Correction, HeadingCorrection, Input, Model, Stored, Tra
 use crate::angle::{circular_mean_deg, wrap_180, wrap_pi};
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
-use crate::field::{SensorField, Spread, Variant};
+use crate::field::{AttitudeSpread, SensorField, Spread, Variant};
 
 /// Most solves before each run scan while reweighting the linear model.
 const ROUNDS: usize = 40;
@@ -203,6 +203,7 @@ impl Model for FieldFit {
             residual,
             compass: None,
             spread: None,
+            attitude: None,
         })))
     }
 }
@@ -225,6 +226,11 @@ pub(crate) struct Trained {
     /// the 3-D form.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     spread: Option<Box<Spread>>,
+    /// How the residuals grew with the attitude's departure, for the
+    /// accuracy in turns ([`AttitudeSpread`]); none in files from before
+    /// it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    attitude: Option<Box<AttitudeSpread>>,
 }
 
 impl Trained {
@@ -243,6 +249,7 @@ impl Trained {
             residual: None,
             compass: None,
             spread: None,
+            attitude: None,
         }))
     }
 
@@ -259,6 +266,16 @@ impl Trained {
     /// The linear fit's coefficient covariance, where it has one.
     pub(crate) fn spread(&self) -> Option<&Spread> {
         self.spread.as_deref()
+    }
+
+    /// Adds the residuals' growth with the attitude.
+    pub(crate) fn set_attitude(&mut self, attitude: AttitudeSpread) {
+        self.attitude = Some(Box::new(attitude));
+    }
+
+    /// The residuals' growth with the attitude, where it has one.
+    pub(crate) fn attitude(&self) -> Option<&AttitudeSpread> {
+        self.attitude.as_deref()
     }
 }
 
@@ -297,6 +314,9 @@ impl HeadingCorrection for Trained {
         }
         if self.spread.as_ref().is_some_and(|s| !s.is_valid()) {
             return Err("field model's spread is not finite".into());
+        }
+        if self.attitude.as_ref().is_some_and(|s| !s.is_valid()) {
+            return Err("field model's attitude spread is not valid".into());
         }
         self.field.validate()
     }

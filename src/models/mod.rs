@@ -303,6 +303,22 @@ impl Correction {
         self
     }
 
+    /// Adds a field model's residual growth with the attitude.
+    pub(crate) fn with_attitude(mut self, attitude: crate::field::AttitudeSpread) -> Correction {
+        if let Stored::Field(f) = &mut self.0 {
+            f.set_attitude(attitude);
+        }
+        self
+    }
+
+    /// A field model's residual growth with the attitude, where it keeps one.
+    pub(crate) fn attitude(&self) -> Option<&crate::field::AttitudeSpread> {
+        match &self.0 {
+            Stored::Field(f) => f.attitude(),
+            _ => None,
+        }
+    }
+
     /// A field model's coefficient covariance, where it keeps one.
     pub(crate) fn spread(&self) -> Option<&crate::field::Spread> {
         match &self.0 {

@@ -166,6 +166,10 @@ pub struct DriveSample {
     pub speed_mps: f64,
     /// The car's true heading at the end of the second, degrees.
     pub true_deg: f64,
+    /// The car's mean true heading over the second, degrees: the heading
+    /// the second's mean reading measured (in a turn at 20 deg/s it
+    /// trails `true_deg` by 10 degrees).
+    pub mean_true_deg: f64,
     /// How far the truth moved during the second, degrees (a turn's).
     pub turned_deg: f64,
     /// Whether a switched load was on during the second.
@@ -547,6 +551,7 @@ pub fn drive_draw(cfg: &DriveConfig, seed: u64) -> Drive {
             }
         }
         let (mut mag, mut roll_sum, mut pitch_sum) = ([0.0; 3], 0.0, 0.0);
+        let mut heading_sum = [0.0f64; 2];
         let first = motion[s * hz].heading;
         for k in 0..hz {
             let m = motion[s * hz + k];
@@ -565,6 +570,8 @@ pub fn drive_draw(cfg: &DriveConfig, seed: u64) -> Drive {
             roll_sum += roll + (lateral / G).atan().to_degrees() + 0.3 * rng.normal();
             pitch_sum += pitch + (m.accel / G).atan().to_degrees() + 0.3 * rng.normal();
             let h = m.heading.to_radians();
+            heading_sum[0] += h.cos();
+            heading_sum[1] += h.sin();
             // The receiver's velocity filter.
             let a = 1.0 - (-1.0 / (hz as f64 * lag)).exp();
             vn += a * (m.speed * h.cos() - vn);
@@ -592,6 +599,7 @@ pub fn drive_draw(cfg: &DriveConfig, seed: u64) -> Drive {
             course_accuracy_deg: accuracy,
             speed_mps: speed,
             true_deg: last.heading,
+            mean_true_deg: wrap_360(heading_sum[1].atan2(heading_sum[0]).to_degrees()),
             turned_deg: wrap_180(last.heading - first).abs(),
             load_on: loads.iter().any(|l| l.on) && extra.iter().any(|&x| x != 0.0),
             changed,

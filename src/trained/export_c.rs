@@ -279,13 +279,19 @@ impl<'a> Export<'a> {
         out.push_str(&self.fill(HELPERS));
         out.push_str(&self.fill(&self.compass_functions()));
         out.push_str(&self.fill(&self.field_functions()));
-        let spread = if self.spread().is_some() {
+        let mut spread = vec![];
+        if self.spread().is_some() {
             out.push_str(&self.fill(SPREAD_FUNCTION));
-            "@P_impl_spread2(aux)"
-        } else {
-            "@U_K(0.0)"
-        };
-        out.push_str(&self.fill(&ACCURACY_FUNCTIONS.replace("@SPREAD2", spread)));
+            spread.push("@P_impl_spread2(aux)");
+        }
+        if self.model.attitude.is_some() {
+            out.push_str(&self.fill(ATTITUDE_FUNCTION));
+            spread.push("@P_impl_attitude2(roll_deg, pitch_deg)");
+        }
+        if spread.is_empty() {
+            spread.push("@U_K(0.0)");
+        }
+        out.push_str(&self.fill(&ACCURACY_FUNCTIONS.replace("@SPREAD2", &spread.join(" + "))));
         out.push_str(&self.fill("#endif /* @U_MAGCAL_H */\n"));
         out
     }
@@ -429,7 +435,32 @@ impl<'a> Export<'a> {
             }
         }
         c.push_str(&self.spread_constants(&k));
+        c.push_str(&self.attitude_constants(&k));
         self.fill(&c)
+    }
+
+    /// The residuals' growth with the attitude ([`ATTITUDE_FUNCTION`]),
+    /// where the model keeps one: the training's median attitude, the
+    /// squared gain in degrees^2 of heading per rad^2 of departure, and
+    /// the kept samples' mean squared departure.
+    fn attitude_constants(&self, k: &Consts) -> String {
+        let mut c = String::new();
+        if let Some(a) = &self.model.attitude {
+            let (centre, gain, trained) = a.parts();
+            let gain_deg = gain.to_degrees();
+            let _ = writeln!(
+                c,
+                "/* How the training's residuals grew with the attitude's departure from its\n \
+                 * median (roll, pitch in degrees): heading variance (deg^2) per rad^2 of\n \
+                 * departure beyond the kept samples' mean square (rad^2). */"
+            );
+            let _ = writeln!(c, "#define @U_ATTITUDE_ROLL_DEG {}", k.k(centre[0]));
+            let _ = writeln!(c, "#define @U_ATTITUDE_PITCH_DEG {}", k.k(centre[1]));
+            let _ = writeln!(c, "#define @U_ATTITUDE_GAIN2 {}", k.k(gain_deg * gain_deg));
+            let _ = writeln!(c, "#define @U_ATTITUDE_TRAINED {}", k.k(trained));
+            let _ = writeln!(c, "#define @U_DEG_TO_RAD {}\n", k.k(1f64.to_radians()));
+        }
+        c
     }
 
     /// A levelled field model's coefficient covariance and its soft iron,
@@ -901,6 +932,19 @@ static inline @P_real @P_impl_spread2(const @P_real *aux)
     }
     excess = @U_SQRT(excess) * @U_RAD_TO_DEG;
     return excess * excess;
+}
+
+"#;
+
+const ATTITUDE_FUNCTION: &str = r#"/* The square (degrees^2) of the heading error the training's residuals
+ * showed at the reading's departure from their median attitude (an
+ * accelerometer pulled by a turn), beyond what the kept samples had. */
+static inline @P_real @P_impl_attitude2(@P_real roll_deg, @P_real pitch_deg)
+{
+    @P_real dr = (roll_deg - @U_ATTITUDE_ROLL_DEG) * @U_DEG_TO_RAD;
+    @P_real dp = (pitch_deg - @U_ATTITUDE_PITCH_DEG) * @U_DEG_TO_RAD;
+    @P_real excess = dr * dr + dp * dp - @U_ATTITUDE_TRAINED;
+    return excess > @U_K(0.0) ? @U_ATTITUDE_GAIN2 * excess : @U_K(0.0);
 }
 
 "#;

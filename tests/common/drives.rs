@@ -10,6 +10,10 @@
 //!   field with tilt terms on the same samples, less the ones a switched
 //!   load disturbed and (online) those from before the signature change.
 //!
+//! Errors are against the true heading each reading measured, the second's
+//! mean ([`DriveSample::mean_true_deg`]): a 1 Hz mean trails the heading at
+//! the end of its second by half the second's turn, whatever calibrates it.
+//!
 //! A reading is referenced when the car moves faster than `MIN_SPEED_MPS`:
 //! the course of a slower car is noise (see the guide, docs/real-drives.md).
 #![allow(dead_code)]
@@ -100,7 +104,7 @@ fn fed(config: &Config, samples: &[DriveSample]) -> Calibrator {
 fn score(cal: &Calibrator, s: &DriveSample, scored: &mut Scored) {
     scored.total += 1;
     if let Ok((h, acc)) = cal.correct_mag_with_accuracy(s.mag, s.roll_deg, s.pitch_deg) {
-        scored.push(wrap_180(h - s.true_deg), acc);
+        scored.push(wrap_180(h - s.mean_true_deg), acc);
     }
 }
 
@@ -133,7 +137,7 @@ pub fn half_split_truth(drive: &Drive) -> Scored {
     for s in &drive.samples[n / 2..] {
         scored.total += 1;
         if let Some(h) = fit.as_ref().and_then(|f| f.heading(s)) {
-            scored.push(wrap_180(h - s.true_deg), f64::NAN);
+            scored.push(wrap_180(h - s.mean_true_deg), f64::NAN);
         }
     }
     scored
@@ -194,7 +198,7 @@ pub fn online(drive: &Drive, config: &Config) -> Online {
         }
         out.truth.total += 1;
         if let Some(h) = truth.as_ref().and_then(|f| f.heading(s)) {
-            out.truth.push(wrap_180(h - s.true_deg), f64::NAN);
+            out.truth.push(wrap_180(h - s.mean_true_deg), f64::NAN);
         }
         if referenced(s) {
             cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.course_deg)
@@ -336,7 +340,7 @@ pub fn half_split_unreferenced(
     for s in second {
         scored.total += 1;
         if let Ok((h, acc)) = cal.correct_mag_with_accuracy(s.mag, s.roll_deg, s.pitch_deg) {
-            scored.push(wrap_180(h + offset - s.true_deg), acc);
+            scored.push(wrap_180(h + offset - s.mean_true_deg), acc);
         }
     }
     (report, scored)
