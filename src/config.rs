@@ -265,28 +265,6 @@ impl Config {
         }
         Ok(())
     }
-
-    /// The model kind a training on `window` fits: `model`, with
-    /// [`ModelKind::Auto`] resolved by the samples.
-    pub(crate) fn kind_for(&self, window: &crate::samples::SampleWindow) -> ModelKind {
-        match self.model {
-            ModelKind::Auto => {
-                // Samples without a reference always carry the field.
-                if window.len() > 0 && window.iter().all(|s| s.field.is_some()) {
-                    ModelKind::Field
-                } else {
-                    ModelKind::Network
-                }
-            }
-            kind => kind,
-        }
-    }
-
-    /// Fewest samples a training accepts: one per free parameter of the
-    /// model.
-    pub fn min_samples(&self) -> usize {
-        crate::models::for_config(self).min_samples()
-    }
 }
 
 #[cfg(test)]
@@ -296,12 +274,6 @@ mod tests {
     #[test]
     fn default_is_valid_and_ranges_are_checked() {
         assert!(Config::default().validate().is_ok());
-        assert_eq!(Config::default().min_samples(), 49);
-        let harmonic = Config {
-            model: ModelKind::Harmonic,
-            ..Config::default()
-        };
-        assert_eq!(harmonic.min_samples(), 9);
         let cases: [fn(&mut Config); 14] = [
             |c| c.harmonic_order = 0,
             |c| c.harmonic_order = 33,

@@ -18,6 +18,16 @@ pub(crate) struct Fitted {
     pub(crate) report: TrainReport,
 }
 
+/// What a successful training leaves.
+pub(crate) struct Trained {
+    /// The calibration `correct` applies.
+    pub(crate) model: TrainedModel,
+    /// Its report.
+    pub(crate) report: TrainReport,
+    /// Which samples of the window were rejected as disturbed.
+    pub(crate) rejected: Vec<bool>,
+}
+
 impl Fitted {
     /// See [`Calibrator::correct`](crate::Calibrator::correct).
     #[inline]

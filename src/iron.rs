@@ -397,7 +397,7 @@ pub(crate) fn consensus_weights(
         |model, bound| truncated_cost(model, &scored, tau2, bound),
     )?;
     // The pairs of the samples the refits see, made once.
-    let refitted = crate::models::fit_stride(n);
+    let refitted = crate::solve::subset::fit_stride(n);
     let fitted: Vec<(f64, f64, f64, f64)> = (0..n).step_by(refitted).map(pair).collect();
     let pairs = |every: usize| -> Box<dyn Iterator<Item = (f64, f64, f64, f64)> + '_> {
         if every == refitted {

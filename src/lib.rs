@@ -123,9 +123,10 @@ pub use angle::{wrap_180, wrap_360};
 pub use calibrator::Calibrator;
 pub use config::{Config, ModelKind, DEFAULT_SEED};
 pub use error::Error;
+pub use field::{FieldCalibration, FieldVariant};
 pub use heading::{compass_heading, heading_of, level, LevelledField};
 pub use models::Correction;
-pub use report::{FieldCalibration, FieldVariant, TrainReport};
+pub use report::TrainReport;
 /// A magnetometer reading as a sample keeps it (`Sample::field`):
 ///
 /// ```

@@ -39,9 +39,12 @@ use crate::coverage;
 use crate::cross_validation::cv_rms_deg;
 use crate::error::Error;
 use crate::field::{self, SensorField, Spread};
+pub(crate) use crate::fitted::Trained;
 use crate::gates;
 use crate::iron;
-use crate::models::{self, Correction, FieldFit, HarmonicFit, Input, Model, TrainData};
+use crate::models::{
+    self, Correction, FieldFit, HarmonicFit, Input, Model, TrainData, PREFIT_ORDER,
+};
 use crate::report::TrainReport;
 use crate::robust::deviation_change;
 use crate::robust::reweight::{self, Reweighted, SIGMA_FLOOR};
@@ -50,22 +53,30 @@ use crate::samples::SampleWindow;
 use crate::trained::TrainedModel;
 use crate::unreferenced;
 
-/// Order of the robust harmonic pre-fit. It is stiff on purpose: a 6th
-/// order follows disturbed stretches where they outnumber the clean samples
-/// locally, and on the paper's protocol at 40 % disturbed data the
-/// network's worst draws then end several times worse, while at 6.25 % the
-/// stiffer start costs nothing measurable (`examples/paper_tables` prints
-/// both levels).
-pub(crate) const PREFIT_ORDER: usize = 4;
+// What a configuration chooses is decided here: the configuration is data
+// (`config.rs` imports no model), the pipeline resolves it.
+impl Config {
+    /// The model kind a training on `window` fits: `model`, with
+    /// [`ModelKind::Auto`] resolved by the samples.
+    pub(crate) fn kind_for(&self, window: &SampleWindow) -> ModelKind {
+        match self.model {
+            ModelKind::Auto => {
+                // Samples without a reference always carry the field.
+                if window.len() > 0 && window.iter().all(|s| s.field.is_some()) {
+                    ModelKind::Field
+                } else {
+                    ModelKind::Network
+                }
+            }
+            kind => kind,
+        }
+    }
 
-/// What a successful training leaves.
-pub(crate) struct Trained {
-    /// The calibration `correct` applies.
-    pub(crate) model: TrainedModel,
-    /// Its report.
-    pub(crate) report: TrainReport,
-    /// Which samples of the window were rejected as disturbed.
-    pub(crate) rejected: Vec<bool>,
+    /// Fewest samples a training accepts: one per free parameter of the
+    /// model.
+    pub fn min_samples(&self) -> usize {
+        models::for_config(self).min_samples()
+    }
 }
 
 /// Trains the model `config` asks for on the samples of `window`
@@ -479,6 +490,16 @@ mod tests {
     use crate::config::ModelKind;
     use crate::rng::Rng;
     use crate::samples::Sample;
+
+    #[test]
+    fn min_samples_are_the_models() {
+        assert_eq!(Config::default().min_samples(), 49);
+        let harmonic = Config {
+            model: ModelKind::Harmonic,
+            ..Config::default()
+        };
+        assert_eq!(harmonic.min_samples(), 9);
+    }
 
     /// `n` samples of one even turn whose correction is `f(compass)`
     /// (radians), compass headings perturbed by `noise(i)` degrees.

@@ -22,7 +22,8 @@ use std::mem::{offset_of, size_of};
 use super::guard::Failure;
 use crate::config::{Config, ModelKind, MAX_KEEP_PER_SECTOR, MAX_RETRAIN_EVERY};
 use crate::error::Error;
-use crate::report::{FieldVariant, TrainReport};
+use crate::field::FieldVariant;
+use crate::report::TrainReport;
 
 /// Calibrator settings. Always start from `magcal_config_default()`, which
 /// sets `struct_size` and zeroes `reserved`, and change the fields you need.

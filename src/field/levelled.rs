@@ -181,7 +181,7 @@ impl LevelledFieldModel {
     pub(crate) fn calibration(
         &self,
         samples: impl Iterator<Item = super::Sample>,
-    ) -> crate::report::FieldCalibration {
+    ) -> super::FieldCalibration {
         let (mut sum, mut count) = (0.0, 0usize);
         for (r, psi, w) in samples {
             if w > 0.0 {
@@ -191,11 +191,11 @@ impl LevelledFieldModel {
             }
         }
         let [p11, p12, p21, p22] = self.p;
-        crate::report::FieldCalibration {
+        super::FieldCalibration {
             variant: if self.k.iter().any(|&k| k != 0.0) {
-                crate::report::FieldVariant::LevelledTilt
+                super::FieldVariant::LevelledTilt
             } else {
-                crate::report::FieldVariant::Levelled
+                super::FieldVariant::Levelled
             },
             soft_iron: [p11, p12, 0.0, p21, p22, 0.0, 0.0, 0.0, 0.0],
             hard_iron: [self.q[0], self.q[1], 0.0],

@@ -20,6 +20,7 @@
 //! [`crate::iron`] does for headings.
 
 mod body;
+mod calibration;
 mod change;
 mod levelled;
 #[cfg(target_arch = "x86_64")]
@@ -30,6 +31,7 @@ mod spread;
 use serde::{Deserialize, Serialize};
 
 pub(crate) use body::BodyFieldModel;
+pub use calibration::{FieldCalibration, FieldVariant};
 pub(crate) use change::change_point;
 pub(crate) use levelled::{tilt_terms, LevelledFieldModel};
 pub(crate) use shape::{ShapeFit, ELLIPSE_MIN, ELLIPSOID_MIN};
@@ -37,7 +39,6 @@ pub(crate) use spread::Spread;
 
 use crate::angle::wrap_pi;
 use crate::heading::{LevelledField, Tilt};
-use crate::report::FieldCalibration;
 use crate::robust::consensus::Consensus;
 use crate::samples::FieldReading;
 
@@ -190,7 +191,7 @@ impl SensorField {
         let mut cal = match self {
             SensorField::Levelled(m) => m.calibration(samples.clone()),
             SensorField::Body(m) => FieldCalibration {
-                variant: crate::report::FieldVariant::Body,
+                variant: FieldVariant::Body,
                 soft_iron: m.soft_iron(),
                 hard_iron: m.hard_iron(),
                 tilt_terms: [0.0; 4],

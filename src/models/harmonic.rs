@@ -21,6 +21,14 @@ const MAX_COEFFICIENTS: usize = 2 * MAX_HARMONIC_ORDER as usize + 1;
 /// Most solves before each run scan while reweighting.
 const ROUNDS: usize = 40;
 
+/// Order of the robust harmonic pre-fit. It is stiff on purpose: a 6th
+/// order follows disturbed stretches where they outnumber the clean samples
+/// locally, and on the paper's protocol at 40 % disturbed data the
+/// network's worst draws then end several times worse, while at 6.25 % the
+/// stiffer start costs nothing measurable (`examples/paper_tables` prints
+/// both levels).
+pub(crate) const PREFIT_ORDER: usize = 4;
+
 /// Coefficients of `c0 + sum_k (a_k cos kx + b_k sin kx)`, x in radians.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "Coefficients", into = "Coefficients")]
@@ -161,7 +169,7 @@ fn normal_solve(
     // The pre-fit's order 4 with its size known to the compiler, so that
     // a sample's short rows of products unroll (a tenth of the pre-fit's
     // time went to their loop and bounds checks); the same sums.
-    const PREFIT: usize = 2 * crate::pipeline::PREFIT_ORDER + 1;
+    const PREFIT: usize = 2 * PREFIT_ORDER + 1;
     let (atb, lower) = if p == PREFIT {
         normal_equations::<PREFIT>(cos, sin, target, weights, p, at)
     } else {

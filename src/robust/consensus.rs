@@ -109,7 +109,7 @@ impl Consensus {
     /// Tukey-reweighted `REFITS` times, the noise scale over the kept
     /// samples (at least `floor`). The refits see the samples a model's
     /// fit sees (all but in a large window, there every k-th,
-    /// [`crate::models::fit_stride`]); every sample's weight comes from
+    /// [`crate::solve::subset::fit_stride`]); every sample's weight comes from
     /// the last refit. `fit_weighted(k, w)` fits samples `0, k, 2k, ...`
     /// with weights `w`; `residuals(model, k)` gives those samples'
     /// residuals (it may normalise the model, as a homogeneous model's
@@ -122,7 +122,7 @@ impl Consensus {
         mut residuals: impl FnMut(&mut M, usize) -> Vec<f64>,
         floor: f64,
     ) -> Option<Vec<f64>> {
-        let every = crate::models::fit_stride(n);
+        let every = crate::solve::subset::fit_stride(n);
         let mut weights: Vec<f64> = residuals(&mut model, every)
             .iter()
             .map(|x| if x * x < self.tau2 { 1.0 } else { 0.0 })

@@ -71,7 +71,7 @@ pub(crate) fn flag_runs(
         // kept sample, as many as a model's fit sees (a spread read off
         // fifty thousand run means is as good as off a million).
         let starts = kept.len() - m + 1;
-        let every = crate::models::fit_stride(starts);
+        let every = crate::solve::subset::fit_stride(starts);
         let sampled = starts.div_ceil(every);
         let q = sampled / 4;
         let [quartile, _] =

@@ -2,3 +2,4 @@
 
 mod gram;
 pub(crate) mod lm;
+pub(crate) mod subset;
