@@ -19,6 +19,7 @@
 
 use nalgebra::{Matrix6, SymmetricEigen, Vector6};
 
+use crate::cpu::{multiversion, Level};
 use crate::robust::consensus::Consensus;
 
 /// Random five-sample subsets the consensus tries.
@@ -182,60 +183,18 @@ impl Scored {
 /// side by side, then added in order.
 const LANES: usize = 8;
 
-/// `sum min(r^2, tau2)` over the residuals [`residuals`] gives for the
-/// `scored` samples (and its sign fix of `model`), to the bit. One pass:
-/// the sign fix is known only at the end, so both signs' sums are kept (a
-/// sample inside `tau` for one sign is outside it for the other); it stops
-/// once both reach `bound` (the candidate then loses the consensus,
-/// whatever its sign), checked every [`LANES`] samples. Each block's
-/// terms are computed branch-free side by side (eight wide with AVX-512,
-/// four with AVX2, the same operations in each lane), and added to the
-/// sums one by one in the samples' order, so the sums are those of a
-/// sample-by-sample loop.
-fn truncated_cost(model: &mut IronModel, scored: &Scored, tau2: f64, bound: f64) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, all the function needs.
-            return unsafe { truncated_cost_avx512(model, scored, tau2, bound) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, all the function needs.
-            return unsafe { truncated_cost_avx2(model, scored, tau2, bound) };
-        }
-    }
-    truncated_cost_inline(model, scored, tau2, bound)
-}
-
-/// [`truncated_cost_inline`] compiled for AVX-512 (no fused multiply-adds:
-/// the same bits).
-///
-/// # Safety
-/// The CPU must have AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn truncated_cost_avx512(
-    model: &mut IronModel,
-    scored: &Scored,
-    tau2: f64,
-    bound: f64,
-) -> f64 {
-    truncated_cost_inline(model, scored, tau2, bound)
-}
-
-/// [`truncated_cost_inline`] compiled for AVX2.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn truncated_cost_avx2(
-    model: &mut IronModel,
-    scored: &Scored,
-    tau2: f64,
-    bound: f64,
-) -> f64 {
-    truncated_cost_inline(model, scored, tau2, bound)
+multiversion! {
+    /// `sum min(r^2, tau2)` over the residuals [`residuals`] gives for the
+    /// `scored` samples (and its sign fix of `model`), to the bit. One pass:
+    /// the sign fix is known only at the end, so both signs' sums are kept (a
+    /// sample inside `tau` for one sign is outside it for the other); it stops
+    /// once both reach `bound` (the candidate then loses the consensus,
+    /// whatever its sign), checked every [`LANES`] samples. Each block's
+    /// terms are computed branch-free side by side (eight wide with AVX-512,
+    /// four with AVX2, the same operations in each lane), and added to the
+    /// sums one by one in the samples' order, so the sums are those of a
+    /// sample-by-sample loop.
+    fn truncated_cost(model: &mut IronModel, scored: &Scored, tau2: f64, bound: f64) -> f64 = truncated_cost_inline;
 }
 
 #[inline(always)]
@@ -394,7 +353,7 @@ pub(crate) fn consensus_weights(
             }
             IronModel::through(&rows[..subset.len().min(5)])
         },
-        |model, bound| truncated_cost(model, &scored, tau2, bound),
+        |model, bound| truncated_cost(Level::best(), model, &scored, tau2, bound),
     )?;
     // The pairs of the samples the refits see, made once.
     let refitted = crate::solve::subset::fit_stride(n);
@@ -536,26 +495,6 @@ mod tests {
         );
     }
 
-    /// A way to compute [`truncated_cost`].
-    type CostPath = fn(&mut IronModel, &Scored, f64, f64) -> f64;
-
-    /// [`truncated_cost`] on every path the CPU has.
-    fn paths() -> Vec<CostPath> {
-        let mut paths: Vec<CostPath> = vec![truncated_cost_inline];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2.
-                paths.push(|m, p, t, b| unsafe { truncated_cost_avx2(m, p, t, b) });
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F.
-                paths.push(|m, p, t, b| unsafe { truncated_cost_avx512(m, p, t, b) });
-            }
-        }
-        paths
-    }
-
     /// The one-pass truncated cost is the plain one over [`residuals`] to
     /// the bit on every path, with the same sign fix; stopped at a bound,
     /// it returns at least the bound exactly when the plain cost reaches
@@ -577,14 +516,14 @@ mod tests {
             let mut plain_model = candidate;
             let r = residuals(&mut plain_model, pairs.iter().copied());
             let plain: f64 = r.iter().map(|x| (x * x).min(tau2)).sum();
-            for cost_of in paths() {
+            for level in Level::available() {
                 let mut model = candidate;
-                let cost = cost_of(&mut model, &scored, tau2, f64::INFINITY);
+                let cost = truncated_cost(level, &mut model, &scored, tau2, f64::INFINITY);
                 assert_eq!(cost.to_bits(), plain.to_bits(), "trial {trial}");
                 assert_eq!(model, plain_model, "trial {trial}");
                 let bound = plain * [0.5, 1.0, 2.0][trial % 3];
                 let mut model = candidate;
-                let stopped = cost_of(&mut model, &scored, tau2, bound);
+                let stopped = truncated_cost(level, &mut model, &scored, tau2, bound);
                 assert_eq!(stopped >= bound, plain >= bound, "trial {trial}");
                 if plain < bound {
                     assert_eq!(stopped.to_bits(), plain.to_bits());

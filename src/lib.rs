@@ -96,6 +96,7 @@ mod angle;
 mod calibrator;
 mod config;
 mod coverage;
+mod cpu;
 mod cross_validation;
 mod error;
 #[cfg(feature = "capi")]

@@ -13,6 +13,7 @@ use std::ops::Range;
 use nalgebra::{DMatrix, DVector};
 
 use crate::config::MAX_HIDDEN_NEURONS;
+use crate::cpu::{multiversion, Level};
 use crate::error::Error;
 use crate::models::{Model, TrainData};
 use crate::rng::Rng;
@@ -166,52 +167,19 @@ impl<const D: usize> Mlp<D> {
         y: &mut [f64],
         grad: [&mut [f64]; D],
     ) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F, all the function needs.
-                unsafe { gradient_rows_avx512(self, x, y, grad) };
-                return;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2, all the function needs.
-                unsafe { gradient_rows_avx2(self, x, y, grad) };
-                return;
-            }
-        }
-        gradient_rows_inline(self, x, y, grad);
+        gradient_rows(Level::best(), self, x, y, grad);
     }
 }
 
-/// [`gradient_rows_inline`] compiled for AVX-512 (no fused multiply-adds:
-/// the same bits).
-///
-/// # Safety
-/// The CPU must have AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn gradient_rows_avx512<const D: usize>(
-    net: &Mlp<D>,
-    x: [&[f64]; D],
-    y: &mut [f64],
-    grad: [&mut [f64]; D],
-) {
-    gradient_rows_inline(net, x, y, grad);
-}
-
-/// [`gradient_rows_inline`] compiled for AVX2.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn gradient_rows_avx2<const D: usize>(
-    net: &Mlp<D>,
-    x: [&[f64]; D],
-    y: &mut [f64],
-    grad: [&mut [f64]; D],
-) {
-    gradient_rows_inline(net, x, y, grad);
+multiversion! {
+    /// [`gradient_rows_inline`] at `level` (no fused multiply-adds: the
+    /// same bits on each).
+    fn gradient_rows<const D: usize>(
+        net: &Mlp<D>,
+        x: [&[f64]; D],
+        y: &mut [f64],
+        grad: [&mut [f64]; D],
+    ) = gradient_rows_inline;
 }
 
 #[inline(always)]
@@ -263,69 +231,22 @@ fn forward<const D: usize>(theta: &[f64], h: usize, x: &[f64; D], z: &mut [f64])
     y
 }
 
-/// The network's outputs at the `y.len()` inputs whose coordinates are
-/// the columns `x` (input `d` of row `i` at `x[d][i]`), the hidden
-/// activations into `z` (neuron `k`'s at `z[k * n + i]`, `n = y.len()`):
-/// neuron after neuron over every row, so that each loop runs over rows
-/// independently and vectorises, each row's sums in the order of
-/// [`forward`] (to the bit its result). Four rows at a time where the CPU
-/// has AVX2.
-fn forward_rows<const D: usize>(
-    theta: &[f64],
-    h: usize,
-    x: [&[f64]; D],
-    z: &mut [f64],
-    y: &mut [f64],
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, the only feature the function
-            // needs.
-            unsafe { forward_rows_avx512(theta, h, x, z, y) };
-            return;
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, the only feature the function needs.
-            unsafe { forward_rows_avx2(theta, h, x, z, y) };
-            return;
-        }
-    }
-    forward_rows_inline(theta, h, x, z, y);
-}
-
-/// [`forward_rows_inline`] compiled for AVX-512: eight lanes, the same
-/// operations lane by lane, so the same bits.
-///
-/// # Safety
-/// The CPU must have AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn forward_rows_avx512<const D: usize>(
-    theta: &[f64],
-    h: usize,
-    x: [&[f64]; D],
-    z: &mut [f64],
-    y: &mut [f64],
-) {
-    forward_rows_inline(theta, h, x, z, y);
-}
-
-/// [`forward_rows_inline`] compiled for AVX2: the same operations four
-/// lanes wide (no fused multiply-adds), so the same bits.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn forward_rows_avx2<const D: usize>(
-    theta: &[f64],
-    h: usize,
-    x: [&[f64]; D],
-    z: &mut [f64],
-    y: &mut [f64],
-) {
-    forward_rows_inline(theta, h, x, z, y);
+multiversion! {
+    /// The network's outputs at the `y.len()` inputs whose coordinates are
+    /// the columns `x` (input `d` of row `i` at `x[d][i]`), the hidden
+    /// activations into `z` (neuron `k`'s at `z[k * n + i]`, `n = y.len()`):
+    /// neuron after neuron over every row, so that each loop runs over rows
+    /// independently and vectorises, each row's sums in the order of
+    /// [`forward`] (to the bit its result).
+    /// Eight rows at a time with AVX-512, four with AVX2: the same
+    /// operations lane by lane (no fused multiply-adds), so the same bits.
+    fn forward_rows<const D: usize>(
+        theta: &[f64],
+        h: usize,
+        x: [&[f64]; D],
+        z: &mut [f64],
+        y: &mut [f64],
+    ) = forward_rows_inline;
 }
 
 #[inline(always)]
@@ -453,7 +374,7 @@ impl<const D: usize> Rows<D> {
         let mut rhs = DVector::<f64>::zeros(q);
         let mut hidden = vec![0.0; n * h];
         let mut y = vec![0.0; n];
-        forward_rows(theta, h, self.columns(), &mut hidden, &mut y);
+        forward_rows(Level::best(), theta, h, self.columns(), &mut hidden, &mut y);
         let mut z = vec![0.0; q];
         for i in 0..n {
             for k in 0..h {
@@ -495,7 +416,7 @@ impl<const D: usize> LeastSquares for Rows<D> {
 
     fn residuals(&self, theta: &[f64], z: &mut Vec<f64>, r: &mut DVector<f64>) -> f64 {
         let y = r.as_mut_slice();
-        forward_rows(theta, self.hidden, self.columns(), z, y);
+        forward_rows(Level::best(), theta, self.hidden, self.columns(), z, y);
         let mut sum = 0.0;
         for ((ri, &t), &sc) in y.iter_mut().zip(&self.target).zip(&self.scale) {
             *ri = sc * (t - *ri);
@@ -799,7 +720,7 @@ impl<E: Encoding<D>, const D: usize> NetworkFit<E, D> {
                 }
             }
             let columns: [&[f64]; D] = std::array::from_fn(|d| &x[d][..m]);
-            forward_rows(&self.theta, h, columns, &mut z, &mut y[..m]);
+            forward_rows(Level::best(), &self.theta, h, columns, &mut z, &mut y[..m]);
             for (j, r) in out.iter_mut().enumerate() {
                 let i = sample(block * BLOCK + j);
                 *r = E::wrap(E::target(data, i) - y[j]) * E::RAD_PER_UNIT;
@@ -881,26 +802,12 @@ mod tests {
         for n in [0, 1, 3, 4, 5, 63] {
             let x: [Vec<f64>; 2] =
                 std::array::from_fn(|_| (0..n).map(|_| rng.range(-1.5, 1.5)).collect());
-            // The dispatched pass (AVX-512 where the CPU has it), AVX2
-            // where it has that, and the plain one.
-            #[cfg(target_arch = "x86_64")]
-            let avx2 = std::arch::is_x86_feature_detected!("avx2");
-            #[cfg(not(target_arch = "x86_64"))]
-            let avx2 = false;
-            for pass in 0..3 {
+            // The dispatched pass at every width the CPU runs.
+            for level in Level::available() {
                 let mut z = vec![0.0; n * h];
                 let mut y = vec![0.0; n];
                 let columns = [x[0].as_slice(), x[1].as_slice()];
-                match pass {
-                    0 => forward_rows::<2>(&theta, h, columns, &mut z, &mut y),
-                    #[cfg(target_arch = "x86_64")]
-                    // SAFETY: the CPU has AVX2.
-                    1 if avx2 => unsafe {
-                        forward_rows_avx2::<2>(&theta, h, columns, &mut z, &mut y)
-                    },
-                    1 => continue,
-                    _ => forward_rows_inline::<2>(&theta, h, columns, &mut z, &mut y),
-                }
+                forward_rows::<2>(level, &theta, h, columns, &mut z, &mut y);
                 for i in 0..n {
                     let mut zi = [0.0; 7];
                     let want = forward(&theta, h, &[x[0][i], x[1][i]], &mut zi);
@@ -926,21 +833,9 @@ mod tests {
             for n in [0, 1, 7, 8, 9, 2049] {
                 let x: [Vec<f64>; D] =
                     std::array::from_fn(|_| (0..n).map(|_| rng.range(-1.5, 1.5)).collect());
-                type Path<const D: usize> = fn(&Mlp<D>, [&[f64]; D], &mut [f64], [&mut [f64]; D]);
-                let mut paths: Vec<Path<D>> = vec![|m, x, y, g| m.eval_with_gradient_rows(x, y, g)];
-                paths.push(gradient_rows_inline::<D>);
-                #[cfg(target_arch = "x86_64")]
-                {
-                    if std::arch::is_x86_feature_detected!("avx2") {
-                        // SAFETY: the CPU has AVX2.
-                        paths.push(|m, x, y, g| unsafe { gradient_rows_avx2(m, x, y, g) });
-                    }
-                    if std::arch::is_x86_feature_detected!("avx512f") {
-                        // SAFETY: the CPU has AVX-512F.
-                        paths.push(|m, x, y, g| unsafe { gradient_rows_avx512(m, x, y, g) });
-                    }
-                }
-                for path in paths {
+                // The method (the widest path), then every width the CPU runs.
+                let levels = Level::available();
+                for level in std::iter::once(None).chain(levels.into_iter().map(Some)) {
                     let mut y = vec![0.0; n];
                     let mut g: [Vec<f64>; D] = std::array::from_fn(|_| vec![1.0; n]);
                     let columns: [&[f64]; D] = std::array::from_fn(|d| x[d].as_slice());
@@ -948,7 +843,10 @@ mod tests {
                         let mut it = g.iter_mut();
                         std::array::from_fn(|_| it.next().unwrap().as_mut_slice())
                     };
-                    path(&net, columns, &mut y, grads);
+                    match level {
+                        None => net.eval_with_gradient_rows(columns, &mut y, grads),
+                        Some(level) => gradient_rows(level, &net, columns, &mut y, grads),
+                    }
                     for i in 0..n {
                         let (want, want_g) =
                             net.eval_with_gradient(&std::array::from_fn(|d| x[d][i]));

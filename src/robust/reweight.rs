@@ -9,6 +9,7 @@
 
 use super::runs::flag_runs;
 use super::{mad_sigma_kept, tukey_weight};
+use crate::cpu::{multiversion, Level};
 
 /// Tukey's constant of the rejection rounds, in noise sigmas. The textbook
 /// 4.685 (95 % efficiency on pure Gaussian noise) keeps the small
@@ -140,43 +141,16 @@ pub(crate) fn reweight(
     let sigma = mad_sigma_kept(residuals, weights, floor);
     assert!(residuals.len() == weights.len() && excluded.len() == weights.len());
     let cut = c * sigma;
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, all the function needs.
-            return (sigma, unsafe {
-                tukey_avx512(residuals, weights, excluded, cut)
-            });
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, all the function needs.
-            return (sigma, unsafe {
-                tukey_avx2(residuals, weights, excluded, cut)
-            });
-        }
-    }
-    (sigma, tukey_inline(residuals, weights, excluded, cut))
+    (
+        sigma,
+        tukey(Level::best(), residuals, weights, excluded, cut),
+    )
 }
 
-/// [`tukey_inline`] compiled for AVX-512: eight samples at a time, the
-/// same operations on each, so the same weights.
-///
-/// # Safety
-/// The CPU must have AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn tukey_avx512(residuals: &[f64], weights: &mut [f64], excluded: &[bool], cut: f64) -> f64 {
-    tukey_inline(residuals, weights, excluded, cut)
-}
-
-/// [`tukey_inline`] compiled for AVX2.
-///
-/// # Safety
-/// The CPU must have AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn tukey_avx2(residuals: &[f64], weights: &mut [f64], excluded: &[bool], cut: f64) -> f64 {
-    tukey_inline(residuals, weights, excluded, cut)
+multiversion! {
+    /// [`tukey_inline`] at `level`: eight samples at a time with AVX-512,
+    /// four with AVX2, the same operations on each, so the same weights.
+    fn tukey(residuals: &[f64], weights: &mut [f64], excluded: &[bool], cut: f64) -> f64 = tukey_inline;
 }
 
 /// Each sample's Tukey weight at `cut` into `weights` (zero where
@@ -290,22 +264,9 @@ mod tests {
                 })
                 .collect();
             let want_change = (0..n).fold(0.0f64, |m, i| m.max((want[i] - old[i]).abs()));
-            type Path = fn(&[f64], &mut [f64], &[bool], f64) -> f64;
-            let mut paths: Vec<Path> = vec![tukey_inline];
-            #[cfg(target_arch = "x86_64")]
-            {
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU has AVX2.
-                    paths.push(|r, w, e, c| unsafe { tukey_avx2(r, w, e, c) });
-                }
-                if std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU has AVX-512F.
-                    paths.push(|r, w, e, c| unsafe { tukey_avx512(r, w, e, c) });
-                }
-            }
-            for path in paths {
+            for level in crate::cpu::Level::available() {
                 let mut w = old.clone();
-                let change = path(&residuals, &mut w, &excluded, cut);
+                let change = tukey(level, &residuals, &mut w, &excluded, cut);
                 assert_eq!(change.to_bits(), want_change.to_bits(), "{n}");
                 for (a, b) in w.iter().zip(&want) {
                     assert_eq!(a.to_bits(), b.to_bits(), "{n}");
