@@ -1,14 +1,18 @@
 //! The main job: calibrate a simulated compass whose training data is partly
-//! hit by magnetic disturbances, and show the heading error before and after.
+//! hit by magnetic disturbances, and show the heading error before and after;
+//! then the common case, a car with a magnetometer and GNSS course, which the
+//! field model calibrates, with each heading's accuracy.
 //!
 //! `cargo run --release --example calibrate_sim [disturbed_fraction] [seed]`
+//! (both apply to the paper's compass and to the car)
 //!
 //! With `--markdown` the heading errors before and after come as the
-//! markdown table docs/heading.md shows (tests/examples.rs checks that the
-//! page and the example agree), and the per-heading table is left out.
+//! markdown tables docs/heading.md (the paper's compass) and docs/field.md
+//! (the car) show (tests/examples.rs checks that the pages and the example
+//! agree), and the per-heading table is left out.
 
-use magcal::sim::{paper_draw, score, SimConfig};
-use magcal::wrap_180;
+use magcal::sim::{paper_draw, score, vehicle_draw, SimConfig, VehicleConfig};
+use magcal::{compass_heading, wrap_180};
 use magcal::{Calibrator, Config};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -76,7 +80,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "| training samples rejected as disturbed ({disturbed} of {} were) | | {} |",
             report.samples_used, report.samples_rejected
         );
-        return Ok(());
+        return car(fraction, seed, markdown);
     }
     println!("\nHeading error on 960 fresh, disturbance-free random headings:");
     println!("                       before        after");
@@ -100,5 +104,68 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let h = cal.correct(c)?;
         println!("  {t:6.1}  {c:7.2}   {h:9.2}   {:+6.2}", wrap_180(h - t));
     }
+    car(fraction, seed, markdown)
+}
+
+/// The common case: a car's magnetometer (hard iron three times the Earth's
+/// horizontal field, tilting by 3 degrees) with GNSS course as the
+/// reference, the same share of the samples disturbed. The default model
+/// trains the field model on magnetometer samples; every corrected heading
+/// comes with its accuracy (the error's expected size, one sigma).
+fn car(fraction: f64, seed: u64, markdown: bool) -> Result<(), Box<dyn std::error::Error>> {
+    let scenario = vehicle_draw(&VehicleConfig::car(3.0, fraction), seed);
+    let mut cal = Calibrator::new(Config::default())?;
+    for s in &scenario.training {
+        cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.reference_deg)?;
+    }
+    let report = cal.train()?;
+    let disturbed = scenario.training.iter().filter(|s| s.disturbed).count();
+    let (mut before, mut after) = (0.0, 0.0);
+    let mut accuracies = Vec::with_capacity(scenario.test.len());
+    for s in &scenario.test {
+        let compass = compass_heading(s.mag, s.roll_deg, s.pitch_deg)?;
+        let (h, accuracy) = cal.correct_mag_with_accuracy(s.mag, s.roll_deg, s.pitch_deg)?;
+        let error = wrap_180(h - s.true_deg);
+        before += wrap_180(compass - s.true_deg).powi(2);
+        after += error * error;
+        accuracies.push(accuracy);
+    }
+    let n = scenario.test.len() as f64;
+    let (before, after) = ((before / n).sqrt(), (after / n).sqrt());
+    accuracies.sort_by(f64::total_cmp);
+    let accuracy = accuracies[accuracies.len() / 2];
+    let model = format!("{:?}", report.model).to_lowercase();
+    if markdown {
+        println!(
+            "\n| a car, magnetometer and GNSS course: {} fresh noise-free readings | before | after |",
+            scenario.test.len()
+        );
+        println!("|---|---|---|");
+        println!("| heading error, RMS, degrees | {before:.2} | {after:.2} |");
+        println!(
+            "| each heading's accuracy (a reading as noisy as the training's), median, degrees | | {accuracy:.2} |"
+        );
+        println!(
+            "| training samples rejected as disturbed ({disturbed} of {} were) | | {} |",
+            report.samples_used, report.samples_rejected
+        );
+        return Ok(());
+    }
+    println!("\nThe common case, a car with a magnetometer and GNSS course, seed {seed}:");
+    println!(
+        "  hard iron 3 times the Earth's horizontal field, tilting 3 deg, {} samples, {disturbed} disturbed",
+        scenario.training.len()
+    );
+    println!(
+        "  trained the {model} model: {} rejected as disturbed, expected error {:.2} deg",
+        report.samples_rejected, report.cv_rms_deg
+    );
+    println!(
+        "  heading error on {} fresh noise-free readings: the compass alone {before:.2} deg RMS, corrected {after:.2} deg RMS",
+        scenario.test.len()
+    );
+    println!(
+        "  each corrected heading's accuracy: median {accuracy:.2} deg (the error expected of a reading as noisy as the training's)"
+    );
     Ok(())
 }

@@ -130,10 +130,11 @@ fn real_example_compares_the_models_on_the_shipped_recordings() {
 }
 
 /// `cargo run --example calibrate_sim -- --markdown`, the main job: the
-/// table it prints is the one docs/heading.md shows, and the calibration
-/// brings the noisy RMS near its floor.
+/// paper's compass's table is the one docs/heading.md shows and the car's
+/// the one docs/field.md shows, the calibration brings the compass's noisy
+/// RMS near its floor, and the field model calibrates the car.
 #[test]
-fn calibrate_sim_prints_the_table_docs_heading_md_shows() {
+fn calibrate_sim_prints_the_tables_docs_heading_and_field_show() {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let out = Command::new(cargo)
         .args([
@@ -150,19 +151,34 @@ fn calibrate_sim_prints_the_table_docs_heading_md_shows() {
         .expect("cannot run cargo");
     assert!(out.status.success(), "{}", show(&out));
     let stdout = String::from_utf8_lossy(&out.stdout);
-    let table: Vec<String> = stdout
-        .lines()
-        .filter(|l| l.starts_with('|'))
-        .map(str::to_string)
-        .collect();
-    assert_eq!(table.len(), 6, "{stdout}");
+    let tables = tables(&stdout);
+    assert_eq!(tables.len(), 2, "{stdout}");
+    let command = "cargo run --release --example calibrate_sim -- --markdown";
+    assert_eq!(tables[0].len(), 6, "{stdout}");
     assert_eq!(
-        table,
-        printed_table(
-            "docs/heading.md",
-            "cargo run --release --example calibrate_sim -- --markdown"
-        ),
+        tables[0],
+        printed_table("docs/heading.md", command),
         "docs/heading.md shows another table than the example prints: paste the example's"
+    );
+    assert_eq!(
+        tables[1],
+        printed_table("docs/field.md", command),
+        "docs/field.md shows another table than the example prints: paste the example's"
+    );
+    // The car: the compass alone is far off (hard iron three times the
+    // field), the field model within a degree.
+    let cells =
+        |row: &str| -> Vec<String> { row.split('|').map(|c| c.trim().to_string()).collect() };
+    let error = tables[1]
+        .iter()
+        .find(|r| r.starts_with("| heading error, RMS"))
+        .map(|r| cells(r))
+        .unwrap_or_else(|| panic!("no heading error row: {stdout}"));
+    let before: f64 = error[2].parse().unwrap();
+    let after: f64 = error[3].parse().unwrap();
+    assert!(
+        before > 10.0 && after < 1.0,
+        "car: {before} before, {after} after"
     );
 }
 
