@@ -30,8 +30,9 @@
 # magcal::magcal_static, as aliases, and no install rules unless
 # MAGCAL_INSTALL is ON.
 #
-# The SONAME is set by build.rs (cargo sets none), so a plain
-# `cargo rustc --lib --features capi --crate-type cdylib` gives the same library.
+# Cargo sets no SONAME on a cdylib (rust-lang/cargo#5045): this build
+# passes it to the link (`-C link-arg=-Wl,-soname,...`), as the Python
+# build and the tests do.
 cmake_minimum_required(VERSION 3.16)
 
 # The version is Cargo.toml's [package] version, read here so that there is
@@ -190,7 +191,8 @@ message(STATUS "magcal: a static link needs ${MAGCAL_NATIVE_STATIC_LIBS_PC}")
 
 # While the major version is 0 every minor version may change the ABI, so
 # the SONAME carries it (cargo-c's rule): libmagcal.so.0.2. From 1.0 on,
-# the major version alone: libmagcal.so.1. build.rs applies the same rule.
+# the major version alone: libmagcal.so.1. bindings/python/setup.py and
+# tests/common apply the same rule.
 if(PROJECT_VERSION_MAJOR EQUAL 0)
   set(MAGCAL_SONAME "libmagcal.so.0.${PROJECT_VERSION_MINOR}")
   set(_magcal_compatibility SameMinorVersion)
@@ -226,6 +228,7 @@ add_custom_command(
           --manifest-path "${CMAKE_CURRENT_SOURCE_DIR}/Cargo.toml"
           --target-dir "${MAGCAL_CARGO_TARGET_DIR}"
           ${MAGCAL_CARGO_FLAGS}
+          -- "-Clink-arg=-Wl,-soname,${MAGCAL_SONAME}"
   COMMAND "${CMAKE_COMMAND}" -E copy_if_different
           "${_magcal_cargo_out}/libmagcal.so" "${_magcal_stage}/${MAGCAL_SHARED_FILE}"
   COMMAND "${CMAKE_COMMAND}" -E copy_if_different

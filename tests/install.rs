@@ -78,14 +78,9 @@ fn remove_old_runs() {
     }
 }
 
-/// The SONAME rule (build.rs, CMakeLists.txt): `.so.0.<minor>` while the
-/// major version is 0, `.so.<major>` from 1.0.
+/// The SONAME rule (tests/common, CMakeLists.txt, setup.py).
 fn soname() -> String {
-    if MAJOR == "0" {
-        format!("libmagcal.so.0.{MINOR}")
-    } else {
-        format!("libmagcal.so.{MAJOR}")
-    }
+    common::soname()
 }
 
 fn shared_file() -> String {
@@ -512,10 +507,10 @@ fn shared_library_has_a_versioned_soname() {
     );
     assert!(dynamic.contains(&expected), "installed library:\n{dynamic}");
 
-    // A plain cargo build has it too (build.rs): the libmagcal.so built for
-    // this test run (`cargo rustc --crate-type cdylib`, in
-    // target/<profile>/deps/), with the libmagcal.so.<major> symlink that
-    // programs linked against it need.
+    // The libmagcal.so built for this test run as packagers build it
+    // (`cargo rustc --crate-type cdylib -- -C link-arg=-Wl,-soname,...`, in
+    // target/<profile>/deps/) has it too, with the libmagcal.so.<major>
+    // symlink that programs linked against it need.
     let deps = common::library_dir();
     let deps = deps.as_path();
     let cargo_lib = deps.join("libmagcal.so");

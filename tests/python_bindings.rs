@@ -178,7 +178,6 @@ fn check_sdist(python: &Path, sdist: &Path) {
         "magcal_nn/py.typed",
         "rust/Cargo.toml",
         "rust/Cargo.lock",
-        "rust/build.rs",
         "rust/cbindgen.toml",
         "rust/src/lib.rs",
         "rust/src/ffi/mod.rs",
@@ -244,6 +243,17 @@ fn check_wheel(python: &Path, wheel: &Path, scratch: &Path) -> (u32, u32) {
     assert!(
         !sections.contains(".symtab") && !sections.contains(".debug_"),
         "the wheel's library is not stripped:\n{sections}"
+    );
+    // The installed C library's SONAME (setup.py passes it to the link).
+    let tags = run(
+        Command::new("readelf").arg("-d").arg(&lib),
+        "readelf -d on the wheel's library",
+    );
+    let tags = String::from_utf8_lossy(&tags.stdout);
+    assert!(
+        tags.contains(&format!("Library soname: [{}]", common::soname())),
+        "the wheel's library has another SONAME than {}:\n{tags}",
+        common::soname()
     );
     let dynamic = run(
         Command::new("readelf").args(["--dyn-syms", "-W"]).arg(&lib),

@@ -7,7 +7,7 @@ library, loaded with ctypes by ``magcal_nn/_ffi.py``), stripped.
 
 The crate is the repository's (``../../Cargo.toml``) when building from a
 checkout, and ``rust/Cargo.toml`` when building from an sdist: ``sdist``
-copies the crate's sources (Cargo.toml, Cargo.lock, build.rs, cbindgen.toml,
+copies the crate's sources (Cargo.toml, Cargo.lock, cbindgen.toml,
 src/, include/, the licences) into ``rust/`` of the archive, so that
 ``pip install magcal_nn-X.tar.gz`` builds anywhere with cargo.
 
@@ -42,7 +42,6 @@ LIBRARY_MODULE = "magcal_nn._lib.libmagcal"
 CRATE_FILES = [
     "Cargo.toml",
     "Cargo.lock",
-    "build.rs",
     "cbindgen.toml",
     "README.md",
     "LICENSE-MIT",
@@ -79,10 +78,17 @@ def cargo_version(manifest):
     return tomllib.loads(text)["package"]["version"]
 
 
+def soname(version):
+    """The library's SONAME, by CMakeLists.txt's rule: libmagcal.so.0.<minor>
+    while the major version is 0 (every 0.x minor version may change the
+    ABI), libmagcal.so.<major> from 1.0."""
+    major, minor = version.split(".")[:2]
+    return f"libmagcal.so.0.{minor}" if major == "0" else f"libmagcal.so.{major}"
+
+
 CRATE = crate_dir()
-VERSION = runpy.run_path(str(HERE / "magcal_nn" / "_pep440.py"))["pep440"](
-    cargo_version(HERE / CRATE / "Cargo.toml")
-)
+CRATE_VERSION = cargo_version(HERE / CRATE / "Cargo.toml")
+VERSION = runpy.run_path(str(HERE / "magcal_nn" / "_pep440.py"))["pep440"](CRATE_VERSION)
 
 
 class build_ext(_build_ext):
@@ -151,6 +157,12 @@ setup(
             py_limited_api=False,
             # The sdist's Cargo.lock is the one the crate was tested with.
             args=["--locked"],
+            # Cargo sets no SONAME on a cdylib (rust-lang/cargo#5045); the
+            # installed C library's, so that the two are one library.
+            rustc_flags=(
+                [f"-Clink-arg=-Wl,-soname,{soname(CRATE_VERSION)}"]
+                if sys.platform.startswith("linux") else []
+            ),
         )
     ],
     cmdclass={

@@ -67,19 +67,55 @@ pub fn compiler(cpp: bool, out_dir: &Path) -> Command {
         .to_command()
 }
 
+/// The SONAME rule (CMakeLists.txt and bindings/python/setup.py apply it
+/// too): `libmagcal.so.0.<minor>` while the major version is 0, as every
+/// 0.x minor version may change the ABI (cargo-c's rule), and
+/// `libmagcal.so.<major>` from 1.0.
+pub fn soname() -> String {
+    let major = env!("CARGO_PKG_VERSION_MAJOR");
+    if major == "0" {
+        format!("libmagcal.so.0.{}", env!("CARGO_PKG_VERSION_MINOR"))
+    } else {
+        format!("libmagcal.so.{major}")
+    }
+}
+
 /// The directory holding the `libmagcal.so` and `libmagcal.a` built for
 /// this test run. The crate builds only its rlib (`crate-type = ["rlib"]`),
 /// so the C library is built here, once per test binary, as CMake and the
 /// Python build do: `cargo rustc --lib --features capi --crate-type
-/// cdylib,staticlib`, in this test's profile and target directory (a test
-/// binary is `target/<profile>/deps/<name>-*`), where its dependencies are
-/// compiled already. Cargo locks the target directory, so test binaries
-/// running at once wait for one build; an up-to-date library takes a
-/// fraction of a second. Cargo writes both files into `deps/`.
+/// cdylib,staticlib -- -C link-arg=-Wl,-soname,<soname>`, in this test's
+/// profile and target directory (a test binary is
+/// `target/<profile>/deps/<name>-*`), where its dependencies are compiled
+/// already. Cargo locks the target directory, so test binaries running at
+/// once wait for one build; an up-to-date library takes a fraction of a
+/// second. Cargo writes both files into `deps/`; a program linked there
+/// records the SONAME, so a `libmagcal.so.<...> -> libmagcal.so` link
+/// beside it lets it run.
 pub fn library_dir() -> PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(build_c_library).clone()
 }
+
+/// `dir/<soname> -> libmagcal.so`, unless it is there already (test
+/// binaries building at once may race to make it).
+#[cfg(unix)]
+fn link_soname(dir: &Path) {
+    let link = dir.join(soname());
+    if link.symlink_metadata().is_ok() {
+        return;
+    }
+    if let Err(e) = std::os::unix::fs::symlink("libmagcal.so", &link) {
+        assert!(
+            link.symlink_metadata().is_ok(),
+            "cannot create {}: {e}",
+            link.display()
+        );
+    }
+}
+
+#[cfg(not(unix))]
+fn link_soname(_dir: &Path) {}
 
 fn build_c_library() -> PathBuf {
     let exe = std::env::current_exe().expect("path of the test binary");
@@ -110,6 +146,10 @@ fn build_c_library() -> PathBuf {
         }
         None => panic!("no profile directory above {}", exe.display()),
     }
+    // Cargo sets no SONAME on a cdylib (rust-lang/cargo#5045): the
+    // packaging side passes it, as CMake and the Python build do.
+    cmd.arg("--")
+        .arg(format!("-Clink-arg=-Wl,-soname,{}", soname()));
     let output = cmd
         .output()
         .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
@@ -120,6 +160,7 @@ fn build_c_library() -> PathBuf {
     );
     for dir in [deps, profile_dir] {
         if dir.join("libmagcal.so").is_file() && dir.join("libmagcal.a").is_file() {
+            link_soname(dir);
             return dir.to_path_buf();
         }
     }
