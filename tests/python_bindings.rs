@@ -9,7 +9,7 @@
 //! script).
 //!
 //! The venv lives in `target/tmp/python_bindings/venv` and is reused while
-//! it is healthy (numpy, pytest, mypy and build importable), so only the
+//! it is healthy (numpy, pytest, mypy, build and Dask importable), so only the
 //! first run downloads them from PyPI. The package build gets
 //! `CARGO_TARGET_DIR` set to this run's target directory: its release build
 //! reuses the compiled dependencies in `target/release`. Cargo holds the
@@ -84,7 +84,10 @@ fn venv_python() -> PathBuf {
     let python = venv.join("bin").join("python");
     let healthy = venv.join(READY_STAMP).is_file()
         && Command::new(&python)
-            .args(["-c", "import numpy, pytest, mypy, build, auditwheel"])
+            .args([
+                "-c",
+                "import numpy, pytest, mypy, build, auditwheel, dask.distributed",
+            ])
             .output()
             .is_ok_and(|o| o.status.success());
     if healthy {
@@ -115,13 +118,15 @@ fn venv_python() -> PathBuf {
             "build",
             "auditwheel",
             "patchelf",
+            // examples/python/fleet_dask.py on a local cluster (test_fleet.py).
+            "dask[distributed]",
         ]),
-        "pip could not install numpy, pytest, mypy, build, auditwheel and patchelf into \
-         the test venv (is PyPI reachable?)",
+        "pip could not install numpy, pytest, mypy, build, auditwheel, patchelf and \
+         dask[distributed] into the test venv (is PyPI reachable?)",
     );
     fs::write(
         venv.join(READY_STAMP),
-        "numpy, pytest, mypy, build, auditwheel and patchelf installed\n",
+        "numpy, pytest, mypy, build, auditwheel, patchelf and dask[distributed] installed\n",
     )
     .unwrap();
     python
