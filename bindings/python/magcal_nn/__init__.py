@@ -129,59 +129,75 @@ _MODEL_NAMES = {m.name.lower(): m for m in Model}
 
 @_dataclass(frozen=True)
 class Report:
-    """Summary of a successful training (the C ``MagcalReport``)."""
+    """Summary of a successful training (the C ``MagcalReport``).
 
-    #: Samples in the window that training saw.
+    Attributes:
+        samples_used (int): Samples in the window that training saw.
+        samples_rejected (int): Samples given zero weight as disturbances.
+        iterations (int): Levenberg-Marquardt iterations over all restarts and
+            rounds.
+        train_rms_deg (float): RMS residual over the samples kept, degrees.
+        max_gap_deg (float): Largest gap between reference headings, degrees.
+        noise_deg (float): Robust estimate of the heading noise, degrees.
+        offset_deg (float): Constant part of the correction (declination plus
+            mounting offset), degrees in [-180, 180).
+        cv_rms_deg (float): Out-of-sample RMS error estimate (cross-validation),
+            degrees.
+        uncalibrated_rms_deg (float): RMS of (reference - compass) over the
+            samples kept: the compass with no calibration, to set ``cv_rms_deg``
+            against.
+        samples_dropped (int): Samples the full window dropped since the
+            previous successful training.
+        model (Model): The model kind trained.
+        field_variant (int): Field models: the form fitted (``MAGCAL_FIELD_*``:
+            0 none, 1 levelled, 2 levelled with tilt terms, 3 the body-frame
+            field in 3-D).
+        soft_iron (tuple[float, ...]): Field models: soft iron, 3x3 row-major:
+            ``S`` (determinant 1) of the 3-D form, or ``P`` of the levelled
+            forms in the top-left 2x2.
+        hard_iron (tuple[float, ...]): Field models: hard iron: ``b`` (3-D), or
+            the levelled ``q`` and 0.
+        tilt_terms (tuple[float, ...]): Field models with tilt terms: ``K`` (2x2
+            row-major, columns pitch, roll).
+        field_strength (float): Field models: the horizontal field strength the
+            fit implies.
+        field_residual (float): Field models: RMS distance of the kept samples'
+            field from the model.
+        field_residual_deg (float): Field models: the heading error that
+            residual amounts to, degrees.
+        field_coverage (float): Field models: how much of the circle (levelled
+            forms) or sphere (3-D) the kept samples cover, 0 to 1.
+        field_reference_free (int): Field models: 1 when fitted without
+            reference headings (:meth:`Calibrator.add_field_sample`): magnetic
+            heading plus the offset that referenced samples, if any, fixed.
+        signature_changed (int): 1 when training found the magnetic signature
+            changed and fitted the newest regime alone, from sample
+            ``signature_change_sample`` on.
+        signature_change_sample (int): The index (oldest first) of the newest
+            regime's first sample.
+    """
+
     samples_used: int
-    #: Samples given zero weight as disturbances.
     samples_rejected: int
-    #: Levenberg-Marquardt iterations over all restarts and rounds.
     iterations: int
-    #: RMS residual over the samples kept, degrees.
     train_rms_deg: float
-    #: Largest gap between reference headings, degrees.
     max_gap_deg: float
-    #: Robust estimate of the heading noise, degrees.
     noise_deg: float
-    #: Constant part of the correction (declination plus mounting offset),
-    #: degrees in [-180, 180).
     offset_deg: float
-    #: Out-of-sample RMS error estimate (cross-validation), degrees.
     cv_rms_deg: float
-    #: RMS of (reference - compass) over the samples kept: the compass with
-    #: no calibration, to set ``cv_rms_deg`` against.
     uncalibrated_rms_deg: float
-    #: Samples the full window dropped since the previous successful training.
     samples_dropped: int
-    #: The model kind trained.
     model: Model
-    #: Field models: the form fitted (``MAGCAL_FIELD_*``: 0 none, 1 levelled,
-    #: 2 levelled with tilt terms, 3 the body-frame field in 3-D).
     field_variant: int
-    #: Field models: soft iron, 3x3 row-major: ``S`` (determinant 1) of the
-    #: 3-D form, or ``P`` of the levelled forms in the top-left 2x2.
     soft_iron: tuple[float, ...]
-    #: Field models: hard iron: ``b`` (3-D), or the levelled ``q`` and 0.
     hard_iron: tuple[float, ...]
-    #: Field models with tilt terms: ``K`` (2x2 row-major, columns pitch, roll).
     tilt_terms: tuple[float, ...]
-    #: Field models: the horizontal field strength the fit implies.
     field_strength: float
-    #: Field models: RMS distance of the kept samples' field from the model.
     field_residual: float
-    #: Field models: the heading error that residual amounts to, degrees.
     field_residual_deg: float
-    #: Field models: how much of the circle (levelled forms) or sphere (3-D)
-    #: the kept samples cover, 0 to 1.
     field_coverage: float
-    #: Field models: 1 when fitted without reference headings
-    #: (:meth:`Calibrator.add_field_sample`): magnetic heading plus the
-    #: offset that referenced samples, if any, fixed.
     field_reference_free: int
-    #: 1 when training found the magnetic signature changed and fitted the
-    #: newest regime alone, from sample ``signature_change_sample`` on.
     signature_changed: int
-    #: The index (oldest first) of the newest regime's first sample.
     signature_change_sample: int
 
     @classmethod
@@ -324,24 +340,39 @@ class _Access:
 
 
 class Calibrator:
-    """Collects (compass, reference) heading pairs, trains, corrects.
+    """Collects samples (compass or magnetometer readings with a reference
+    heading), trains, corrects.
 
-    All arguments are optional keywords; the others keep the library's
-    defaults (``magcal_config_default()``): ``hidden_neurons`` (1..64,
-    default 12), ``seed``, ``max_samples`` (sample window, default 10000),
-    ``restarts``, ``max_iterations``, ``weight_decay``, ``max_gap_deg``,
-    ``robust`` (bool), ``model`` (``"network"``, ``"harmonic"``,
-    ``"paper_network"``, a :class:`Model` or its int), ``harmonic_order``
-    ``retrain_every`` (0, the default: off; N: every N-th sample added
-    trains the calibrator, and a refusal keeps the previous model, see
-    :attr:`last_training_error`), ``retrain_in_background`` (bool, default
-    off: those trainings run on a thread the library owns, and the adds
-    return at once), ``warm_start`` (bool, default off: each training's
-    network starts from the model in use) and ``keep_per_sector`` (0, the
-    default: off; N: up to N of the field samples the window lets go are
-    kept in each 10-degree sector of heading, so that an old turn still
-    anchors a field fit). Values out of range raise
+    Every argument is an optional keyword; one left out keeps the library's
+    default (``magcal_config_default()``). Values out of range raise
     :class:`MagcalError` (``INVALID_ARGUMENT``).
+
+    Args:
+        hidden_neurons (int): the network's hidden neurons, 1 to 64
+            (default 12).
+        seed (int): the training's random seed (64 bits).
+        max_samples (int): the sample window (default 10000).
+        restarts (int): the network's seeded restarts.
+        max_iterations (int): Levenberg-Marquardt iterations per fit.
+        weight_decay (float): the network's weight decay.
+        max_gap_deg (float): the largest gap between reference headings a
+            training accepts, degrees.
+        robust (bool): whether disturbed samples are found and rejected.
+        model (str, int or Model): ``"auto"`` (the default: field samples
+            train the field model), ``"network"``, ``"harmonic"``,
+            ``"paper_network"``, ``"field"``, ``"hard_soft_iron"``, a
+            :class:`Model` or its int.
+        harmonic_order (int): the harmonic model's order.
+        retrain_every (int): 0 (the default: off) or N: every N-th sample
+            added trains the calibrator, and a refusal keeps the previous
+            model (see :attr:`last_training_error`).
+        warm_start (bool): each training's network starts from the model in
+            use (default off).
+        retrain_in_background (bool): those trainings run on a thread the
+            library owns, and the adds return at once (default off).
+        keep_per_sector (int): 0 (the default: off) or N: up to N of the
+            field samples the window lets go are kept in each 10-degree
+            sector of heading, so that an old turn still anchors a field fit.
 
     Release the library's memory with :meth:`close` or a ``with`` block
     (garbage collection does it too).
@@ -403,16 +434,35 @@ class Calibrator:
     # -- samples --
 
     def add_sample(self, compass: float, reference: float) -> None:
-        """Adds one (compass heading, reference heading) pair, degrees."""
+        """Adds one (compass heading, reference heading) pair.
+
+        Args:
+            compass (float): the compass heading, degrees.
+            reference (float): the reference heading (GNSS course, INS),
+                degrees.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a value that is not finite.
+        """
         c = _real(compass, "compass")
         r = _real(reference, "reference")
         with _Access(self) as h:
             _lib.magcal_add_sample(h, c, r)
 
     def add_samples(self, compass: _Headings, reference: _Headings) -> None:
-        """Adds many pairs at once from two equally long 1-D arrays or
-        sequences, oldest first. All or nothing: if any value is NaN or
-        infinite, no sample is added."""
+        """Adds many pairs at once, oldest first. All or nothing: if any
+        value is NaN or infinite, no sample is added.
+
+        Args:
+            compass (numpy array or iterable of float): compass headings,
+                degrees, 1-D.
+            reference (numpy array or iterable of float): reference
+                headings, degrees, as many.
+
+        Raises:
+            ValueError: the two differ in length.
+            MagcalError: ``INVALID_ARGUMENT`` for a value that is not finite.
+        """
         # The owners keep the converted arrays alive during the call.
         c_owner, c_ptr, n = _doubles(compass, "compass")
         r_owner, r_ptr, m = _doubles(reference, "reference")
@@ -426,9 +476,21 @@ class Calibrator:
     def add_mag_sample(
         self, mx: float, my: float, mz: float, roll: float, pitch: float, reference: float
     ) -> None:
-        """Adds a raw magnetometer reading (body frame: x forward, y right,
-        z down; any unit), roll and pitch in degrees, and the reference
-        heading."""
+        """Adds a raw magnetometer reading with its attitude and the
+        reference heading.
+
+        Args:
+            mx (float): the field along x (forward), any unit.
+            my (float): the field along y (right), the same unit.
+            mz (float): the field along z (down), the same unit.
+            roll (float): roll, degrees.
+            pitch (float): pitch, degrees.
+            reference (float): the reference heading (GNSS course, INS),
+                degrees.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a value that is not finite.
+        """
         args = [
             _real(v, n)
             for v, n in (
@@ -446,13 +508,24 @@ class Calibrator:
     def add_field_sample(
         self, mx: float, my: float, mz: float, roll: float, pitch: float
     ) -> None:
-        """Adds a raw magnetometer reading (body frame: x forward, y right,
-        z down) with roll and pitch in degrees and no reference heading.
+        """Adds a raw magnetometer reading with its attitude and no
+        reference heading.
 
         A field model whose referenced samples cannot calibrate on their own
         fits the hard and soft iron to the shape the readings trace, and
         gives magnetic heading (plus the offset referenced samples fix);
-        see ``magcal_add_field_sample``."""
+        see ``magcal_add_field_sample``.
+
+        Args:
+            mx (float): the field along x (forward), any unit.
+            my (float): the field along y (right), the same unit.
+            mz (float): the field along z (down), the same unit.
+            roll (float): roll, degrees.
+            pitch (float): pitch, degrees.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a value that is not finite.
+        """
         args = [
             _real(v, n)
             for v, n in (
@@ -467,28 +540,42 @@ class Calibrator:
             _lib.magcal_add_field_sample(h, *args)
 
     def clear_samples(self) -> None:
-        """Drops every sample; a trained model stays in use."""
+        """Drops every sample; a trained model stays in use.
+
+        Returns:
+            None
+        """
         with _Access(self) as h:
             _lib.magcal_clear_samples(h)
 
     def __len__(self) -> int:
-        """The number of samples in the window."""
+        """The number of samples in the window.
+
+        Returns:
+            int: the samples ``train`` would use now.
+        """
         with _Access(self) as h:
             count: int = _lib.magcal_sample_count(h)
             return count
 
     def coverage(self) -> list[int]:
-        """Samples per 10-degree bin of reference heading: a list of 36 ints
-        (bin 0 is [0, 10))."""
+        """Samples per 10-degree bin of reference heading.
+
+        Returns:
+            list[int]: :data:`COVERAGE_BINS` (36) counts, bin 0 is [0, 10).
+        """
         counts = (_c_uint32 * COVERAGE_BINS)()
         with _Access(self) as h:
             _lib.magcal_coverage(h, counts, COVERAGE_BINS)
         return list(counts)
 
     def rejected(self) -> list[bool]:
-        """For each sample in the window, oldest first: ``True`` where the
-        last successful training rejected it as disturbed (a list of bools;
-        samples added since are ``False``)."""
+        """Which samples the last successful training rejected as disturbed.
+
+        Returns:
+            list[bool]: one per sample in the window, oldest first: ``True``
+            where it was rejected (samples added since are ``False``).
+        """
         n = _c_size_t(0)
         with _Access(self) as h:
             _lib.magcal_rejected(h, None, 0, _byref(n))
@@ -499,8 +586,17 @@ class Calibrator:
     # -- training --
 
     def train(self) -> Report:
-        """Trains on the samples in the window and returns the
-        :class:`Report`. On failure the previous model, if any, stays."""
+        """Trains on the samples in the window. On failure the previous
+        model, if any, stays in use.
+
+        Returns:
+            Report: what the training found.
+
+        Raises:
+            MagcalError: ``INSUFFICIENT_DATA`` or ``TRAINING_FAILED``, with
+                the reason (too few samples, a gap, a compass that does not
+                turn once, ...).
+        """
         report = _ffi.MagcalReport.init()
         with _Access(self) as h:
             _lib.magcal_train(h, _byref(report))
@@ -508,7 +604,14 @@ class Calibrator:
 
     @property
     def report(self) -> Report:
-        """The :class:`Report` of the model in use (``NOT_TRAINED`` before)."""
+        """The :class:`Report` of the model in use.
+
+        Returns:
+            Report: the training's (or the loaded file's) report.
+
+        Raises:
+            MagcalError: ``NOT_TRAINED`` before a model is in use.
+        """
         report = _ffi.MagcalReport.init()
         with _Access(self) as h:
             _lib.magcal_get_report(h, _byref(report))
@@ -527,20 +630,32 @@ class Calibrator:
     @property
     def last_training_error(self) -> _Optional[MagcalError]:
         """The error of the most recent training, called (:meth:`train`) or
-        scheduled (``retrain_every``), if it failed: a :class:`MagcalError`
-        (not raised); ``None`` when it succeeded or none has run. A failed
-        training keeps the previous model in use."""
+        scheduled (``retrain_every``), if it failed. A failed training keeps
+        the previous model in use.
+
+        Returns:
+            MagcalError or None: the error (not raised); ``None`` when the
+            training succeeded or none has run.
+        """
         status, message, _ = self._last_training()
         return None if status == 0 else MagcalError(status, message)
 
     @property
     def trainings(self) -> int:
-        """Trainings run so far, called or scheduled, successful or not."""
+        """Trainings run so far, called or scheduled, successful or not.
+
+        Returns:
+            int: the count.
+        """
         return self._last_training()[2]
 
     @property
     def is_trained(self) -> bool:
-        """True when a model is in use (trained or loaded)."""
+        """Whether a model is in use (trained or loaded).
+
+        Returns:
+            bool: ``True`` once :meth:`train` succeeded or a model was loaded.
+        """
         try:
             self.report
         except MagcalError as e:
@@ -562,6 +677,21 @@ class Calibrator:
         array, or a list without numpy, through one call
         (``magcal_correct_mag_batch``): nothing is returned unless every
         reading can be corrected.
+
+        Args:
+            mx (float or array of float): the field along x (forward).
+            my (float or array of float): the field along y (right).
+            mz (float or array of float): the field along z (down).
+            roll (float or array of float): roll, degrees.
+            pitch (float or array of float): pitch, degrees.
+
+        Returns:
+            float, numpy.ndarray or list[float]: the true headings, degrees.
+
+        Raises:
+            ValueError: the arrays differ in length.
+            MagcalError: ``NOT_TRAINED``, or ``INVALID_ARGUMENT`` for a
+                reading that is not finite.
         """
         values = (mx, my, mz, roll, pitch)
         names = ("mx", "my", "mz", "roll", "pitch")
@@ -588,10 +718,25 @@ class Calibrator:
     def correct_mag_with_accuracy(
         self, mx: float, my: float, mz: float, roll: float, pitch: float
     ) -> tuple[float, float]:
-        """One reading's true heading and its estimated accuracy, degrees
+        """One reading's true heading and its estimated accuracy
         (``magcal_correct_mag_with_accuracy``): a standard deviation of the
         heading's error, from the calibration's own error and, for a field
-        model, how far the reading's field lies from the fitted one."""
+        model, how far the reading's field lies from the fitted one.
+
+        Args:
+            mx (float): the field along x (forward).
+            my (float): the field along y (right).
+            mz (float): the field along z (down).
+            roll (float): roll, degrees.
+            pitch (float): pitch, degrees.
+
+        Returns:
+            tuple[float, float]: the true heading in [0, 360) and its
+            accuracy, degrees.
+
+        Raises:
+            MagcalError: ``NOT_TRAINED``, or ``INVALID_ARGUMENT``.
+        """
         values = (mx, my, mz, roll, pitch)
         names = ("mx", "my", "mz", "roll", "pitch")
         args = [_real(v, n) for v, n in zip(values, names)]
@@ -601,9 +746,20 @@ class Calibrator:
         return heading.value, accuracy.value
 
     def correct_with_accuracy(self, compass: float) -> tuple[float, float]:
-        """A compass heading's true heading and its estimated accuracy,
-        degrees (``magcal_correct_with_accuracy``): the calibration's own
-        out-of-sample error."""
+        """A compass heading's true heading and its estimated accuracy
+        (``magcal_correct_with_accuracy``): the calibration's own
+        out-of-sample error.
+
+        Args:
+            compass (float): the compass heading, degrees.
+
+        Returns:
+            tuple[float, float]: the true heading in [0, 360) and its
+            accuracy, degrees.
+
+        Raises:
+            MagcalError: ``NOT_TRAINED``, or ``INVALID_ARGUMENT``.
+        """
         heading, accuracy = _c_double(), _c_double()
         with _Access(self) as h:
             _lib.magcal_correct_with_accuracy(
@@ -625,6 +781,17 @@ class Calibrator:
         same shape; any other sequence gives a list. Arrays go to the
         library in one call (``magcal_correct_batch``); nothing is returned
         unless every input is finite.
+
+        Args:
+            compass (float, numpy array or iterable of float): compass
+                headings, degrees.
+
+        Returns:
+            float, numpy.ndarray or list[float]: the true headings, degrees.
+
+        Raises:
+            TypeError: ``compass`` is a string or bytes.
+            MagcalError: ``NOT_TRAINED``, or ``INVALID_ARGUMENT``.
         """
         if type(compass) is float or type(compass) is int:
             # The common case, with _Access spelled out: a call costs little
@@ -681,8 +848,14 @@ class Calibrator:
     # -- persistence --
 
     def save(self, path: _Path) -> None:
-        """Saves the trained model to ``path`` (str, bytes or os.PathLike),
-        atomically."""
+        """Saves the trained model to a file, atomically.
+
+        Args:
+            path (str, bytes or os.PathLike): the file.
+
+        Raises:
+            MagcalError: ``NOT_TRAINED``, or ``IO``.
+        """
         raw = _path_bytes(path)
         with _Access(self) as h:
             _lib.magcal_save(h, raw)
@@ -690,14 +863,32 @@ class Calibrator:
     @classmethod
     def load(cls, path: _Path) -> Calibrator:
         """A trained calibrator (with no samples) from a file :meth:`save`
-        wrote."""
+        wrote.
+
+        Args:
+            path (str, bytes or os.PathLike): the file.
+
+        Returns:
+            Calibrator: the calibrator, its model in use.
+
+        Raises:
+            MagcalError: ``IO``, or ``FORMAT`` for a file that is not a model.
+        """
         raw = _path_bytes(path)
         handle = _ffi.CalPtr()
         _lib.magcal_load(raw, _byref(handle))
         return cls._from_handle(handle)
 
     def to_bytes(self) -> bytes:
-        """The trained model as bytes (the file format of :meth:`save`)."""
+        """The trained model as bytes (the file format of :meth:`save`), to
+        store or to send to another process (:meth:`from_bytes`).
+
+        Returns:
+            bytes: the model file.
+
+        Raises:
+            MagcalError: ``NOT_TRAINED``.
+        """
         needed = _c_size_t()
         written = _c_size_t()
         with _Access(self) as h:
@@ -708,10 +899,19 @@ class Calibrator:
         return raw[: written.value]
 
     def export_c(self, path: _Path, prefix: _Optional[str] = None) -> None:
-        """Writes the trained model to ``path`` as one dependency-free C99
-        header for a microcontroller (``magcal_export_c``;
-        docs/microcontroller.md). Its names start with ``prefix``, a C
-        identifier; by default the file's stem (``compass.h``: ``compass``)."""
+        """Writes the trained model as one dependency-free C99 header for a
+        microcontroller (``magcal_export_c``; docs/microcontroller.md).
+
+        Args:
+            path (str, bytes or os.PathLike): the header file.
+            prefix (str or None): what its names start with, a C
+                identifier; by default the file's stem (``compass.h``:
+                ``compass``).
+
+        Raises:
+            MagcalError: ``NOT_TRAINED``, or ``INVALID_ARGUMENT`` for a
+                prefix that is no C identifier.
+        """
         if prefix is None:
             stem = _os.path.basename(_os.fsdecode(path))
             prefix = stem.split(".", 1)[0]
@@ -727,8 +927,18 @@ class Calibrator:
 
     @classmethod
     def from_bytes(cls, data: _Union[bytes, bytearray, memoryview]) -> Calibrator:
-        """A trained calibrator from :meth:`to_bytes` output (any bytes-like
-        object)."""
+        """A trained calibrator from :meth:`to_bytes` output.
+
+        Args:
+            data (bytes, bytearray or memoryview): the model file's bytes.
+
+        Returns:
+            Calibrator: the calibrator, its model in use.
+
+        Raises:
+            TypeError: ``data`` is a str.
+            MagcalError: ``FORMAT`` for bytes that are not a model.
+        """
         if isinstance(data, str):
             raise TypeError("from_bytes needs bytes, not str")
         data = bytes(data)
@@ -740,11 +950,21 @@ class Calibrator:
 
     @property
     def closed(self) -> bool:
+        """Whether :meth:`close` released the calibrator.
+
+        Returns:
+            bool: ``True`` once closed.
+        """
         return not self._ptr
 
     def close(self) -> None:
-        """Releases the library's calibrator. Idempotent; any later call
-        raises :class:`MagcalError` (``NULL_POINTER``)."""
+        """Releases the library's calibrator, after the calls in flight end.
+        Idempotent; any later call raises :class:`MagcalError`
+        (``NULL_POINTER``).
+
+        Returns:
+            None
+        """
         with self._closing:
             handle, self._ptr = self._ptr, None
             if not handle:
@@ -787,8 +1007,22 @@ class Calibrator:
 
 
 def compass_heading(mx: float, my: float, mz: float, roll: float, pitch: float) -> float:
-    """Tilt-compensated compass heading in [0, 360) degrees from a body-frame
-    field (x forward, y right, z down) and roll and pitch in degrees."""
+    """Tilt-compensated compass heading from a body-frame field.
+
+    Args:
+        mx (float): the field along x (forward), any unit.
+        my (float): the field along y (right), the same unit.
+        mz (float): the field along z (down), the same unit.
+        roll (float): roll, degrees.
+        pitch (float): pitch, degrees.
+
+    Returns:
+        float: the compass heading in [0, 360), degrees.
+
+    Raises:
+        MagcalError: ``INVALID_ARGUMENT`` for a field that is not finite or
+            has no horizontal part.
+    """
     args = [
         _real(v, n)
         for v, n in ((mx, "mx"), (my, "my"), (mz, "mz"), (roll, "roll"), (pitch, "pitch"))

@@ -144,10 +144,16 @@ c_uint8_p = POINTER(c_uint8)
 class MagcalError(Exception):
     """A magcal call failed.
 
-    ``status`` is the ``MagcalStatus`` (a :class:`magcal.Status` member when
-    the value is known, an int in any case), ``status_name`` the library's
-    name for it (``"MAGCAL_STATUS_INVALID_ARGUMENT"``), and ``str(e)`` the
-    library's message.
+    Args:
+        status (int): the ``MagcalStatus``.
+        message (str): the library's message (its status name if empty).
+
+    Attributes:
+        status (Status or int): the ``MagcalStatus``, a
+            :class:`magcal.Status` member when the value is known.
+        status_name (str): the library's name for it
+            (``"MAGCAL_STATUS_INVALID_ARGUMENT"``).
+        message (str): the library's message, also ``str(e)``.
     """
 
     def __init__(self, status: int, message: str = "") -> None:
