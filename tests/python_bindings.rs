@@ -9,7 +9,7 @@
 //! script).
 //!
 //! The venv lives in `target/tmp/python_bindings/venv` and is reused while
-//! it is healthy (numpy, pytest, mypy and build importable), so only the
+//! it is healthy (numpy, pytest, mypy, build and Dask importable), so only the
 //! first run downloads them from PyPI. The package build gets
 //! `CARGO_TARGET_DIR` set to this run's target directory: its release build
 //! reuses the compiled dependencies in `target/release`. Cargo holds the
@@ -84,7 +84,10 @@ fn venv_python() -> PathBuf {
     let python = venv.join("bin").join("python");
     let healthy = venv.join(READY_STAMP).is_file()
         && Command::new(&python)
-            .args(["-c", "import numpy, pytest, mypy, build, auditwheel"])
+            .args([
+                "-c",
+                "import numpy, pytest, mypy, build, auditwheel, dask.distributed",
+            ])
             .output()
             .is_ok_and(|o| o.status.success());
     if healthy {
@@ -115,13 +118,15 @@ fn venv_python() -> PathBuf {
             "build",
             "auditwheel",
             "patchelf",
+            // examples/python/fleet_dask.py on a local cluster (test_fleet.py).
+            "dask[distributed]",
         ]),
-        "pip could not install numpy, pytest, mypy, build, auditwheel and patchelf into \
-         the test venv (is PyPI reachable?)",
+        "pip could not install numpy, pytest, mypy, build, auditwheel, patchelf and \
+         dask[distributed] into the test venv (is PyPI reachable?)",
     );
     fs::write(
         venv.join(READY_STAMP),
-        "numpy, pytest, mypy, build, auditwheel and patchelf installed\n",
+        "numpy, pytest, mypy, build, auditwheel, patchelf and dask[distributed] installed\n",
     )
     .unwrap();
     python
@@ -178,7 +183,6 @@ fn check_sdist(python: &Path, sdist: &Path) {
         "magcal_nn/py.typed",
         "rust/Cargo.toml",
         "rust/Cargo.lock",
-        "rust/build.rs",
         "rust/cbindgen.toml",
         "rust/src/lib.rs",
         "rust/src/ffi/mod.rs",
@@ -244,6 +248,17 @@ fn check_wheel(python: &Path, wheel: &Path, scratch: &Path) -> (u32, u32) {
     assert!(
         !sections.contains(".symtab") && !sections.contains(".debug_"),
         "the wheel's library is not stripped:\n{sections}"
+    );
+    // The installed C library's SONAME (setup.py passes it to the link).
+    let tags = run(
+        Command::new("readelf").arg("-d").arg(&lib),
+        "readelf -d on the wheel's library",
+    );
+    let tags = String::from_utf8_lossy(&tags.stdout);
+    assert!(
+        tags.contains(&format!("Library soname: [{}]", common::soname())),
+        "the wheel's library has another SONAME than {}:\n{tags}",
+        common::soname()
     );
     let dynamic = run(
         Command::new("readelf").args(["--dyn-syms", "-W"]).arg(&lib),

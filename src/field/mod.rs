@@ -21,6 +21,7 @@
 
 mod attitude;
 mod body;
+mod calibration;
 mod change;
 mod levelled;
 #[cfg(target_arch = "x86_64")]
@@ -32,6 +33,7 @@ use serde::{Deserialize, Serialize};
 
 pub(crate) use attitude::AttitudeSpread;
 pub(crate) use body::BodyFieldModel;
+pub use calibration::{FieldCalibration, FieldVariant};
 pub(crate) use change::change_point;
 pub(crate) use levelled::{tilt_terms, LevelledFieldModel};
 pub(crate) use shape::{ShapeFit, ELLIPSE_MIN, ELLIPSOID_MIN};
@@ -39,7 +41,6 @@ pub(crate) use spread::Spread;
 
 use crate::angle::wrap_pi;
 use crate::heading::{LevelledField, Tilt};
-use crate::report::FieldCalibration;
 use crate::robust::consensus::Consensus;
 use crate::samples::FieldReading;
 
@@ -192,7 +193,7 @@ impl SensorField {
         let mut cal = match self {
             SensorField::Levelled(m) => m.calibration(samples.clone()),
             SensorField::Body(m) => FieldCalibration {
-                variant: crate::report::FieldVariant::Body,
+                variant: FieldVariant::Body,
                 soft_iron: m.soft_iron(),
                 hard_iron: m.hard_iron(),
                 tilt_terms: [0.0; 4],
