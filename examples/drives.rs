@@ -9,12 +9,14 @@
 //! (SEEDS drives a route, default 4). For comparisons, `DRIVES_MODEL=field`
 //! or `hard_soft_iron` trains that model kind instead of the default, and
 //! `DRIVES_PLAIN=1` plain least squares (no robust loss, no gates after the
-//! fit); `DRIVES_REASONS=1` lists the online refusals.
+//! fit); `DRIVES_REASONS=1` lists the online refusals; `DRIVES_FEED=accuracy`
+//! adds each referenced reading with the receiver's stated course accuracy,
+//! `DRIVES_FEED=all` every reading with it, no speed gate.
 
 #[path = "../tests/common/drives.rs"]
 mod drives;
 
-use drives::{half_split, half_split_truth, half_split_unreferenced, online, WINDOW_S};
+use drives::{half_split_fed, half_split_truth, half_split_unreferenced, online_fed, Feed, WINDOW_S};
 use magcal::sim::{drive_draw, largest_gap_deg, DriveConfig, Route};
 use magcal::Config;
 
@@ -41,7 +43,7 @@ fn main() {
                         .filter(|s| drives::referenced(s))
                         .map(|s| s.course_deg),
                 );
-            let (report, scored) = half_split(&drive, &half_config());
+            let (report, scored) = half_split_fed(&drive, &half_config(), feed());
             let truth = half_split_truth(&drive);
             let outcome = match &report {
                 Ok(r) => format!(
@@ -111,7 +113,7 @@ fn main() {
     for route in Route::all() {
         for seed in 1..=seeds {
             let drive = drive_draw(&DriveConfig::new(route), seed);
-            let o = online(&drive, &config);
+            let o = online_fed(&drive, &config, feed());
             let after = o
                 .trace
                 .iter()
@@ -158,6 +160,17 @@ fn half_config() -> Config {
             .and_then(|k| k.parse().ok())
             .unwrap_or(default.keep_per_sector),
         ..default
+    }
+}
+
+/// How the readings are fed: `DRIVES_FEED=accuracy` adds the receiver's
+/// stated course accuracy to the readings at 2 m/s or faster, `all` every
+/// reading with it and no speed gate; by default the gated readings alone.
+fn feed() -> Feed {
+    match std::env::var("DRIVES_FEED").as_deref() {
+        Ok("accuracy") => Feed::GatedWithAccuracy,
+        Ok("all") => Feed::AllWithAccuracy,
+        _ => Feed::Gated,
     }
 }
 

@@ -512,6 +512,33 @@ MagcalStatus magcal_add_mag_sample(struct MagcalCalibrator *cal,
                                    double reference_heading_deg);
 
 /**
+ * `magcal_add_mag_sample` with the accuracy the reference's source states
+ * for it, one standard deviation in degrees (u-blox `headAcc`, Android
+ * `Location.getBearingAccuracyDegrees()`): the fit weighs the sample by
+ * `1 / (s^2 + a^2)` (`s` a vehicle compass's noise, 2 degrees; samples
+ * added without an accuracy count as the window's median stated one) and
+ * judges its residual against `sqrt(s^2 + a^2)`, so that a course taken
+ * at walking speed counts for little instead of being gated out by hand.
+ * A reference stated worse than 15 degrees (a receiver standing still
+ * says 180) is no help: the reading is kept without it, as
+ * `magcal_add_field_sample` keeps one.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, a negative
+ * accuracy, pitch outside [-90, 90], zero horizontal field).
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle (other threads may use it meanwhile).
+ */
+MagcalStatus magcal_add_mag_sample_with_accuracy(struct MagcalCalibrator *cal,
+                                                 double mx,
+                                                 double my,
+                                                 double mz,
+                                                 double roll_deg,
+                                                 double pitch_deg,
+                                                 double reference_heading_deg,
+                                                 double reference_accuracy_deg);
+
+/**
  * Adds a raw magnetometer reading (body frame: x forward, y right, z down;
  * the unit of the other samples) with roll and pitch in degrees and no
  * reference heading: before GNSS is available, or while it is lost.

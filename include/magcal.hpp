@@ -223,6 +223,14 @@ public:
                                     double pitch_deg, double reference_deg) noexcept {
         return magcal_add_mag_sample(handle_, mx, my, mz, roll_deg, pitch_deg, reference_deg);
     }
+    /// add_mag_sample() with the reference's stated accuracy, without
+    /// exceptions (INVALID_ARGUMENT).
+    MagcalStatus try_add_mag_sample(double mx, double my, double mz, double roll_deg,
+                                    double pitch_deg, double reference_deg,
+                                    double reference_accuracy_deg) noexcept {
+        return magcal_add_mag_sample_with_accuracy(handle_, mx, my, mz, roll_deg, pitch_deg,
+                                                   reference_deg, reference_accuracy_deg);
+    }
     /// add_field_sample() without exceptions (INVALID_ARGUMENT).
     MagcalStatus try_add_field_sample(double mx, double my, double mz, double roll_deg,
                                       double pitch_deg) noexcept {
@@ -344,6 +352,16 @@ public:
     void add_mag_sample(double mx, double my, double mz, double roll_deg, double pitch_deg,
                         double reference_deg) {
         detail::check(try_add_mag_sample(mx, my, mz, roll_deg, pitch_deg, reference_deg));
+    }
+
+    /// add_mag_sample() with the accuracy the reference's source states for
+    /// it (one standard deviation, degrees: u-blox headAcc, Android
+    /// bearingAccuracy), which weighs the sample
+    /// (magcal_add_mag_sample_with_accuracy). Throws Error (INVALID_ARGUMENT).
+    void add_mag_sample(double mx, double my, double mz, double roll_deg, double pitch_deg,
+                        double reference_deg, double reference_accuracy_deg) {
+        detail::check(try_add_mag_sample(mx, my, mz, roll_deg, pitch_deg, reference_deg,
+                                         reference_accuracy_deg));
     }
 
     /// Adds a raw body-frame magnetometer reading with roll and pitch in

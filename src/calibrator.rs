@@ -13,7 +13,7 @@ use crate::model_file::{read_bounded, write_atomically, ModelFile, FORMAT_TAG, F
 use crate::pipeline;
 use crate::pipeline::Trained;
 use crate::report::TrainReport;
-use crate::samples::{FieldReading, Sample, SampleWindow};
+use crate::samples::{FieldReading, Sample, SampleWindow, MAX_REFERENCE_ACCURACY_DEG};
 use crate::trained::TrainedModel;
 
 /// Learns the compass's heading error from reference headings and removes it.
@@ -219,6 +219,7 @@ impl Calibrator {
             compass_deg: wrap_360(compass_heading_deg),
             reference_deg: Some(wrap_360(reference_heading_deg)),
             field: None,
+            reference_accuracy_deg: None,
             rejected: false,
         })
     }
@@ -262,8 +263,34 @@ impl Calibrator {
                 pitch_deg,
                 levelled: field,
             }),
+            reference_accuracy_deg: None,
             rejected: false,
         })
+    }
+
+    /// The sample of a magnetometer reading whose reference carries its
+    /// stated accuracy, as [`Calibrator::add_mag_sample_with_accuracy`]
+    /// checks and adds it: beyond [`MAX_REFERENCE_ACCURACY_DEG`] the
+    /// reading is kept without its reference.
+    pub(crate) fn field_sample_with_accuracy(
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        reference_heading_deg: f64,
+        reference_accuracy_deg: f64,
+    ) -> Result<Sample, Error> {
+        check_finite("reference_heading_deg", reference_heading_deg)?;
+        if !(reference_accuracy_deg.is_finite() && reference_accuracy_deg >= 0.0) {
+            return Err(Error::InvalidArgument(format!(
+                "reference_accuracy_deg must be a finite number of degrees, 0 or more (got {reference_accuracy_deg})"
+            )));
+        }
+        if reference_accuracy_deg > MAX_REFERENCE_ACCURACY_DEG {
+            return Self::field_sample(mag, roll_deg, pitch_deg, None);
+        }
+        let mut sample = Self::field_sample(mag, roll_deg, pitch_deg, Some(reference_heading_deg))?;
+        sample.reference_accuracy_deg = Some(reference_accuracy_deg);
+        Ok(sample)
     }
 
     /// Adds a (compass heading, reference heading) pair, both in degrees; any
@@ -303,6 +330,38 @@ impl Calibrator {
         reference_heading_deg: f64,
     ) -> Result<(), Error> {
         let sample = Self::field_sample(mag, roll_deg, pitch_deg, Some(reference_heading_deg))?;
+        self.push(sample);
+        Ok(())
+    }
+
+    /// [`Calibrator::add_mag_sample`] with the accuracy the reference's
+    /// source states for it: one standard deviation in degrees, as u-blox
+    /// receivers give `headAcc` and Android `Location.getBearingAccuracyDegrees`.
+    /// The fit weighs each sample by `1 / (s^2 + a^2)`, with `s` a
+    /// vehicle compass's noise (2 degrees) and `a` the stated accuracy
+    /// (samples added without one count as the window's median stated
+    /// accuracy), and judges its residual against `sqrt(s^2 + a^2)`: a
+    /// course taken at walking speed counts for little, and is not
+    /// rejected as a disturbance for being noisy. A reference stated worse
+    /// than 15 degrees (a receiver standing still says 180) is no help to
+    /// a fit of a few degrees' noise: the reading is kept without it, as
+    /// [`Calibrator::add_field_sample`] would. A negative or non-finite
+    /// accuracy is refused.
+    pub fn add_mag_sample_with_accuracy(
+        &mut self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        reference_heading_deg: f64,
+        reference_accuracy_deg: f64,
+    ) -> Result<(), Error> {
+        let sample = Self::field_sample_with_accuracy(
+            mag,
+            roll_deg,
+            pitch_deg,
+            reference_heading_deg,
+            reference_accuracy_deg,
+        )?;
         self.push(sample);
         Ok(())
     }

@@ -433,10 +433,12 @@ struct Settling<'a> {
 impl Reweighted for Settling<'_> {
     fn residuals(&self, out: &mut [f64]) {
         self.model.residuals(self.data, out);
+        self.data.scale_residuals(None, out);
     }
 
     fn residuals_at(&self, at: &[usize], out: &mut [f64]) {
         self.model.residuals_at(self.data, at, out);
+        self.data.scale_residuals(Some(at), out);
     }
 
     fn stride(&self) -> usize {
@@ -527,6 +529,7 @@ mod tests {
                 compass_deg: wrap_360(x + noise(i)),
                 reference_deg: Some(wrap_360(reference)),
                 field: None,
+                reference_accuracy_deg: None,
                 rejected: false,
             });
         }

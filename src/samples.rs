@@ -22,6 +22,12 @@ pub struct Sample {
     /// The magnetometer reading the compass heading came from, when the
     /// sample was added as one; the field models read it.
     pub field: Option<FieldReading>,
+    /// The accuracy the reference's source stated for it (one standard
+    /// deviation, degrees: u-blox `headAcc`, Android `bearingAccuracy`),
+    /// where it was added with one
+    /// ([`add_mag_sample_with_accuracy`](crate::Calibrator::add_mag_sample_with_accuracy)):
+    /// the fit weighs the sample by it.
+    pub reference_accuracy_deg: Option<f64>,
     /// Whether the last training that saw this sample rejected it as
     /// disturbed (false until then).
     pub rejected: bool,
@@ -35,6 +41,12 @@ impl Sample {
         self.reference_deg.unwrap_or(f64::NAN)
     }
 }
+
+/// The worst stated reference accuracy (degrees) a sample keeps its
+/// reference with: a course that uncertain is no help to a fit whose noise
+/// is a few degrees, and where its vehicle stands still, a random heading
+/// that would count as coverage.
+pub(crate) const MAX_REFERENCE_ACCURACY_DEG: f64 = 15.0;
 
 /// A raw magnetometer reading with its tilt, as `add_mag_sample` took it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,6 +73,9 @@ pub struct SampleWindow {
     flags: VecDeque<u8>,
     /// The readings of the samples flagged [`HAS_FIELD`], in order.
     fields: VecDeque<FieldReading>,
+    /// The reference accuracies of the samples flagged [`HAS_ACCURACY`],
+    /// in order.
+    accuracies: VecDeque<f64>,
     capacity: usize,
     dropped: u64,
     /// The field samples the window let go, kept by heading
@@ -78,6 +93,8 @@ fn sector_of(s: &Sample) -> usize {
 const REJECTED: u8 = 1;
 /// A sample's flag: it carries a field reading.
 const HAS_FIELD: u8 = 2;
+/// A sample's flag: its reference carries a stated accuracy.
+const HAS_ACCURACY: u8 = 4;
 
 impl SampleWindow {
     /// Bytes a sample takes: its compass and reference headings and flags.
@@ -92,6 +109,7 @@ impl SampleWindow {
             reference_deg: VecDeque::new(),
             flags: VecDeque::new(),
             fields: VecDeque::new(),
+            accuracies: VecDeque::new(),
             capacity: capacity.max(1),
             dropped: 0,
             reserve: Reserve::new(0),
@@ -161,12 +179,18 @@ impl SampleWindow {
             } else {
                 None
             };
+            let accuracy = if flags & HAS_ACCURACY != 0 {
+                self.accuracies.pop_front()
+            } else {
+                None
+            };
             if self.reserve.per_sector() > 0 && field.is_some() {
                 let reference_deg = (!reference.is_nan()).then_some(reference);
                 let dropped = Sample {
                     compass_deg,
                     reference_deg,
                     field,
+                    reference_accuracy_deg: accuracy,
                     rejected: false,
                 };
                 self.reserve.keep(sector_of(&dropped), dropped);
@@ -180,6 +204,10 @@ impl SampleWindow {
         if let Some(f) = s.field {
             flags |= HAS_FIELD;
             self.fields.push_back(f);
+        }
+        if let Some(a) = s.reference_accuracy_deg {
+            flags |= HAS_ACCURACY;
+            self.accuracies.push_back(a);
         }
         self.flags.push_back(flags);
     }
@@ -255,6 +283,7 @@ impl SampleWindow {
             window: self,
             next: 0,
             fields: self.fields.iter(),
+            accuracies: self.accuracies.iter(),
         }
     }
 }
@@ -265,6 +294,7 @@ pub struct Samples<'a> {
     window: &'a SampleWindow,
     next: usize,
     fields: std::collections::vec_deque::Iter<'a, FieldReading>,
+    accuracies: std::collections::vec_deque::Iter<'a, f64>,
 }
 
 impl Iterator for Samples<'_> {
@@ -282,6 +312,11 @@ impl Iterator for Samples<'_> {
             reference_deg: (!reference.is_nan()).then_some(reference),
             field: if flags & HAS_FIELD != 0 {
                 self.fields.next().copied()
+            } else {
+                None
+            },
+            reference_accuracy_deg: if flags & HAS_ACCURACY != 0 {
+                self.accuracies.next().copied()
             } else {
                 None
             },
@@ -309,6 +344,7 @@ mod tests {
                 compass_deg: i as f64,
                 reference_deg: Some(0.0),
                 field: None,
+                reference_accuracy_deg: None,
                 rejected: false,
             });
         }
@@ -336,6 +372,7 @@ mod tests {
                 compass_deg: i as f64,
                 reference_deg: (i % 3 != 1).then_some(10.0 * i as f64),
                 field: (i % 2 == 0).then(|| reading(1.0 + i as f64)),
+                reference_accuracy_deg: (i % 3 != 2).then_some(0.5 * i as f64),
                 rejected: false,
             })
             .collect();

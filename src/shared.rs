@@ -322,6 +322,26 @@ impl SharedCalibrator {
         Ok(())
     }
 
+    /// See [`Calibrator::add_mag_sample_with_accuracy`].
+    pub fn add_mag_sample_with_accuracy(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        reference_heading_deg: f64,
+        reference_accuracy_deg: f64,
+    ) -> Result<(), Error> {
+        let sample = Calibrator::field_sample_with_accuracy(
+            mag,
+            roll_deg,
+            pitch_deg,
+            reference_heading_deg,
+            reference_accuracy_deg,
+        )?;
+        self.inner.add(sample);
+        Ok(())
+    }
+
     /// See [`Calibrator::add_field_sample`].
     pub fn add_field_sample(
         &self,

@@ -802,3 +802,78 @@ fn a_warm_start_refits_from_the_model_in_use() {
         );
     }
 }
+
+/// A reference that states its accuracy weighs its sample by it: on a car
+/// whose every other reference is a course taken at walking speed (8 deg
+/// of noise, stated as such), the fit with the stated accuracies errs on
+/// the noise-free test set about as the good half alone does, far less
+/// than the same samples without; a stated
+/// accuracy beyond 15 deg keeps the reading without its reference; a
+/// negative or non-finite accuracy is refused and adds nothing.
+#[test]
+fn a_reference_weighs_its_sample_by_its_stated_accuracy() {
+    use magcal::sim::{vehicle_draw, VehicleConfig};
+    let car = vehicle_draw(&VehicleConfig::car(3.0, 0.0), 5);
+    let mut rng = Rng::new(11);
+    let noisy: Vec<(f64, f64)> = car
+        .training
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let sd = if i % 2 == 0 { 8.0 } else { 0.5 };
+            (s.true_deg + sd * rng.normal(), sd)
+        })
+        .collect();
+    // 0: the stated accuracies ignored; 1: given; 2: the good half alone.
+    let rms = |feed: u8| {
+        let mut cal = Calibrator::new(Config::default()).unwrap();
+        for (s, &(reference, sd)) in car.training.iter().zip(&noisy) {
+            if feed == 2 && sd > 1.0 {
+                continue;
+            }
+            if feed == 1 {
+                cal.add_mag_sample_with_accuracy(s.mag, s.roll_deg, s.pitch_deg, reference, sd)
+                    .unwrap();
+            } else {
+                cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, reference)
+                    .unwrap();
+            }
+        }
+        cal.train().unwrap();
+        let sum: f64 = car
+            .test
+            .iter()
+            .map(|x| {
+                let h = cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg).unwrap();
+                wrap_180(h - x.true_deg).powi(2)
+            })
+            .sum();
+        (sum / car.test.len() as f64).sqrt()
+    };
+    let (plain, weighted, good) = (rms(0), rms(1), rms(2));
+    println!(
+        "noise-free test RMS: {plain:.3} deg without the accuracies, {weighted:.3} with, \
+         {good:.3} on the good half alone"
+    );
+    // The noisy half, weighed by its accuracy, costs a third or less of
+    // what it costs unweighed (0.235 and 0.258 against 0.233 here).
+    assert!(weighted - good < 0.3 * (plain - good), "{weighted} vs {plain}, {good}");
+
+    let mut cal = Calibrator::new(Config::default()).unwrap();
+    let s = &car.training[0];
+    cal.add_mag_sample_with_accuracy(s.mag, s.roll_deg, s.pitch_deg, 10.0, 1.5)
+        .unwrap();
+    cal.add_mag_sample_with_accuracy(s.mag, s.roll_deg, s.pitch_deg, 10.0, 180.0)
+        .unwrap();
+    for bad in [-1.0, f64::NAN, f64::INFINITY] {
+        let e = cal
+            .add_mag_sample_with_accuracy(s.mag, s.roll_deg, s.pitch_deg, 10.0, bad)
+            .unwrap_err();
+        assert!(matches!(e, Error::InvalidArgument(_)), "{e:?}");
+    }
+    let kept: Vec<_> = cal.samples().collect();
+    assert_eq!(kept.len(), 2);
+    assert_eq!(kept[0].reference_accuracy_deg, Some(1.5));
+    assert_eq!(kept[0].reference_deg, Some(10.0));
+    assert_eq!((kept[1].reference_deg, kept[1].reference_accuracy_deg), (None, None));
+}

@@ -94,7 +94,7 @@ impl AttitudeSpread {
         // Growth no larger than the groups' own scatter is no growth, and
         // departures no larger than an accelerometer's bias are no pull.
         let (bulk, top) = (groups.first()?, groups.last()?);
-        if !(top.2 > GROWTH * GROWTH * bulk.2) || top.1 < MIN_PULL_DEG.to_radians().powi(2) {
+        if top.2 <= GROWTH * GROWTH * bulk.2 || top.1 < MIN_PULL_DEG.to_radians().powi(2) {
             return None;
         }
         // The weighted least-squares slope of spread^2 on departure^2.
@@ -103,7 +103,7 @@ impl AttitudeSpread {
         let my = groups.iter().map(|g| g.0 * g.2).sum::<f64>() / w;
         let sxx: f64 = groups.iter().map(|g| g.0 * (g.1 - mx) * (g.1 - mx)).sum();
         let sxy: f64 = groups.iter().map(|g| g.0 * (g.1 - mx) * (g.2 - my)).sum();
-        if !(sxx > 0.0) || !(sxy > 0.0) {
+        if sxx <= 0.0 || sxy <= 0.0 {
             return None;
         }
         let gain = (sxy / sxx).sqrt();

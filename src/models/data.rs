@@ -30,6 +30,35 @@ pub(crate) struct TrainData {
     pub(crate) readings: Vec<FieldReading>,
     /// The tilt terms of each reading ([`crate::field::tilt_terms`]).
     pub(crate) tilt: Vec<[f64; 2]>,
+    /// Each sample's residual scale from its reference's stated accuracy
+    /// ([`reference_scales`]); empty when no sample states one, and then
+    /// every sample's is 1.
+    pub(crate) reference_scale: Vec<f64>,
+}
+
+/// A vehicle compass's own noise, degrees, against which a reference's
+/// stated accuracy is weighed: a sample counts `1 / (s^2 + a^2)`.
+pub(crate) const COMPASS_NOISE_DEG: f64 = 2.0;
+
+/// The residual scales `sqrt((s^2 + a^2) / (s^2 + m^2))` of samples whose
+/// references state the accuracies `a` (degrees; `None`: the median `m`
+/// of those stated), `s` [`COMPASS_NOISE_DEG`]: 1 for a sample as good as
+/// the window's typical one, the least-squares weight being `1 / scale^2`
+/// and the residual judged in units of it. Empty when none states one.
+fn reference_scales(accuracies: impl Iterator<Item = Option<f64>>) -> Vec<f64> {
+    let accuracies: Vec<Option<f64>> = accuracies.collect();
+    let mut stated: Vec<f64> = accuracies.iter().flatten().copied().collect();
+    if stated.is_empty() {
+        return vec![];
+    }
+    let k = stated.len() / 2;
+    let median = *stated.select_nth_unstable_by(k, f64::total_cmp).1;
+    let s2 = COMPASS_NOISE_DEG * COMPASS_NOISE_DEG;
+    let typical = s2 + median * median;
+    accuracies
+        .iter()
+        .map(|a| a.map_or(1.0, |a| ((s2 + a * a) / typical).sqrt()))
+        .collect()
 }
 
 impl Default for TrainData {
@@ -53,6 +82,7 @@ impl TrainData {
             .iter()
             .map(|r| crate::field::tilt_terms(r.roll_deg, r.pitch_deg))
             .collect();
+        data.reference_scale = reference_scales(window.iter().map(|s| s.reference_accuracy_deg));
         data
     }
 
@@ -73,6 +103,7 @@ impl TrainData {
             balance: [1.0; coverage::BIN_COUNT],
             readings: Vec::new(),
             tilt: Vec::new(),
+            reference_scale: Vec::new(),
         };
         for (compass_deg, reference_deg) in pairs {
             let x = wrap_360(compass_deg).to_radians();
@@ -123,10 +154,39 @@ impl TrainData {
 
     /// Least-squares weights: `weights` times the coverage balance.
     pub(crate) fn balanced(&self, weights: &[f64]) -> Vec<f64> {
+        if !self.reference_scale.is_empty() {
+            return weights
+                .iter()
+                .zip(&self.reference_scale)
+                .enumerate()
+                .map(|(i, (w, f))| w * self.balance(i) / (f * f))
+                .collect();
+        }
         weights
             .iter()
             .enumerate()
             .map(|(i, w)| w * self.balance(i))
             .collect()
+    }
+
+    /// Divides residuals (of every sample, or of the samples `at`) by
+    /// their samples' reference scales, where any sample states one: the
+    /// robust weights then judge each against its own noise.
+    pub(crate) fn scale_residuals(&self, at: Option<&[usize]>, residuals: &mut [f64]) {
+        if self.reference_scale.is_empty() {
+            return;
+        }
+        match at {
+            Some(at) => {
+                for (r, &i) in residuals.iter_mut().zip(at) {
+                    *r /= self.reference_scale[i];
+                }
+            }
+            None => {
+                for (r, f) in residuals.iter_mut().zip(&self.reference_scale) {
+                    *r /= f;
+                }
+            }
+        }
     }
 }

@@ -83,7 +83,9 @@ impl FieldFit {
         let offset = circular_mean_deg(pairs.iter().map(|(h, r)| wrap_180(r - h)))
             .map(wrap_180)
             .unwrap_or(0.0);
-        TrainData::from_headings(pairs.into_iter(), offset)
+        let mut inner = TrainData::from_headings(pairs.into_iter(), offset);
+        inner.reference_scale = data.reference_scale.clone();
+        inner
     }
 
     fn refit_linear(

@@ -336,6 +336,8 @@ static void test_null_handles_and_free(void) {
     CHECK_MESSAGE("NULL");
     CHECK_STATUS(magcal_add_mag_sample(NULL, 1.0, 0.0, 0.5, 0.0, 0.0, 0.0),
                  MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_add_mag_sample_with_accuracy(NULL, 1.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0),
+                 MAGCAL_STATUS_NULL_POINTER);
     CHECK_STATUS(magcal_clear_samples(NULL), MAGCAL_STATUS_NULL_POINTER);
     CHECK_STATUS(magcal_train(NULL, &r), MAGCAL_STATUS_NULL_POINTER);
     CHECK_STATUS(magcal_train(NULL, NULL), MAGCAL_STATUS_NULL_POINTER);
@@ -420,6 +422,10 @@ static void test_invalid_numbers(void) {
                      MAGCAL_STATUS_INVALID_ARGUMENT);
         CHECK_STATUS(magcal_add_mag_sample(cal, 1.0, 0.0, 0.5, 0.0, 0.0, x),
                      MAGCAL_STATUS_INVALID_ARGUMENT);
+        CHECK_STATUS(magcal_add_mag_sample_with_accuracy(cal, 1.0, 0.0, 0.5, 0.0, 0.0, x, 1.0),
+                     MAGCAL_STATUS_INVALID_ARGUMENT);
+        CHECK_STATUS(magcal_add_mag_sample_with_accuracy(cal, 1.0, 0.0, 0.5, 0.0, 0.0, 10.0, x),
+                     MAGCAL_STATUS_INVALID_ARGUMENT);
 
         d = -12345.0;
         CHECK_STATUS(magcal_correct(g_trained, x, &d), MAGCAL_STATUS_INVALID_ARGUMENT);
@@ -481,6 +487,18 @@ static void test_invalid_numbers(void) {
     CHECK_STATUS(magcal_add_mag_sample(cal, 1.0, 0.0, 0.5, 720.0, 45.0, -30.0),
                  MAGCAL_STATUS_OK);
     CHECK(magcal_sample_count(cal) == 2);
+    /* A negative reference accuracy is refused; 0 and a standing
+     * receiver's 180 (the reading then kept without its reference) are
+     * not. */
+    CHECK_STATUS(magcal_add_mag_sample_with_accuracy(cal, 1.0, 0.0, 0.5, 0.0, 0.0, 10.0, -0.5),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("reference_accuracy_deg");
+    CHECK(magcal_sample_count(cal) == 2);
+    CHECK_STATUS(magcal_add_mag_sample_with_accuracy(cal, 1.0, 0.0, 0.5, 0.0, 0.0, 10.0, 0.0),
+                 MAGCAL_STATUS_OK);
+    CHECK_STATUS(magcal_add_mag_sample_with_accuracy(cal, 1.0, 0.0, 0.5, 0.0, 0.0, 10.0, 180.0),
+                 MAGCAL_STATUS_OK);
+    CHECK(magcal_sample_count(cal) == 4);
     magcal_free(cal);
 }
 

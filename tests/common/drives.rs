@@ -90,12 +90,42 @@ impl Scored {
     }
 }
 
-/// A calibrator with `config` fed every referenced reading of `samples`.
-fn fed(config: &Config, samples: &[DriveSample]) -> Calibrator {
+/// How a replay feeds its readings to the calibrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Feed {
+    /// The readings at `MIN_SPEED_MPS` or faster, with `add_mag_sample`.
+    Gated,
+    /// The same with `add_mag_sample_with_accuracy`, the receiver's
+    /// stated course accuracy.
+    GatedWithAccuracy,
+    /// Every reading with `add_mag_sample_with_accuracy`, no speed gate:
+    /// the stated accuracy alone weighs them (a stopped receiver's 180
+    /// keeps its reading without a reference).
+    AllWithAccuracy,
+}
+
+/// Adds `s` to `cal` as `feed` says; false where the feed leaves it out.
+pub fn add(cal: &mut Calibrator, s: &DriveSample, feed: Feed) -> bool {
+    match feed {
+        Feed::Gated | Feed::GatedWithAccuracy if !referenced(s) => return false,
+        Feed::Gated => cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.course_deg),
+        _ => cal.add_mag_sample_with_accuracy(
+            s.mag,
+            s.roll_deg,
+            s.pitch_deg,
+            s.course_deg,
+            s.course_accuracy_deg,
+        ),
+    }
+    .expect("finite reading");
+    true
+}
+
+/// A calibrator with `config` fed the readings of `samples` as `feed` says.
+fn fed(config: &Config, samples: &[DriveSample], feed: Feed) -> Calibrator {
     let mut cal = Calibrator::new(config.clone()).expect("valid config");
-    for s in samples.iter().filter(|s| referenced(s)) {
-        cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.course_deg)
-            .expect("finite reading");
+    for s in samples {
+        add(&mut cal, s, feed);
     }
     cal
 }
@@ -110,9 +140,18 @@ fn score(cal: &Calibrator, s: &DriveSample, scored: &mut Scored) {
 
 /// The half split: trained once on the first half, the second corrected.
 pub fn half_split(drive: &Drive, config: &Config) -> (Result<TrainReport, Error>, Scored) {
+    half_split_fed(drive, config, Feed::Gated)
+}
+
+/// [`half_split`], the readings fed as `feed` says.
+pub fn half_split_fed(
+    drive: &Drive,
+    config: &Config,
+    feed: Feed,
+) -> (Result<TrainReport, Error>, Scored) {
     let n = drive.samples.len();
     let (first, second) = drive.samples.split_at(n / 2);
-    let mut cal = fed(config, first);
+    let mut cal = fed(config, first, feed);
     let report = cal.train();
     let mut scored = Scored::default();
     for s in second {
@@ -165,6 +204,11 @@ pub struct Online {
 
 /// The online replay with `config` (its `max_samples` is the window).
 pub fn online(drive: &Drive, config: &Config) -> Online {
+    online_fed(drive, config, Feed::Gated)
+}
+
+/// [`online`], the readings fed as `feed` says.
+pub fn online_fed(drive: &Drive, config: &Config, feed: Feed) -> Online {
     let mut out = Online::default();
     let mut cal = Calibrator::new(config.clone()).expect("valid config");
     let mut truth: Option<LinearFit> = None;
@@ -200,9 +244,7 @@ pub fn online(drive: &Drive, config: &Config) -> Online {
         if let Some(h) = truth.as_ref().and_then(|f| f.heading(s)) {
             out.truth.push(wrap_180(h - s.mean_true_deg), f64::NAN);
         }
-        if referenced(s) {
-            cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.course_deg)
-                .expect("finite reading");
+        if add(&mut cal, s, feed) && referenced(s) {
             seen.push(s.course_deg);
             if out.turned_half_at == n
                 && magcal::sim::largest_gap_deg(seen.iter().copied()) <= 180.0

@@ -474,7 +474,14 @@ class Calibrator:
             _lib.magcal_add_samples(h, c_ptr, r_ptr, n)
 
     def add_mag_sample(
-        self, mx: float, my: float, mz: float, roll: float, pitch: float, reference: float
+        self,
+        mx: float,
+        my: float,
+        mz: float,
+        roll: float,
+        pitch: float,
+        reference: float,
+        reference_accuracy: _Optional[float] = None,
     ) -> None:
         """Adds a raw magnetometer reading with its attitude and the
         reference heading.
@@ -487,9 +494,17 @@ class Calibrator:
             pitch (float): pitch, degrees.
             reference (float): the reference heading (GNSS course, INS),
                 degrees.
+            reference_accuracy (Optional[float]): the accuracy the
+                reference's source states for it, one standard deviation in
+                degrees (u-blox ``headAcc``, Android ``bearingAccuracy``);
+                the fit weighs the sample by it
+                (``magcal_add_mag_sample_with_accuracy``), and beyond 15
+                degrees keeps the reading without its reference. ``None``:
+                no stated accuracy.
 
         Raises:
-            MagcalError: ``INVALID_ARGUMENT`` for a value that is not finite.
+            MagcalError: ``INVALID_ARGUMENT`` for a value that is not finite,
+                or a negative accuracy.
         """
         args = [
             _real(v, n)
@@ -502,8 +517,13 @@ class Calibrator:
                 (reference, "reference"),
             )
         ]
-        with _Access(self) as h:
-            _lib.magcal_add_mag_sample(h, *args)
+        if reference_accuracy is None:
+            with _Access(self) as h:
+                _lib.magcal_add_mag_sample(h, *args)
+        else:
+            accuracy = _real(reference_accuracy, "reference_accuracy")
+            with _Access(self) as h:
+                _lib.magcal_add_mag_sample_with_accuracy(h, *args, accuracy)
 
     def add_field_sample(
         self, mx: float, my: float, mz: float, roll: float, pitch: float

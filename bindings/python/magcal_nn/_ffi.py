@@ -207,6 +207,10 @@ _SIGNATURES: "dict[str, tuple[object, list[object]]]" = {
         MagcalStatus,
         [CalPtr, c_double, c_double, c_double, c_double, c_double, c_double],
     ),
+    "magcal_add_mag_sample_with_accuracy": (
+        MagcalStatus,
+        [CalPtr, c_double, c_double, c_double, c_double, c_double, c_double, c_double],
+    ),
     "magcal_add_field_sample": (
         MagcalStatus,
         [CalPtr, c_double, c_double, c_double, c_double, c_double],

@@ -494,6 +494,31 @@ def test_add_mag_sample_with_tilt():
         assert len(cal) == 720
 
 
+def test_add_mag_sample_with_the_references_stated_accuracy():
+    """reference_accuracy= adds through magcal_add_mag_sample_with_accuracy:
+    the samples train as before; beyond 15 degrees the reading is kept
+    without its reference (the window grows, the referenced count does
+    not); a negative accuracy is refused and adds nothing."""
+    rng = np.random.default_rng(3)
+    with magcal.Calibrator(seed=4) as cal:
+        for psi in np.arange(0, 360, 0.5):
+            roll, pitch = rng.uniform(-20, 20, 2)
+            mx, my, mz = _tilt(_level_field(psi), roll, pitch)
+            cal.add_mag_sample(mx, my, mz, roll, pitch, psi, reference_accuracy=0.5)
+        cal.train()
+        truth = rng.uniform(0, 360, 200)
+        compass = wrap360(simulated_compass(truth) - DECLINATION)
+        assert np.abs(angle_error(cal.correct(compass), truth)).max() < 0.5
+        mx, my, mz = _tilt(_level_field(10.0), 0.0, 0.0)
+        cal.add_mag_sample(mx, my, mz, 0.0, 0.0, 10.0, reference_accuracy=180.0)
+        assert len(cal) == 721
+        with pytest.raises(magcal.MagcalError) as e:
+            cal.add_mag_sample(mx, my, mz, 0.0, 0.0, 10.0, reference_accuracy=-1.0)
+        assert e.value.status == magcal.STATUS_INVALID_ARGUMENT
+        assert "reference_accuracy_deg" in str(e.value)
+        assert len(cal) == 721
+
+
 def test_field_model_corrects_readings_where_the_hard_iron_outweighs_the_field():
     """Hard iron three times the horizontal field: the compass heading does
     not sweep the circle, heading models are refused, the field model
