@@ -16,7 +16,9 @@
 #[path = "../tests/common/drives.rs"]
 mod drives;
 
-use drives::{half_split_fed, half_split_truth, half_split_unreferenced, online_fed, Feed, WINDOW_S};
+use drives::{
+    half_split_fed, half_split_truth, half_split_unreferenced, online_fed, Feed, WINDOW_S,
+};
 use magcal::sim::{drive_draw, largest_gap_deg, DriveConfig, Route};
 use magcal::Config;
 

@@ -278,7 +278,9 @@ fn train_referenced(
             let r = &data.readings[i];
             let residual = plain
                 .correct_mag(r.mag, r.roll_deg, r.pitch_deg)
-                .map_or(f64::NAN, |h| wrap_pi((h.to_radians()) - data.reference_rad(i)));
+                .map_or(f64::NAN, |h| {
+                    wrap_pi((h.to_radians()) - data.reference_rad(i))
+                });
             (r.roll_deg, r.pitch_deg, residual, fit.weights[i] > 0.0)
         });
         if let Some(attitude) = AttitudeSpread::of(rows) {

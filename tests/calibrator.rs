@@ -857,7 +857,10 @@ fn a_reference_weighs_its_sample_by_its_stated_accuracy() {
     );
     // The noisy half, weighed by its accuracy, costs a third or less of
     // what it costs unweighed (0.235 and 0.258 against 0.233 here).
-    assert!(weighted - good < 0.3 * (plain - good), "{weighted} vs {plain}, {good}");
+    assert!(
+        weighted - good < 0.3 * (plain - good),
+        "{weighted} vs {plain}, {good}"
+    );
 
     let mut cal = Calibrator::new(Config::default()).unwrap();
     let s = &car.training[0];
@@ -875,5 +878,8 @@ fn a_reference_weighs_its_sample_by_its_stated_accuracy() {
     assert_eq!(kept.len(), 2);
     assert_eq!(kept[0].reference_accuracy_deg, Some(1.5));
     assert_eq!(kept[0].reference_deg, Some(10.0));
-    assert_eq!((kept[1].reference_deg, kept[1].reference_accuracy_deg), (None, None));
+    assert_eq!(
+        (kept[1].reference_deg, kept[1].reference_accuracy_deg),
+        (None, None)
+    );
 }

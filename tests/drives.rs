@@ -235,7 +235,10 @@ fn the_accuracy_grows_in_turns_where_the_pull_tilts_the_phone() {
             let drive = unchanged(route, seed);
             let n = drive.samples.len();
             let mut cal = magcal::Calibrator::new(Config::default()).unwrap();
-            for s in drive.samples[..n / 2].iter().filter(|s| drives::referenced(s)) {
+            for s in drive.samples[..n / 2]
+                .iter()
+                .filter(|s| drives::referenced(s))
+            {
                 cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.course_deg)
                     .unwrap();
             }
@@ -248,7 +251,10 @@ fn the_accuracy_grows_in_turns_where_the_pull_tilts_the_phone() {
                 let again = loaded
                     .correct_mag_with_accuracy(s.mag, s.roll_deg, s.pitch_deg)
                     .unwrap();
-                assert_eq!((h.to_bits(), acc.to_bits()), (again.0.to_bits(), again.1.to_bits()));
+                assert_eq!(
+                    (h.to_bits(), acc.to_bits()),
+                    (again.0.to_bits(), again.1.to_bits())
+                );
                 let e = magcal::wrap_180(h - s.mean_true_deg).abs();
                 if s.load_on {
                     continue;
@@ -274,8 +280,15 @@ fn the_accuracy_grows_in_turns_where_the_pull_tilts_the_phone() {
             100.0 * s,
             mean_acc(&straight)
         );
-        assert!(turning.len() > 50, "{route:?}: {} turning readings", turning.len());
-        assert!(t >= 0.9, "{route:?}: turning readings {t} within twice the accuracy");
+        assert!(
+            turning.len() > 50,
+            "{route:?}: {} turning readings",
+            turning.len()
+        );
+        assert!(
+            t >= 0.9,
+            "{route:?}: turning readings {t} within twice the accuracy"
+        );
         assert!(mean_acc(&turning) > 1.5 * mean_acc(&straight), "{route:?}");
     }
 }

@@ -20,7 +20,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use magcal::sim::{drive_draw, paper_draw, vehicle_draw, DriveConfig, Route, SimConfig, VehicleConfig};
+use magcal::sim::{
+    drive_draw, paper_draw, vehicle_draw, DriveConfig, Route, SimConfig, VehicleConfig,
+};
 use magcal::{wrap_180, Calibrator, Config, FieldVariant, ModelKind};
 
 mod common;

@@ -138,7 +138,9 @@ impl AttitudeSpread {
 
     /// Whether every number is finite and in range (a loaded file's).
     pub(crate) fn is_valid(&self) -> bool {
-        self.centre_deg.iter().all(|c| c.is_finite() && c.abs() <= 180.0)
+        self.centre_deg
+            .iter()
+            .all(|c| c.is_finite() && c.abs() <= 180.0)
             && self.gain.is_finite()
             && self.gain >= 0.0
             && self.trained.is_finite()
@@ -176,7 +178,11 @@ mod tests {
             .map(|i| {
                 // A mount at roll 8, pitch -3; every tenth second a turn
                 // leans the accelerometer by up to 25 degrees.
-                let lean = if i % 10 == 0 { 25.0 * rng.uniform() } else { 1.0 * rng.normal() };
+                let lean = if i % 10 == 0 {
+                    25.0 * rng.uniform()
+                } else {
+                    1.0 * rng.normal()
+                };
                 let (roll, pitch) = (8.0 + lean, -3.0 + rng.normal());
                 let d = departure2([8.0, -3.0], roll, pitch).sqrt();
                 let sd = (0.03f64.powi(2) + (g * d).powi(2)).sqrt();
