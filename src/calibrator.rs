@@ -4,9 +4,11 @@ use std::path::Path;
 use std::sync::Arc;
 
 use crate::angle::wrap_360;
+use crate::compensation;
 use crate::config::Config;
 use crate::coverage;
 use crate::error::Error;
+use crate::field::aux::{AuxFit, AuxOffsets};
 use crate::fitted::{check_finite, Fitted};
 use crate::heading::{heading_of, level};
 use crate::model_file::{read_bounded, write_atomically, ModelFile, FORMAT_TAG, FORMAT_VERSION};
@@ -15,6 +17,17 @@ use crate::pipeline::Trained;
 use crate::report::TrainReport;
 use crate::samples::{FieldReading, Sample, SampleWindow};
 use crate::trained::TrainedModel;
+
+/// An error's message without its kind.
+fn message(e: &Error) -> String {
+    match e {
+        Error::InvalidArgument(m)
+        | Error::InsufficientData(m)
+        | Error::TrainingFailed(m)
+        | Error::Format(m) => m.clone(),
+        other => other.to_string(),
+    }
+}
 
 /// Learns the compass's heading error from reference headings and removes it.
 ///
@@ -63,6 +76,11 @@ pub struct Calibrator {
     /// [`SharedCalibrator`](crate::SharedCalibrator)'s copy of the window
     /// (`None`: not kept).
     log: Option<ChangeLog>,
+    /// The offsets per unit of the auxiliary inputs that the stationary
+    /// procedure fitted, for the next training (which then keeps them for
+    /// the inputs it does not fit); `None` once a training succeeds, its
+    /// model carrying the offsets.
+    aux_kept: Option<AuxOffsets>,
 }
 
 /// A window's changes, in order, for another copy of it to follow.
@@ -175,6 +193,7 @@ impl Calibrator {
             pushed: 0,
             clears: 0,
             log: None,
+            aux_kept: None,
         })
     }
 
@@ -239,17 +258,51 @@ impl Calibrator {
         Ok(())
     }
 
+    /// Fails for a calibrator with auxiliary inputs: a heading-only sample
+    /// carries none.
+    pub(crate) fn heading_samples_allowed(config: &Config) -> Result<(), Error> {
+        match config.aux_inputs {
+            0 => Ok(()),
+            n => Err(Error::InvalidArgument(format!(
+                "this calibrator takes {n} auxiliary inputs (Config::aux_inputs), which a \
+                 compass-heading sample does not carry: add magnetometer readings with \
+                 add_mag_sample_aux (magcal_add_mag_sample_aux)"
+            ))),
+        }
+    }
+
     /// The sample of a magnetometer reading, as
     /// [`Calibrator::add_mag_sample`] (with a reference) and
-    /// [`Calibrator::add_field_sample`] (without) check and add it.
+    /// [`Calibrator::add_field_sample`] (without) check and add it, with
+    /// its auxiliary inputs `aux` (exactly `takes` of them,
+    /// [`Config::aux_inputs`]).
     pub(crate) fn field_sample(
         mag: [f64; 3],
         roll_deg: f64,
         pitch_deg: f64,
         reference_heading_deg: Option<f64>,
+        aux: &[f64],
+        takes: usize,
     ) -> Result<Sample, Error> {
+        if aux.len() != takes {
+            return Err(Error::InvalidArgument(format!(
+                "{} auxiliary inputs given, but this calibrator takes {takes} \
+                 (Config::aux_inputs, MagcalConfig.aux_inputs){}",
+                aux.len(),
+                if takes == 0 {
+                    ": call the form without _aux"
+                } else {
+                    ": add with the _aux forms (add_mag_sample_aux, magcal_add_mag_sample_aux)"
+                }
+            )));
+        }
         if let Some(r) = reference_heading_deg {
             check_finite("reference_heading_deg", r)?;
+        }
+        let mut inputs = [0.0; 4];
+        for (k, &a) in aux.iter().enumerate() {
+            check_finite(&format!("aux[{k}]"), a)?;
+            inputs[k] = a;
         }
         let field = level(mag, roll_deg, pitch_deg)?;
         let compass = heading_of(field)?;
@@ -261,9 +314,61 @@ impl Calibrator {
                 roll_deg,
                 pitch_deg,
                 levelled: field,
+                aux: inputs,
             }),
             rejected: false,
         })
+    }
+
+    /// The samples of many magnetometer readings, all checked before any is
+    /// returned: `mag[i]`, `roll_deg[i]`, `pitch_deg[i]`, `reference_deg[i]`
+    /// where given, and row `i` of `aux` (row-major, `takes` a row).
+    pub(crate) fn field_samples(
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        reference_deg: Option<&[f64]>,
+        aux: &[f64],
+        takes: usize,
+    ) -> Result<Vec<Sample>, Error> {
+        let n = mag.len();
+        if roll_deg.len() != n
+            || pitch_deg.len() != n
+            || reference_deg.is_some_and(|r| r.len() != n)
+        {
+            return Err(Error::InvalidArgument(format!(
+                "{n} readings but {} rolls, {} pitches{}",
+                roll_deg.len(),
+                pitch_deg.len(),
+                reference_deg.map_or(String::new(), |r| format!(" and {} references", r.len()))
+            )));
+        }
+        if aux.len() != n * takes {
+            return Err(Error::InvalidArgument(format!(
+                "{n} readings of {takes} auxiliary inputs (Config::aux_inputs) need {} values \
+                 in aux (row-major, n x n_aux), got {}",
+                n * takes,
+                aux.len()
+            )));
+        }
+        (0..n)
+            .map(|i| {
+                Self::field_sample(
+                    mag[i],
+                    roll_deg[i],
+                    pitch_deg[i],
+                    reference_deg.map(|r| r[i]),
+                    &aux[i * takes..(i + 1) * takes],
+                    takes,
+                )
+                .map_err(|e| Error::InvalidArgument(format!("sample {i}: {}", message(&e))))
+            })
+            .collect()
+    }
+
+    /// The auxiliary inputs this calibrator's samples carry.
+    fn takes(&self) -> usize {
+        self.config.aux_inputs as usize
     }
 
     /// Adds a (compass heading, reference heading) pair, both in degrees; any
@@ -274,6 +379,7 @@ impl Calibrator {
         compass_heading_deg: f64,
         reference_heading_deg: f64,
     ) -> Result<(), Error> {
+        Self::heading_samples_allowed(&self.config)?;
         let sample = Self::heading_sample(compass_heading_deg, reference_heading_deg)?;
         self.push(sample);
         Ok(())
@@ -285,6 +391,7 @@ impl Calibrator {
     /// ([`Config::retrain_every`]) runs where its count falls within the
     /// batch, as one add at a time would.
     pub fn add_samples(&mut self, compass_deg: &[f64], reference_deg: &[f64]) -> Result<(), Error> {
+        Self::heading_samples_allowed(&self.config)?;
         Self::check_pairs(compass_deg, reference_deg)?;
         for (&c, &r) in compass_deg.iter().zip(reference_deg) {
             self.add_sample(c, r)?;
@@ -302,8 +409,121 @@ impl Calibrator {
         pitch_deg: f64,
         reference_heading_deg: f64,
     ) -> Result<(), Error> {
-        let sample = Self::field_sample(mag, roll_deg, pitch_deg, Some(reference_heading_deg))?;
+        let sample = Self::field_sample(
+            mag,
+            roll_deg,
+            pitch_deg,
+            Some(reference_heading_deg),
+            &[],
+            self.takes(),
+        )?;
         self.push(sample);
+        Ok(())
+    }
+
+    /// [`Calibrator::add_mag_sample`] with the reading's auxiliary inputs
+    /// (battery current, throttle, a relay's state: exactly
+    /// [`Config::aux_inputs`] of them, finite), whose field the field model
+    /// fits and corrections then take off (docs/currents.md).
+    pub fn add_mag_sample_aux(
+        &mut self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        reference_heading_deg: f64,
+        aux: &[f64],
+    ) -> Result<(), Error> {
+        let sample = Self::field_sample(
+            mag,
+            roll_deg,
+            pitch_deg,
+            Some(reference_heading_deg),
+            aux,
+            self.takes(),
+        )?;
+        self.push(sample);
+        Ok(())
+    }
+
+    /// [`Calibrator::add_field_sample`] with the reading's auxiliary inputs
+    /// ([`Calibrator::add_mag_sample_aux`]).
+    pub fn add_field_sample_aux(
+        &mut self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<(), Error> {
+        let sample = Self::field_sample(mag, roll_deg, pitch_deg, None, aux, self.takes())?;
+        self.push(sample);
+        Ok(())
+    }
+
+    /// Adds many magnetometer readings with their reference headings at
+    /// once, oldest first ([`Calibrator::add_mag_sample`] for each). All or
+    /// nothing: if any value is not finite, a pitch is out of range or the
+    /// lengths differ, no sample is added, and the error names the first
+    /// bad sample's index. A self-scheduled retraining runs where its count
+    /// falls within the batch, as one add at a time would.
+    pub fn add_mag_samples(
+        &mut self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        reference_deg: &[f64],
+    ) -> Result<(), Error> {
+        self.add_mag_samples_aux(mag, roll_deg, pitch_deg, reference_deg, &[])
+    }
+
+    /// [`Calibrator::add_mag_samples`] with the auxiliary inputs, `aux`
+    /// row-major: `mag.len()` rows of [`Config::aux_inputs`] values.
+    pub fn add_mag_samples_aux(
+        &mut self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        reference_deg: &[f64],
+        aux: &[f64],
+    ) -> Result<(), Error> {
+        let samples = Self::field_samples(
+            mag,
+            roll_deg,
+            pitch_deg,
+            Some(reference_deg),
+            aux,
+            self.takes(),
+        )?;
+        for sample in samples {
+            self.push(sample);
+        }
+        Ok(())
+    }
+
+    /// Adds many magnetometer readings without a reference heading at
+    /// once ([`Calibrator::add_field_sample`] for each; all or nothing, as
+    /// [`Calibrator::add_mag_samples`]).
+    pub fn add_field_samples(
+        &mut self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+    ) -> Result<(), Error> {
+        self.add_field_samples_aux(mag, roll_deg, pitch_deg, &[])
+    }
+
+    /// [`Calibrator::add_field_samples`] with the auxiliary inputs, `aux`
+    /// row-major as in [`Calibrator::add_mag_samples_aux`].
+    pub fn add_field_samples_aux(
+        &mut self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        aux: &[f64],
+    ) -> Result<(), Error> {
+        let samples = Self::field_samples(mag, roll_deg, pitch_deg, None, aux, self.takes())?;
+        for sample in samples {
+            self.push(sample);
+        }
         Ok(())
     }
 
@@ -329,7 +549,7 @@ impl Calibrator {
         roll_deg: f64,
         pitch_deg: f64,
     ) -> Result<(), Error> {
-        let sample = Self::field_sample(mag, roll_deg, pitch_deg, None)?;
+        let sample = Self::field_sample(mag, roll_deg, pitch_deg, None, &[], self.takes())?;
         self.push(sample);
         Ok(())
     }
@@ -475,11 +695,51 @@ impl Calibrator {
     /// recorded ([`Calibrator::last_training_error`],
     /// [`Calibrator::trainings`]) and a self-scheduled retraining
     /// ([`Config::retrain_every`]) counts its samples from here.
+    ///
+    /// With auxiliary inputs ([`Config::aux_inputs`]), a window of the
+    /// stationary procedure (every sample at one attitude and heading, the
+    /// inputs varying) fits their offsets per unit and keeps them for the
+    /// next training, which fails with `InsufficientData` saying so: the
+    /// heading itself needs a turn (docs/currents.md).
     pub fn train(&mut self) -> Result<TrainReport, Error> {
         let start = self.begin_training();
+        let prior = self.aux_prior();
+        if let Some(fit) = compensation::stationary(&self.window, &self.config, prior.as_ref()) {
+            return self.finish_stationary(fit);
+        }
         let previous = self.model.as_ref().map(|f| f.model.correction());
-        let outcome = pipeline::train_window(&self.window, &self.config, previous);
+        let outcome = pipeline::train_window(&self.window, &self.config, previous, prior.as_ref());
         self.finish_training(start, outcome)
+    }
+
+    /// The offsets per unit of the auxiliary inputs a training keeps for
+    /// those it does not fit: the stationary procedure's, else the model
+    /// in use's.
+    pub(crate) fn aux_prior(&self) -> Option<AuxOffsets> {
+        self.aux_kept
+            .clone()
+            .or_else(|| self.model.as_ref().and_then(|f| f.model.aux().cloned()))
+    }
+
+    /// The offsets per unit of the auxiliary inputs that the next training
+    /// keeps for the inputs it does not fit (the stationary procedure's,
+    /// else the model in use's), one `[x, y, z]` per input; empty without
+    /// any.
+    pub fn aux_offsets(&self) -> Vec<[f64; 3]> {
+        self.aux_prior().map_or_else(Vec::new, |a| a.per_unit)
+    }
+
+    /// The last step of a training on the stationary procedure's samples:
+    /// the offsets kept for the next training, the outcome recorded as a
+    /// refusal that says so.
+    pub(crate) fn finish_stationary(&mut self, fit: AuxFit) -> Result<TrainReport, Error> {
+        self.trainings = self.trainings.saturating_add(1);
+        let error = compensation::stationary_outcome(&fit);
+        self.aux_kept = Some(fit.offsets);
+        let kept = TrainingError(error);
+        let returned = kept.clone().0;
+        self.last_training_error = Some(kept);
+        Err(returned)
     }
 
     /// The first step of [`Calibrator::train`]: a scheduled retraining
@@ -517,6 +777,7 @@ impl Calibrator {
             }
         };
         self.last_training_error = None;
+        self.aux_kept = None;
         if self.clears == start.clears {
             // The window at `start` plus the samples pushed since; those
             // of its samples dropped meanwhile come first.
@@ -558,6 +819,50 @@ impl Calibrator {
     #[inline]
     pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
         self.trained()?.correct_mag(mag, roll_deg, pitch_deg)
+    }
+
+    /// [`Calibrator::correct_mag`] of a reading with its auxiliary inputs
+    /// ([`Config::aux_inputs`]; `aux.len()` must equal it, else
+    /// `InvalidArgument`): their fitted field is taken off the reading
+    /// before the calibration applies. A model trained without auxiliary
+    /// inputs takes `&[]` and corrects as `correct_mag`, to the bit.
+    #[inline]
+    pub fn correct_mag_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<f64, Error> {
+        self.trained()?
+            .correct_mag_aux(mag, roll_deg, pitch_deg, aux)
+    }
+
+    /// [`Calibrator::correct_mag_with_accuracy`] of a reading with its
+    /// auxiliary inputs ([`Calibrator::correct_mag_aux`]).
+    pub fn correct_mag_with_accuracy_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<(f64, f64), Error> {
+        self.trained()?
+            .correct_mag_with_accuracy_aux(mag, roll_deg, pitch_deg, aux)
+    }
+
+    /// [`Calibrator::correct_mag_batch`] with the auxiliary inputs, `aux`
+    /// row-major: `mag.len()` rows of [`Config::aux_inputs`] values.
+    pub fn correct_mag_batch_aux(
+        &self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        aux: &[f64],
+        true_deg: &mut [f64],
+    ) -> Result<(), Error> {
+        self.trained()?
+            .correct_mag_batch_aux(mag, roll_deg, pitch_deg, aux, true_deg)
     }
 
     /// [`Calibrator::correct_mag`] with the heading's estimated accuracy,

@@ -157,6 +157,20 @@ pub struct Config {
     /// [`Calibrator`]: crate::Calibrator
     #[serde(default, skip_serializing_if = "is_false")]
     pub retrain_in_background: bool,
+    /// Auxiliary inputs each field sample carries, 0..=4 (0, the default):
+    /// battery current, throttle, a relay's state, any quantity that an
+    /// interfering field at the magnetometer is linear in (a drone's
+    /// motors, an electric car's traction current, switched loads). With
+    /// them, samples are added with
+    /// [`add_mag_sample_aux`](crate::Calibrator::add_mag_sample_aux) or
+    /// [`add_field_sample_aux`](crate::Calibrator::add_field_sample_aux)
+    /// and corrected with
+    /// [`correct_mag_aux`](crate::Calibrator::correct_mag_aux), the values
+    /// given again; the field model fits a 3-D offset per unit of each,
+    /// jointly with hard and soft iron (docs/currents.md). Field models
+    /// only.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub aux_inputs: u32,
 }
 
 fn is_false(b: &bool) -> bool {
@@ -179,6 +193,9 @@ pub(crate) const MAX_RETRAIN_EVERY: u32 = 10_000_000;
 /// Most samples kept per sector of heading ([`Config::keep_per_sector`]).
 pub(crate) const MAX_KEEP_PER_SECTOR: u32 = 100_000;
 
+/// Most auxiliary inputs a field sample may carry ([`Config::aux_inputs`]).
+pub(crate) const MAX_AUX_INPUTS: u32 = 4;
+
 /// Default seed: the bytes of "magcal".
 pub const DEFAULT_SEED: u64 = 0x6d61_6763_616c;
 
@@ -199,6 +216,7 @@ impl Default for Config {
             warm_start: false,
             keep_per_sector: 0,
             retrain_in_background: false,
+            aux_inputs: 0,
         }
     }
 }
@@ -252,6 +270,24 @@ impl Config {
                 self.keep_per_sector
             ));
         }
+        if self.aux_inputs > MAX_AUX_INPUTS {
+            return bad(format!(
+                "aux_inputs must be 0 to {MAX_AUX_INPUTS}, got {}",
+                self.aux_inputs
+            ));
+        }
+        if self.aux_inputs > 0
+            && !matches!(
+                self.model,
+                ModelKind::Auto | ModelKind::Field | ModelKind::HardSoftIron
+            )
+        {
+            return bad(format!(
+                "aux_inputs ({}) needs a field model (Auto, Field or HardSoftIron): a heading \
+                 model sees the compass heading alone",
+                self.aux_inputs
+            ));
+        }
         if self.retrain_every > MAX_RETRAIN_EVERY {
             return bad(format!(
                 "retrain_every must be 0 (off) or up to {MAX_RETRAIN_EVERY} samples, got {}",
@@ -302,7 +338,7 @@ mod tests {
             ..Config::default()
         };
         assert_eq!(harmonic.min_samples(), 9);
-        let cases: [fn(&mut Config); 14] = [
+        let cases: [fn(&mut Config); 16] = [
             |c| c.harmonic_order = 0,
             |c| c.harmonic_order = 33,
             |c| c.hidden_neurons = 0,
@@ -317,6 +353,11 @@ mod tests {
             |c| c.retrain_every = 10_000_001,
             |c| c.keep_per_sector = 100_001,
             |c| c.retrain_in_background = true,
+            |c| c.aux_inputs = 5,
+            |c| {
+                c.aux_inputs = 1;
+                c.model = ModelKind::Network;
+            },
         ];
         for set in cases {
             let mut c = Config::default();

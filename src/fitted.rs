@@ -6,7 +6,7 @@
 
 use crate::error::Error;
 use crate::report::TrainReport;
-use crate::trained::TrainedModel;
+use crate::trained::{wrong_aux_count, TrainedModel};
 
 /// A model and the report of the training (or file) that gave it; never
 /// changed once made.
@@ -22,6 +22,7 @@ impl Fitted {
     /// See [`Calibrator::correct`](crate::Calibrator::correct).
     #[inline]
     pub(crate) fn correct(&self, compass_heading_deg: f64) -> Result<f64, Error> {
+        self.no_aux("a compass heading")?;
         check_finite("compass_heading_deg", compass_heading_deg)?;
         self.model.correct(compass_heading_deg)
     }
@@ -34,7 +35,35 @@ impl Fitted {
         roll_deg: f64,
         pitch_deg: f64,
     ) -> Result<f64, Error> {
+        if self.model.aux_inputs() != 0 {
+            return Err(wrong_aux_count(self.model.aux_inputs(), 0));
+        }
         self.model.correct_mag(mag, roll_deg, pitch_deg)
+    }
+
+    /// See [`Calibrator::correct_mag_aux`](crate::Calibrator::correct_mag_aux).
+    #[inline]
+    pub(crate) fn correct_mag_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<f64, Error> {
+        self.model.correct_mag_aux(mag, roll_deg, pitch_deg, aux)
+    }
+
+    /// Fails for a model with auxiliary inputs: `what` carries none.
+    #[inline]
+    fn no_aux(&self, what: &str) -> Result<(), Error> {
+        match self.model.aux_inputs() {
+            0 => Ok(()),
+            n => Err(Error::InvalidArgument(format!(
+                "this calibration takes {n} auxiliary inputs (Config::aux_inputs), which {what} \
+                 does not carry: call correct_mag_aux (magcal_correct_mag_aux) with the reading \
+                 and its inputs"
+            ))),
+        }
     }
 
     /// See [`Calibrator::correct_mag_with_accuracy`](crate::Calibrator::correct_mag_with_accuracy).
@@ -44,6 +73,18 @@ impl Fitted {
         roll_deg: f64,
         pitch_deg: f64,
     ) -> Result<(f64, f64), Error> {
+        self.correct_mag_with_accuracy_aux(mag, roll_deg, pitch_deg, &[])
+    }
+
+    /// See [`Calibrator::correct_mag_with_accuracy_aux`](crate::Calibrator::correct_mag_with_accuracy_aux).
+    pub(crate) fn correct_mag_with_accuracy_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<(f64, f64), Error> {
+        let mag = self.model.compensate(mag, aux)?;
         let (heading, misfit) = self
             .model
             .correct_mag_with_misfit(mag, roll_deg, pitch_deg)?;
@@ -78,6 +119,7 @@ impl Fitted {
         compass_deg: &[f64],
         true_deg: &mut [f64],
     ) -> Result<(), Error> {
+        self.no_aux("a compass heading")?;
         let table = self.model.compass_table()?;
         if compass_deg.len() != true_deg.len() {
             return Err(Error::InvalidArgument(format!(
@@ -109,7 +151,28 @@ impl Fitted {
         pitch_deg: &[f64],
         true_deg: &mut [f64],
     ) -> Result<(), Error> {
+        self.correct_mag_batch_aux(mag, roll_deg, pitch_deg, &[], true_deg)
+    }
+
+    /// See [`Calibrator::correct_mag_batch_aux`](crate::Calibrator::correct_mag_batch_aux):
+    /// `aux` row-major, `mag.len()` rows of the model's inputs.
+    pub(crate) fn correct_mag_batch_aux(
+        &self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        aux: &[f64],
+        true_deg: &mut [f64],
+    ) -> Result<(), Error> {
         let n = mag.len();
+        let takes = self.model.aux_inputs();
+        if aux.len() != n * takes {
+            return Err(Error::InvalidArgument(format!(
+                "{n} readings of {takes} auxiliary inputs need {} values, got {}",
+                n * takes,
+                aux.len()
+            )));
+        }
         if roll_deg.len() != n || pitch_deg.len() != n || true_deg.len() != n {
             return Err(Error::InvalidArgument(format!(
                 "{n} readings but {} rolls, {} pitches and room for {} headings",
@@ -122,7 +185,8 @@ impl Fitted {
         for i in 0..n {
             let heading = self
                 .model
-                .correct_mag(mag[i], roll_deg[i], pitch_deg[i])
+                .compensate(mag[i], &aux[i * takes..(i + 1) * takes])
+                .and_then(|m| self.model.correct_mag(m, roll_deg[i], pitch_deg[i]))
                 .map_err(|e| Error::InvalidArgument(format!("reading {i}: {e}")))?;
             corrected.push(heading);
         }

@@ -94,6 +94,7 @@
 mod accuracy;
 mod angle;
 mod calibrator;
+mod compensation;
 mod config;
 mod coverage;
 mod cross_validation;
@@ -125,7 +126,7 @@ pub use config::{Config, ModelKind, DEFAULT_SEED};
 pub use error::Error;
 pub use heading::{compass_heading, heading_of, level, LevelledField};
 pub use models::Correction;
-pub use report::{FieldCalibration, FieldVariant, TrainReport};
+pub use report::{AuxCalibration, AuxState, FieldCalibration, FieldVariant, TrainReport};
 /// A magnetometer reading as a sample keeps it (`Sample::field`):
 ///
 /// ```

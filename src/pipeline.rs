@@ -114,11 +114,20 @@ pub(crate) fn train(
 /// [`train`] on what `window` shows training ([`SampleWindow::training_view`]:
 /// the samples it kept by heading, then its own), the rejections of its own
 /// samples alone.
+///
+/// With auxiliary inputs ([`Config::aux_inputs`]) the window goes through
+/// [`crate::compensation::train`], the offsets of the inputs it does not
+/// fit taken from `aux_prior` (the stationary procedure's, or the model in
+/// use's); without them `aux_prior` is not read.
 pub(crate) fn train_window(
     window: &SampleWindow,
     config: &Config,
     previous: Option<&Correction>,
+    aux_prior: Option<&crate::field::aux::AuxOffsets>,
 ) -> Result<Trained, Error> {
+    if config.aux_inputs > 0 {
+        return crate::compensation::train(window, config, previous, aux_prior);
+    }
     match window.training_view() {
         Some((view, lead)) => {
             let mut trained = train(&view, config, previous)?;
@@ -469,6 +478,7 @@ fn report(
         model: crate::config::ModelKind::Network,
         field: None,
         signature_change: None,
+        aux: Vec::new(),
     }
 }
 

@@ -105,6 +105,51 @@ pub struct FieldCalibration {
     pub reference_free: bool,
 }
 
+/// What became of an auxiliary input in a training
+/// ([`Config::aux_inputs`](crate::Config::aux_inputs)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AuxState {
+    /// Its offset per unit was fitted from this training's samples.
+    Fitted,
+    /// Not fitted here (it did not vary, or not separably, or the window
+    /// had no reference and was not stationary): the offset an earlier
+    /// training fitted (the stationary procedure, or the model in use) is
+    /// kept.
+    Kept,
+    /// It never varied in the window: not fitted, offset 0 (its field is
+    /// part of the hard iron the window shows).
+    #[default]
+    Constant,
+    /// It varied together with the heading (a car that always brakes into
+    /// the same turn): its field cannot be told from the soft and hard
+    /// iron, and it is not fitted (offset 0, or the one kept from before).
+    NotSeparable,
+    /// It varied, but the window had neither a reference heading nor the
+    /// stationary procedure's readings at one heading: not fitted (offset
+    /// 0, or the one kept from before). Run the stationary procedure, or
+    /// add samples with a reference.
+    NeedsReference,
+}
+
+/// What a field model learnt of one auxiliary input.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct AuxCalibration {
+    /// Whether the offset was fitted, kept, or why not.
+    pub state: AuxState,
+    /// The 3-D field per unit of the input, in the sensor's axes and unit
+    /// (x forward, y right, z down), that corrections subtract. Levelled
+    /// forms fit the vertical component only where the tilt varies (it
+    /// reaches the heading only through the tilt); it is 0 otherwise.
+    pub per_unit: [f64; 3],
+    /// The input's standard deviation over the window's field samples.
+    pub spread: f64,
+    /// The heading error the compensation of this input removes over the
+    /// window's samples: the RMS difference, degrees, between the model's
+    /// headings of the readings with and without it.
+    pub heading_error_deg: f64,
+}
+
 /// Summary of a successful training.
 ///
 /// ```
@@ -175,6 +220,11 @@ pub struct TrainReport {
     /// What a field model learnt of the sensor (field models only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub field: Option<FieldCalibration>,
+    /// What a field model learnt of each auxiliary input
+    /// ([`Config::aux_inputs`](crate::Config::aux_inputs)); empty without
+    /// them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub aux: Vec<AuxCalibration>,
 }
 
 /// The model kind of a report written before reports named it (0.1).
@@ -284,6 +334,7 @@ mod tests {
             model: ModelKind::Network,
             field: None,
             signature_change: None,
+            aux: Vec::new(),
         }
     }
 

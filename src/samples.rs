@@ -47,6 +47,10 @@ pub struct FieldReading {
     pub pitch_deg: f64,
     /// The field levelled with that tilt (eq. 1).
     pub levelled: LevelledField,
+    /// The auxiliary inputs given with the reading
+    /// ([`Config::aux_inputs`](crate::Config::aux_inputs) of them, the
+    /// rest 0): battery current, throttle, a relay's state.
+    pub aux: [f64; 4],
 }
 
 /// First-in, first-out window of at most `capacity` samples, stored by
@@ -133,6 +137,25 @@ impl SampleWindow {
         }
         view.dropped = self.dropped;
         Some((view, lead.len()))
+    }
+
+    /// The window with each field reading replaced by `f` of it (its
+    /// compass heading taken again from the new reading), the same capacity
+    /// and dropped count; `None` where `f` gives none.
+    pub(crate) fn map_fields(
+        &self,
+        f: impl Fn(&FieldReading) -> Option<FieldReading>,
+    ) -> Option<SampleWindow> {
+        let mut w = self.emptied(self.dropped);
+        for mut s in self.iter() {
+            if let Some(r) = &s.field {
+                let r = f(r)?;
+                s.compass_deg = crate::heading::heading_of(r.levelled).ok()?;
+                s.field = Some(r);
+            }
+            w.push(s);
+        }
+        Some(w)
     }
 
     /// Drops the kept samples (a signature change made them the older
@@ -329,6 +352,7 @@ mod tests {
             roll_deg: 0.0,
             pitch_deg: 0.0,
             levelled: crate::heading::level([x, 0.0, 0.0], 0.0, 0.0).unwrap(),
+            aux: [0.0; 4],
         };
         let mut w = SampleWindow::new(4);
         let all: Vec<Sample> = (0..7)

@@ -211,19 +211,32 @@ impl Inner {
     fn train(&self) -> Result<TrainReport, Error> {
         // One training at a time, on its own copy of the window.
         let mut window = lock(&self.training);
-        let (start, changes, previous) = {
+        let (start, changes, previous, prior) = {
             let mut cal = lock(&self.window);
             let start = cal.begin_training();
-            (start, cal.take_changes(), cal.fitted().cloned())
+            (
+                start,
+                cal.take_changes(),
+                cal.fitted().cloned(),
+                cal.aux_prior(),
+            )
         };
         changes.apply(&mut window);
-        let outcome = pipeline::train_window(
-            &window,
-            &self.config,
-            previous.as_ref().map(|f| f.model.correction()),
-        );
+        // The stationary procedure's samples fit the inputs' offsets alone.
+        let outcome = match crate::compensation::stationary(&window, &self.config, prior.as_ref()) {
+            Some(fit) => Err(fit),
+            None => Ok(pipeline::train_window(
+                &window,
+                &self.config,
+                previous.as_ref().map(|f| f.model.correction()),
+                prior.as_ref(),
+            )),
+        };
         let mut cal = lock(&self.window);
-        let result = cal.finish_training(start, outcome);
+        let result = match outcome {
+            Err(fit) => cal.finish_stationary(fit),
+            Ok(outcome) => cal.finish_training(start, outcome),
+        };
         let old = self.published.swap(Arc::new(Published::of(&cal)));
         drop(cal);
         if let Ok(report) = &result {
@@ -279,6 +292,7 @@ impl SharedCalibrator {
         compass_heading_deg: f64,
         reference_heading_deg: f64,
     ) -> Result<(), Error> {
+        Calibrator::heading_samples_allowed(&self.inner.config)?;
         let sample = Calibrator::heading_sample(compass_heading_deg, reference_heading_deg)?;
         self.inner.add(sample);
         Ok(())
@@ -287,6 +301,7 @@ impl SharedCalibrator {
     /// See [`Calibrator::add_samples`]: all or nothing, a scheduled
     /// training where its count falls within the batch.
     pub fn add_samples(&self, compass_deg: &[f64], reference_deg: &[f64]) -> Result<(), Error> {
+        Calibrator::heading_samples_allowed(&self.inner.config)?;
         Calibrator::check_pairs(compass_deg, reference_deg)?;
         let mut done = 0;
         while done < compass_deg.len() {
@@ -316,10 +331,121 @@ impl SharedCalibrator {
         pitch_deg: f64,
         reference_heading_deg: f64,
     ) -> Result<(), Error> {
-        let sample =
-            Calibrator::field_sample(mag, roll_deg, pitch_deg, Some(reference_heading_deg))?;
+        self.add_mag_sample_aux(mag, roll_deg, pitch_deg, reference_heading_deg, &[])
+    }
+
+    /// The auxiliary inputs this calibrator's samples carry.
+    fn takes(&self) -> usize {
+        self.inner.config.aux_inputs as usize
+    }
+
+    /// See [`Calibrator::add_mag_sample_aux`].
+    pub fn add_mag_sample_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        reference_heading_deg: f64,
+        aux: &[f64],
+    ) -> Result<(), Error> {
+        let sample = Calibrator::field_sample(
+            mag,
+            roll_deg,
+            pitch_deg,
+            Some(reference_heading_deg),
+            aux,
+            self.takes(),
+        )?;
         self.inner.add(sample);
         Ok(())
+    }
+
+    /// See [`Calibrator::add_field_sample_aux`].
+    pub fn add_field_sample_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<(), Error> {
+        let sample = Calibrator::field_sample(mag, roll_deg, pitch_deg, None, aux, self.takes())?;
+        self.inner.add(sample);
+        Ok(())
+    }
+
+    /// See [`Calibrator::add_mag_samples`]: all or nothing, a scheduled
+    /// training where its count falls within the batch.
+    pub fn add_mag_samples(
+        &self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        reference_deg: &[f64],
+    ) -> Result<(), Error> {
+        self.add_mag_samples_aux(mag, roll_deg, pitch_deg, reference_deg, &[])
+    }
+
+    /// See [`Calibrator::add_mag_samples_aux`].
+    pub fn add_mag_samples_aux(
+        &self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        reference_deg: &[f64],
+        aux: &[f64],
+    ) -> Result<(), Error> {
+        let samples = Calibrator::field_samples(
+            mag,
+            roll_deg,
+            pitch_deg,
+            Some(reference_deg),
+            aux,
+            self.takes(),
+        )?;
+        self.add_all(samples);
+        Ok(())
+    }
+
+    /// See [`Calibrator::add_field_samples`].
+    pub fn add_field_samples(
+        &self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+    ) -> Result<(), Error> {
+        self.add_field_samples_aux(mag, roll_deg, pitch_deg, &[])
+    }
+
+    /// See [`Calibrator::add_field_samples_aux`].
+    pub fn add_field_samples_aux(
+        &self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        aux: &[f64],
+    ) -> Result<(), Error> {
+        let samples = Calibrator::field_samples(mag, roll_deg, pitch_deg, None, aux, self.takes())?;
+        self.add_all(samples);
+        Ok(())
+    }
+
+    /// Adds checked samples in order, under one lock up to each sample
+    /// that completes a count of [`Config::retrain_every`].
+    fn add_all(&self, samples: Vec<Sample>) {
+        let mut samples = samples.into_iter().peekable();
+        while samples.peek().is_some() {
+            let mut due = false;
+            {
+                let mut cal = lock(&self.inner.window);
+                while !due {
+                    let Some(sample) = samples.next() else { break };
+                    due = cal.enqueue(sample);
+                }
+            }
+            if due {
+                self.inner.schedule();
+            }
+        }
     }
 
     /// See [`Calibrator::add_field_sample`].
@@ -329,9 +455,7 @@ impl SharedCalibrator {
         roll_deg: f64,
         pitch_deg: f64,
     ) -> Result<(), Error> {
-        let sample = Calibrator::field_sample(mag, roll_deg, pitch_deg, None)?;
-        self.inner.add(sample);
-        Ok(())
+        self.add_field_sample_aux(mag, roll_deg, pitch_deg, &[])
     }
 
     /// Samples in the window.
@@ -428,6 +552,47 @@ impl SharedCalibrator {
     #[inline]
     pub fn correct_mag(&self, mag: [f64; 3], roll_deg: f64, pitch_deg: f64) -> Result<f64, Error> {
         self.with_model(|m| m.correct_mag(mag, roll_deg, pitch_deg))
+    }
+
+    /// See [`Calibrator::correct_mag_aux`].
+    #[inline]
+    pub fn correct_mag_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<f64, Error> {
+        self.with_model(|m| m.correct_mag_aux(mag, roll_deg, pitch_deg, aux))
+    }
+
+    /// See [`Calibrator::correct_mag_with_accuracy_aux`].
+    pub fn correct_mag_with_accuracy_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<(f64, f64), Error> {
+        self.with_model(|m| m.correct_mag_with_accuracy_aux(mag, roll_deg, pitch_deg, aux))
+    }
+
+    /// See [`Calibrator::correct_mag_batch_aux`]: every reading by one
+    /// model.
+    pub fn correct_mag_batch_aux(
+        &self,
+        mag: &[[f64; 3]],
+        roll_deg: &[f64],
+        pitch_deg: &[f64],
+        aux: &[f64],
+        true_deg: &mut [f64],
+    ) -> Result<(), Error> {
+        self.with_model(|m| m.correct_mag_batch_aux(mag, roll_deg, pitch_deg, aux, true_deg))
+    }
+
+    /// See [`Calibrator::aux_offsets`].
+    pub fn aux_offsets(&self) -> Vec<[f64; 3]> {
+        lock(&self.inner.window).aux_offsets()
     }
 
     /// See [`Calibrator::correct_mag_with_accuracy`]: the heading and the

@@ -13,6 +13,7 @@
 
 use crate::angle::{wrap_180, wrap_360};
 use crate::error::Error;
+use crate::field::aux::AuxOffsets;
 use crate::field::SensorField;
 use crate::heading::{heading_of, level, LevelledField, Tilt};
 use crate::models::Correction;
@@ -228,6 +229,24 @@ mod export_c;
 /// of its offset, itself in `[-180, 180)`.
 pub(crate) const MAX_CORRECTION_DEG: f64 = 360.0;
 
+/// The error of a call given `given` auxiliary inputs by a model that
+/// takes `takes`.
+#[cold]
+pub(crate) fn wrong_aux_count(takes: usize, given: usize) -> Error {
+    Error::InvalidArgument(if takes == 0 {
+        format!(
+            "{given} auxiliary inputs given, but this calibration takes none \
+             (Config::aux_inputs, MagcalConfig.aux_inputs, is 0): call the form without _aux"
+        )
+    } else {
+        format!(
+            "{given} auxiliary inputs given, but this calibration takes {takes} \
+             (Config::aux_inputs, MagcalConfig.aux_inputs): give n_aux = {takes} with the \
+             _aux forms (correct_mag_aux, magcal_correct_mag_aux)"
+        )
+    })
+}
+
 /// Largest slope of a loaded correction, degrees per degree of compass
 /// heading. A calibration turns the compass heading into a true heading
 /// that moves with it (a trained network's slope is a few degrees per
@@ -267,6 +286,8 @@ pub struct TrainedModel {
     kernel: Option<FieldKernel>,
     /// A levelled field model's coefficient covariance.
     spread: Option<crate::field::Spread>,
+    /// A field model's offsets per unit of its auxiliary inputs.
+    aux: Option<AuxOffsets>,
 }
 
 impl TrainedModel {
@@ -282,6 +303,7 @@ impl TrainedModel {
         TrainedModel {
             field,
             spread: correction.spread().copied(),
+            aux: correction.aux().cloned(),
             correction,
             table,
             compass,
@@ -313,6 +335,61 @@ impl TrainedModel {
     /// The trained correction.
     pub fn correction(&self) -> &Correction {
         &self.correction
+    }
+
+    /// The model with the offsets per unit of its auxiliary inputs (a
+    /// field model; any other unchanged).
+    pub(crate) fn with_aux(mut self, aux: AuxOffsets) -> Self {
+        if self.field.is_some() {
+            self.correction = self.correction.with_aux(aux.clone());
+            self.aux = Some(aux);
+        }
+        self
+    }
+
+    /// The auxiliary inputs the model takes
+    /// ([`Config::aux_inputs`](crate::Config::aux_inputs)); 0 for a model
+    /// trained without them.
+    #[inline]
+    pub fn aux_inputs(&self) -> usize {
+        self.aux.as_ref().map_or(0, AuxOffsets::count)
+    }
+
+    /// The offsets per unit of the auxiliary inputs, where it takes any.
+    pub(crate) fn aux(&self) -> Option<&AuxOffsets> {
+        self.aux.as_ref()
+    }
+
+    /// The reading `mag` without the field of the auxiliary inputs `aux`
+    /// (as many as [`TrainedModel::aux_inputs`], finite); `mag` itself for
+    /// a model without them.
+    #[inline]
+    pub(crate) fn compensate(&self, mag: [f64; 3], aux: &[f64]) -> Result<[f64; 3], Error> {
+        let takes = self.aux_inputs();
+        if aux.len() != takes {
+            return Err(wrong_aux_count(takes, aux.len()));
+        }
+        for (k, &a) in aux.iter().enumerate() {
+            crate::fitted::check_finite(&format!("aux[{k}]"), a)?;
+        }
+        Ok(match &self.aux {
+            Some(offsets) => offsets.compensate(mag, aux),
+            None => mag,
+        })
+    }
+
+    /// [`TrainedModel::correct_mag`] of a reading with the auxiliary
+    /// inputs given with it (`n_aux` must be [`TrainedModel::aux_inputs`]):
+    /// their field is taken off the reading first.
+    pub fn correct_mag_aux(
+        &self,
+        mag: [f64; 3],
+        roll_deg: f64,
+        pitch_deg: f64,
+        aux: &[f64],
+    ) -> Result<f64, Error> {
+        let mag = self.compensate(mag, aux)?;
+        self.correct_mag(mag, roll_deg, pitch_deg)
     }
 
     /// The correction `true - x` in degrees straight from the model, `x`

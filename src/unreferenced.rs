@@ -288,6 +288,7 @@ pub(crate) fn train(window: &SampleWindow, config: &Config) -> Result<Trained, E
         model: ModelKind::HardSoftIron,
         field: Some(calibration),
         signature_change: None,
+        aux: Vec::new(),
     };
     Ok(Trained {
         model,

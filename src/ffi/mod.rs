@@ -16,6 +16,7 @@
 
 mod calibrator;
 mod export_c;
+mod field_samples;
 mod guard;
 mod last_error;
 mod status;
@@ -23,6 +24,7 @@ mod types;
 
 pub use calibrator::*;
 pub use export_c::magcal_export_c;
+pub use field_samples::*;
 pub use last_error::magcal_last_error_message;
 pub use status::*;
 pub use types::*;

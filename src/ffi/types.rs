@@ -20,8 +20,9 @@
 use std::mem::{offset_of, size_of};
 
 use super::guard::Failure;
-use crate::config::{Config, ModelKind, MAX_KEEP_PER_SECTOR, MAX_RETRAIN_EVERY};
+use crate::config::{Config, ModelKind, MAX_AUX_INPUTS, MAX_KEEP_PER_SECTOR, MAX_RETRAIN_EVERY};
 use crate::error::Error;
+use crate::report::AuxState;
 use crate::report::{FieldVariant, TrainReport};
 
 /// Calibrator settings. Always start from `magcal_config_default()`, which
@@ -92,8 +93,19 @@ pub struct MagcalConfig {
     /// training finds drops them. 0..=100000; 0 (the default) is off.
     /// (Took the first of 0.2.0's `reserved`.)
     pub keep_per_sector: u64,
+    /// Auxiliary inputs each field sample carries, 0..=4 (0, the default):
+    /// battery current, throttle, a relay's state, any quantity that an
+    /// interfering field at the magnetometer is linear in. With them,
+    /// samples are added with `magcal_add_mag_sample_aux` and
+    /// `magcal_add_field_sample_aux` (and their batch forms) and corrected
+    /// with `magcal_correct_mag_aux` (and its batch and accuracy forms),
+    /// each given exactly this many values; the field model fits a 3-D
+    /// offset per unit of each, jointly with hard and soft iron. Field
+    /// models only (`MAGCAL_MODEL_AUTO`, `_FIELD`, `_HARD_SOFT_IRON`).
+    /// (Took the second of 0.2.0's `reserved`.)
+    pub aux_inputs: u64,
     /// Space for fields of later versions: must be zero.
-    pub reserved: [u64; 13],
+    pub reserved: [u64; 12],
 }
 
 /// A robust, regularised logsig network on (cos h, sin h): the paper's
@@ -147,9 +159,11 @@ const MODEL_CODES: [(ModelKind, u32); 6] = [
 /// without the reserved space (which began where `retrain_every` is).
 const CONFIG_MIN_SIZE: usize = offset_of!(MagcalConfig, retrain_every);
 /// The smallest report any version fills: the fields of 0.2.0.
-const REPORT_MIN_SIZE: usize = offset_of!(MagcalReport, reserved);
-// New fields take reserved space: the struct's size never changes.
-const _: () = assert!(size_of::<MagcalReport>() == 336);
+const REPORT_MIN_SIZE: usize = offset_of!(MagcalReport, aux_inputs);
+// New fields take reserved space; the report's auxiliary inputs outgrew
+// it (0.2.0's was 336 bytes, its reserved space from `aux_inputs` on).
+const _: () = assert!(size_of::<MagcalReport>() == 512);
+const _: () = assert!(offset_of!(MagcalReport, aux_inputs) == 336 - 72);
 const _: () = assert!(size_of::<MagcalConfig>() == 200);
 /// A `struct_size` beyond this is taken for an uninitialised field.
 const MAX_STRUCT_SIZE: usize = 4096;
@@ -172,7 +186,8 @@ impl From<&Config> for MagcalConfig {
             warm_start: c.warm_start as u32,
             retrain_in_background: c.retrain_in_background as u32,
             keep_per_sector: u64::from(c.keep_per_sector),
-            reserved: [0; 13],
+            aux_inputs: u64::from(c.aux_inputs),
+            reserved: [0; 12],
         }
     }
 }
@@ -252,6 +267,15 @@ impl TryFrom<&MagcalConfig> for Config {
                     Error::InvalidArgument(format!(
                         "keep_per_sector must be 0 (off) or up to {MAX_KEEP_PER_SECTOR}, got {}",
                         c.keep_per_sector
+                    ))
+                })?,
+            aux_inputs: u32::try_from(c.aux_inputs)
+                .ok()
+                .filter(|&n| n <= MAX_AUX_INPUTS)
+                .ok_or_else(|| {
+                    Error::InvalidArgument(format!(
+                        "aux_inputs must be 0 to {MAX_AUX_INPUTS}, got {}",
+                        c.aux_inputs
                     ))
                 })?,
         };
@@ -408,8 +432,56 @@ pub struct MagcalReport {
     /// regime's first sample in the window; samples before it are marked
     /// rejected (`magcal_rejected`). 0 otherwise.
     pub signature_change_sample: u32,
+    /// Field models with auxiliary inputs (`MagcalConfig.aux_inputs`): how
+    /// many; 0 otherwise, and the `aux_` fields below are then zero. (The
+    /// `aux_` fields took 0.2.0's reserved space and grew the struct.)
+    pub aux_inputs: u32,
+    /// Per input: `MAGCAL_AUX_FITTED` (fitted from this training's
+    /// samples), `MAGCAL_AUX_KEPT` (not fitted here; the offset an earlier
+    /// training or the stationary procedure fitted is kept),
+    /// `MAGCAL_AUX_CONSTANT` (never varied in the window: not fitted, 0),
+    /// `MAGCAL_AUX_NOT_SEPARABLE` (varied together with the heading: not
+    /// fitted) or `MAGCAL_AUX_NEEDS_REFERENCE` (varied, but neither a
+    /// reference heading nor the stationary procedure fixed it).
+    pub aux_state: [u32; 4],
+    /// Zero; keeps the doubles that follow 8-byte aligned.
+    pub reserved_pad2: u32,
+    /// Per input: the heading error its compensation removes over the
+    /// window's samples, degrees RMS.
+    pub aux_heading_error_deg: [f64; 4],
+    /// Per input: its 3-D field per unit, `[x, y, z]` in the sensor's axes
+    /// and unit (row `k` for input `k`), that corrections subtract.
+    pub aux_per_unit: [f64; 12],
+    /// Per input: its standard deviation over the window's field samples.
+    pub aux_spread: [f64; 4],
     /// Space for fields of later versions; this version writes zeros.
-    pub reserved: [u64; 9],
+    pub reserved: [u64; 8],
+}
+
+/// `MagcalReport.aux_state` of an input fitted from this training's samples.
+pub const MAGCAL_AUX_FITTED: u32 = 1;
+/// `MagcalReport.aux_state` of an input not fitted here whose earlier
+/// offset (the stationary procedure's, or the previous model's) is kept.
+pub const MAGCAL_AUX_KEPT: u32 = 2;
+/// `MagcalReport.aux_state` of an input that never varied in the window:
+/// not fitted, offset 0 (its field is part of the hard iron).
+pub const MAGCAL_AUX_CONSTANT: u32 = 3;
+/// `MagcalReport.aux_state` of an input that varied together with the
+/// heading: it cannot be told from the soft and hard iron, and is not fitted.
+pub const MAGCAL_AUX_NOT_SEPARABLE: u32 = 4;
+/// `MagcalReport.aux_state` of an input that varied where neither a
+/// reference heading nor the stationary procedure could fix its offset.
+pub const MAGCAL_AUX_NEEDS_REFERENCE: u32 = 5;
+
+/// The C code of an input's state.
+fn aux_state_code(state: AuxState) -> u32 {
+    match state {
+        AuxState::Fitted => MAGCAL_AUX_FITTED,
+        AuxState::Kept => MAGCAL_AUX_KEPT,
+        AuxState::Constant => MAGCAL_AUX_CONSTANT,
+        AuxState::NotSeparable => MAGCAL_AUX_NOT_SEPARABLE,
+        AuxState::NeedsReference => MAGCAL_AUX_NEEDS_REFERENCE,
+    }
 }
 
 impl From<&TrainReport> for MagcalReport {
@@ -443,7 +515,17 @@ impl From<&TrainReport> for MagcalReport {
             reserved_pad: 0,
             signature_changed: u32::from(r.signature_change.is_some()),
             signature_change_sample: r.signature_change.unwrap_or(0),
-            reserved: [0; 9],
+            aux_inputs: r.aux.len() as u32,
+            aux_state: std::array::from_fn(|k| r.aux.get(k).map_or(0, |a| aux_state_code(a.state))),
+            reserved_pad2: 0,
+            aux_heading_error_deg: std::array::from_fn(|k| {
+                r.aux.get(k).map_or(0.0, |a| a.heading_error_deg)
+            }),
+            aux_per_unit: std::array::from_fn(|i| {
+                r.aux.get(i / 3).map_or(0.0, |a| a.per_unit[i % 3])
+            }),
+            aux_spread: std::array::from_fn(|k| r.aux.get(k).map_or(0.0, |a| a.spread)),
+            reserved: [0; 8],
         }
     }
 }

@@ -25,7 +25,7 @@ type Row = SVector<f64, UNKNOWNS>;
 
 /// `R^T` for yaw, pitch and roll in radians: the Earth's frame into the
 /// body's.
-fn earth_to_body(yaw: f64, pitch: f64, roll: f64) -> [[f64; 3]; 3] {
+pub(super) fn earth_to_body(yaw: f64, pitch: f64, roll: f64) -> [[f64; 3]; 3] {
     let (sy, cy) = yaw.sin_cos();
     let (sp, cp) = pitch.sin_cos();
     let (sr, cr) = roll.sin_cos();

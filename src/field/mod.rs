@@ -19,6 +19,7 @@
 //! ([`Consensus`]) finds the clean majority before any least squares, as
 //! [`crate::iron`] does for headings.
 
+pub(crate) mod aux;
 mod body;
 mod change;
 mod levelled;
@@ -316,6 +317,7 @@ mod tests {
                 roll_deg: x.roll_deg,
                 pitch_deg: x.pitch_deg,
                 levelled: level(x.mag, x.roll_deg, x.pitch_deg).unwrap(),
+                aux: [0.0; 4],
             })
             .collect();
         let psi = s

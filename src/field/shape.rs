@@ -558,6 +558,7 @@ mod tests {
             roll_deg: x.roll_deg,
             pitch_deg: x.pitch_deg,
             levelled: level(x.mag, x.roll_deg, x.pitch_deg).unwrap(),
+            aux: [0.0; 4],
         }
     }
 

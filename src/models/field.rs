@@ -17,6 +17,7 @@ use super::{check_kind, Correction, HeadingCorrection, Input, Model, Stored, Tra
 use crate::angle::{circular_mean_deg, wrap_180, wrap_pi};
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
+use crate::field::aux::AuxOffsets;
 use crate::field::{SensorField, Spread, Variant};
 
 /// Most solves before each run scan while reweighting the linear model.
@@ -203,6 +204,7 @@ impl Model for FieldFit {
             residual,
             compass: None,
             spread: None,
+            aux: None,
         })))
     }
 }
@@ -225,6 +227,11 @@ pub(crate) struct Trained {
     /// the 3-D form.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     spread: Option<Box<Spread>>,
+    /// The offsets per unit of the auxiliary inputs, which a correction
+    /// subtracts from the reading first ([`AuxOffsets`]); none for a model
+    /// trained without them, and in files from before them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    aux: Option<AuxOffsets>,
 }
 
 impl Trained {
@@ -243,6 +250,7 @@ impl Trained {
             residual: None,
             compass: None,
             spread: None,
+            aux: None,
         }))
     }
 
@@ -259,6 +267,16 @@ impl Trained {
     /// The linear fit's coefficient covariance, where it has one.
     pub(crate) fn spread(&self) -> Option<&Spread> {
         self.spread.as_deref()
+    }
+
+    /// Adds the offsets per unit of the auxiliary inputs.
+    pub(crate) fn set_aux(&mut self, aux: AuxOffsets) {
+        self.aux = Some(aux);
+    }
+
+    /// The offsets per unit of the auxiliary inputs, where it takes any.
+    pub(crate) fn aux(&self) -> Option<&AuxOffsets> {
+        self.aux.as_ref()
     }
 }
 

@@ -303,6 +303,24 @@ impl Correction {
         self
     }
 
+    /// A field model with the offsets per unit of its auxiliary inputs;
+    /// any other model unchanged.
+    pub(crate) fn with_aux(mut self, aux: crate::field::aux::AuxOffsets) -> Correction {
+        if let Stored::Field(f) = &mut self.0 {
+            f.set_aux(aux);
+        }
+        self
+    }
+
+    /// A field model's offsets per unit of its auxiliary inputs, where it
+    /// takes any.
+    pub(crate) fn aux(&self) -> Option<&crate::field::aux::AuxOffsets> {
+        match &self.0 {
+            Stored::Field(f) => f.aux(),
+            _ => None,
+        }
+    }
+
     /// A field model's coefficient covariance, where it keeps one.
     pub(crate) fn spread(&self) -> Option<&crate::field::Spread> {
         match &self.0 {
@@ -311,8 +329,19 @@ impl Correction {
         }
     }
 
-    /// Checks a loaded model against its configuration.
+    /// Checks a loaded model against its configuration: also that it takes
+    /// the auxiliary inputs the configuration declares.
     pub(crate) fn check(&self, config: &Config) -> Result<(), String> {
+        let takes = self.aux().map_or(0, |a| a.count());
+        if takes != config.aux_inputs as usize {
+            return Err(format!(
+                "the model takes {takes} auxiliary inputs but its configuration declares {}",
+                config.aux_inputs
+            ));
+        }
+        if let Some(a) = self.aux() {
+            a.validate()?;
+        }
         self.model().check(config)
     }
 }

@@ -11,9 +11,13 @@
 
 use crate::angle::wrap_360;
 pub use crate::rng::Rng;
+pub use currents::{
+    currents_draw, CurrentProfile, CurrentSample, CurrentsConfig, CurrentsScenario,
+};
 pub use drive::{drive_draw, largest_gap_deg, Drive, DriveConfig, DriveSample, Route};
 pub use vehicle::{vehicle_draw, VehicleConfig, VehicleSample, VehicleScenario};
 
+mod currents;
 mod drive;
 mod vehicle;
 

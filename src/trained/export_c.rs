@@ -73,6 +73,14 @@ impl TrainedModel {
     /// ```
     pub fn export_c(&self, prefix: &str, report: &TrainReport) -> Result<String, Error> {
         check_prefix(prefix)?;
+        if self.aux_inputs() > 0 {
+            return Err(Error::InvalidArgument(format!(
+                "this calibration takes {} auxiliary inputs (Config::aux_inputs), which the C \
+                 export does not write yet: export a model trained without them, or correct \
+                 through the library (magcal_correct_mag_aux)",
+                self.aux_inputs()
+            )));
+        }
         Ok(Export::new(self, report, prefix).header())
     }
 }
