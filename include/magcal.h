@@ -43,7 +43,8 @@
  * tests compile it so and fail when it drifts from the struct). */
 #define MAGCAL_REPORT_INIT \
     { sizeof(MagcalReport), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, \
-      { 0.0 }, { 0.0 }, { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, 0, { 0 } }
+      { 0.0 }, { 0.0 }, { 0.0 }, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, { 0 }, 0, \
+      { 0.0 }, { 0.0 }, { 0.0 }, { 0 } }
 
 #ifdef __cplusplus
 extern "C" {
@@ -118,6 +119,35 @@ extern "C" {
  * The body-frame field in 3-D: attitudes that vary widely.
  */
 #define MAGCAL_FIELD_BODY 3
+
+/**
+ * `MagcalReport.aux_state` of an input fitted from this training's samples.
+ */
+#define MAGCAL_AUX_FITTED 1
+
+/**
+ * `MagcalReport.aux_state` of an input not fitted here whose earlier
+ * offset (the stationary procedure's, or the previous model's) is kept.
+ */
+#define MAGCAL_AUX_KEPT 2
+
+/**
+ * `MagcalReport.aux_state` of an input that never varied in the window:
+ * not fitted, offset 0 (its field is part of the hard iron).
+ */
+#define MAGCAL_AUX_CONSTANT 3
+
+/**
+ * `MagcalReport.aux_state` of an input that varied together with the
+ * heading: it cannot be told from the soft and hard iron, and is not fitted.
+ */
+#define MAGCAL_AUX_NOT_SEPARABLE 4
+
+/**
+ * `MagcalReport.aux_state` of an input that varied where neither a
+ * reference heading nor the stationary procedure could fix its offset.
+ */
+#define MAGCAL_AUX_NEEDS_REFERENCE 5
 
 /**
  * An opaque calibrator: samples, configuration and the trained model.
@@ -227,9 +257,22 @@ typedef struct MagcalConfig {
    */
   uint64_t keep_per_sector;
   /**
+   * Auxiliary inputs each field sample carries, 0..=4 (0, the default):
+   * battery current, throttle, a relay's state, any quantity that an
+   * interfering field at the magnetometer is linear in. With them,
+   * samples are added with `magcal_add_mag_sample_aux` and
+   * `magcal_add_field_sample_aux` (and their batch forms) and corrected
+   * with `magcal_correct_mag_aux` (and its batch and accuracy forms),
+   * each given exactly this many values; the field model fits a 3-D
+   * offset per unit of each, jointly with hard and soft iron. Field
+   * models only (`MAGCAL_MODEL_AUTO`, `_FIELD`, `_HARD_SOFT_IRON`).
+   * (Took the second of 0.2.0's `reserved`.)
+   */
+  uint64_t aux_inputs;
+  /**
    * Space for fields of later versions: must be zero.
    */
-  uint64_t reserved[13];
+  uint64_t reserved[12];
 } MagcalConfig;
 
 /**
@@ -367,9 +410,43 @@ typedef struct MagcalReport {
    */
   uint32_t signature_change_sample;
   /**
+   * Field models with auxiliary inputs (`MagcalConfig.aux_inputs`): how
+   * many; 0 otherwise, and the `aux_` fields below are then zero. (The
+   * `aux_` fields took 0.2.0's reserved space and grew the struct.)
+   */
+  uint32_t aux_inputs;
+  /**
+   * Per input: `MAGCAL_AUX_FITTED` (fitted from this training's
+   * samples), `MAGCAL_AUX_KEPT` (not fitted here; the offset an earlier
+   * training or the stationary procedure fitted is kept),
+   * `MAGCAL_AUX_CONSTANT` (never varied in the window: not fitted, 0),
+   * `MAGCAL_AUX_NOT_SEPARABLE` (varied together with the heading: not
+   * fitted) or `MAGCAL_AUX_NEEDS_REFERENCE` (varied, but neither a
+   * reference heading nor the stationary procedure fixed it).
+   */
+  uint32_t aux_state[4];
+  /**
+   * Zero; keeps the doubles that follow 8-byte aligned.
+   */
+  uint32_t reserved_pad2;
+  /**
+   * Per input: the heading error its compensation removes over the
+   * window's samples, degrees RMS.
+   */
+  double aux_heading_error_deg[4];
+  /**
+   * Per input: its 3-D field per unit, `[x, y, z]` in the sensor's axes
+   * and unit (row `k` for input `k`), that corrections subtract.
+   */
+  double aux_per_unit[12];
+  /**
+   * Per input: its standard deviation over the window's field samples.
+   */
+  double aux_spread[4];
+  /**
    * Space for fields of later versions; this version writes zeros.
    */
-  uint64_t reserved[9];
+  uint64_t reserved[8];
 } MagcalReport;
 
 /**
@@ -909,6 +986,211 @@ MagcalStatus magcal_export_c(const struct MagcalCalibrator *cal,
                              char *buf,
                              size_t len,
                              size_t *written);
+
+/**
+ * Adds `n` raw magnetometer readings with their reference headings in one
+ * call, oldest first, as `n` calls of `magcal_add_mag_sample` would:
+ * reading `i` is `(mx[i], my[i], mz[i])` with `roll_deg[i]`,
+ * `pitch_deg[i]` and `reference_deg[i]`. All or nothing: every element is
+ * checked before any sample is added, and the message names the index of
+ * the first bad one. A self-scheduled retraining runs where its count
+ * falls within the batch. With `n == 0` every pointer may be NULL.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch
+ * outside [-90, 90], zero horizontal field; a calibrator with auxiliary
+ * inputs: use `magcal_add_mag_samples_aux`).
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; each array NULL or `n` readable
+ * doubles.
+ */
+MagcalStatus magcal_add_mag_samples(struct MagcalCalibrator *cal,
+                                    const double *mx,
+                                    const double *my,
+                                    const double *mz,
+                                    const double *roll_deg,
+                                    const double *pitch_deg,
+                                    const double *reference_deg,
+                                    size_t n);
+
+/**
+ * `magcal_add_mag_samples` without reference headings, as `n` calls of
+ * `magcal_add_field_sample` would (all or nothing likewise).
+ *
+ * Errors: as `magcal_add_mag_samples`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; each array NULL or `n` readable
+ * doubles.
+ */
+MagcalStatus magcal_add_field_samples(struct MagcalCalibrator *cal,
+                                      const double *mx,
+                                      const double *my,
+                                      const double *mz,
+                                      const double *roll_deg,
+                                      const double *pitch_deg,
+                                      size_t n);
+
+/**
+ * `magcal_add_mag_sample` with the reading's auxiliary inputs: `aux`
+ * holds `n_aux` values (battery current, throttle, a relay's state: any
+ * quantity the interfering field is linear in), and `n_aux` must equal
+ * `MagcalConfig.aux_inputs`. The field model fits a 3-D offset per unit
+ * of each, jointly with hard and soft iron; corrections then take the
+ * values again (`magcal_correct_mag_aux`).
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (NaN or infinity, pitch
+ * outside [-90, 90], zero horizontal field, `n_aux` not
+ * `MagcalConfig.aux_inputs`).
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `aux` NULL or `n_aux` readable
+ * doubles.
+ */
+MagcalStatus magcal_add_mag_sample_aux(struct MagcalCalibrator *cal,
+                                       double mx,
+                                       double my,
+                                       double mz,
+                                       double roll_deg,
+                                       double pitch_deg,
+                                       double reference_deg,
+                                       const double *aux,
+                                       size_t n_aux);
+
+/**
+ * `magcal_add_field_sample` (no reference heading) with the reading's
+ * auxiliary inputs, as `magcal_add_mag_sample_aux`.
+ *
+ * Errors: as `magcal_add_mag_sample_aux`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `aux` NULL or `n_aux` readable
+ * doubles.
+ */
+MagcalStatus magcal_add_field_sample_aux(struct MagcalCalibrator *cal,
+                                         double mx,
+                                         double my,
+                                         double mz,
+                                         double roll_deg,
+                                         double pitch_deg,
+                                         const double *aux,
+                                         size_t n_aux);
+
+/**
+ * `magcal_add_mag_samples` with auxiliary inputs: `aux` is row-major,
+ * `n` rows of `n_aux` values (row `i` the inputs of reading `i`), `n_aux`
+ * equal to `MagcalConfig.aux_inputs`. All or nothing, the message naming
+ * the first bad sample's index.
+ *
+ * Errors: as `magcal_add_mag_samples`, and `INVALID_ARGUMENT` for an
+ * `n_aux` that is not `MagcalConfig.aux_inputs`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; each array NULL or `n` readable
+ * doubles; `aux` NULL or `n * n_aux` readable doubles.
+ */
+MagcalStatus magcal_add_mag_samples_aux(struct MagcalCalibrator *cal,
+                                        const double *mx,
+                                        const double *my,
+                                        const double *mz,
+                                        const double *roll_deg,
+                                        const double *pitch_deg,
+                                        const double *reference_deg,
+                                        const double *aux,
+                                        size_t n_aux,
+                                        size_t n);
+
+/**
+ * `magcal_add_field_samples` with auxiliary inputs, `aux` row-major as in
+ * `magcal_add_mag_samples_aux`.
+ *
+ * Errors: as `magcal_add_mag_samples_aux`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; each array NULL or `n` readable
+ * doubles; `aux` NULL or `n * n_aux` readable doubles.
+ */
+MagcalStatus magcal_add_field_samples_aux(struct MagcalCalibrator *cal,
+                                          const double *mx,
+                                          const double *my,
+                                          const double *mz,
+                                          const double *roll_deg,
+                                          const double *pitch_deg,
+                                          const double *aux,
+                                          size_t n_aux,
+                                          size_t n);
+
+/**
+ * `magcal_correct_mag` of a reading with its auxiliary inputs: `aux`
+ * holds `n_aux` values, `n_aux` equal to `MagcalConfig.aux_inputs` (0,
+ * with `aux` NULL, for a calibrator without them, which then corrects as
+ * `magcal_correct_mag`, to the bit). Their fitted field is taken off the
+ * reading before the calibration applies. Safe to call from many threads
+ * at once on the same handle.
+ *
+ * Errors: `NULL_POINTER`, `INVALID_ARGUMENT` (as `magcal_correct_mag`, and
+ * `n_aux` not `MagcalConfig.aux_inputs`), `NOT_TRAINED`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `aux` NULL or `n_aux` readable
+ * doubles; `true_heading_deg` NULL or writable.
+ */
+MagcalStatus magcal_correct_mag_aux(const struct MagcalCalibrator *cal,
+                                    double mx,
+                                    double my,
+                                    double mz,
+                                    double roll_deg,
+                                    double pitch_deg,
+                                    const double *aux,
+                                    size_t n_aux,
+                                    double *true_heading_deg);
+
+/**
+ * `magcal_correct_mag_with_accuracy` of a reading with its auxiliary
+ * inputs, as `magcal_correct_mag_aux`.
+ *
+ * Errors: as `magcal_correct_mag_aux`, and `INVALID_ARGUMENT` for one
+ * pointer given for both outputs; nothing is written unless both can be.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; `aux` NULL or `n_aux` readable
+ * doubles; `true_heading_deg` and `accuracy_deg` NULL or writable.
+ */
+MagcalStatus magcal_correct_mag_with_accuracy_aux(const struct MagcalCalibrator *cal,
+                                                  double mx,
+                                                  double my,
+                                                  double mz,
+                                                  double roll_deg,
+                                                  double pitch_deg,
+                                                  const double *aux,
+                                                  size_t n_aux,
+                                                  double *true_heading_deg,
+                                                  double *accuracy_deg);
+
+/**
+ * `magcal_correct_mag_batch` with auxiliary inputs: `aux` row-major, `n`
+ * rows of `n_aux` values, `n_aux` equal to `MagcalConfig.aux_inputs`.
+ * Nothing is written unless every reading can be corrected; the message
+ * names the first that cannot.
+ *
+ * Errors: as `magcal_correct_mag_batch`, and `INVALID_ARGUMENT` for an
+ * `n_aux` that is not `MagcalConfig.aux_inputs`.
+ *
+ * # Safety
+ * `cal` must be NULL or a live handle; each input NULL or `n` readable
+ * doubles; `aux` NULL or `n * n_aux` readable doubles; `true_deg` NULL or
+ * `n` writable doubles (it may be one of the input arrays).
+ */
+MagcalStatus magcal_correct_mag_batch_aux(const struct MagcalCalibrator *cal,
+                                          const double *mx,
+                                          const double *my,
+                                          const double *mz,
+                                          const double *roll_deg,
+                                          const double *pitch_deg,
+                                          const double *aux,
+                                          size_t n_aux,
+                                          double *true_deg,
+                                          size_t n);
 
 /**
  * This thread's last error message, or `""` if the last fallible call

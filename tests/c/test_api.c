@@ -1271,6 +1271,13 @@ static void test_structs_can_grow(void) {
     CHECK(older.cv_rms_deg == g_report.cv_rms_deg);
     CHECK(older.samples_dropped == g_report.samples_dropped);
     CHECK(((const unsigned char *)&older)[offsetof(MagcalReport, reserved)] == 0xA5);
+    /* 0.2.0's report ended where aux_inputs begins. */
+    memset(&older, 0xA5, sizeof older);
+    older.struct_size = offsetof(MagcalReport, aux_inputs);
+    CHECK_STATUS(magcal_get_report(g_trained, &older), MAGCAL_STATUS_OK);
+    CHECK(older.struct_size == offsetof(MagcalReport, aux_inputs));
+    CHECK(older.signature_change_sample == g_report.signature_change_sample);
+    CHECK(((const unsigned char *)&older)[offsetof(MagcalReport, aux_inputs)] == 0xA5);
     CHECK(((const unsigned char *)&older)[sizeof older - 1] == 0xA5);
 
     /* A newer program's report: this library fills what it knows, zeroes
@@ -1498,6 +1505,144 @@ static void test_field_model(void) {
     }
     magcal_free(field);
     magcal_free(heading);
+}
+
+/* The car of test_field_model with a field that follows a current: 0.004
+ * of the field per amp forward, -0.002 to the right, 0.003 down. */
+static double aux_current(int i) { return 40.0 + 35.0 * sin(0.37 * i) + 20.0 * cos(0.011 * i); }
+
+static void aux_reading(double truth_deg, double amps, double *m) {
+    car_reading(truth_deg, m);
+    m[0] += 0.004 * amps;
+    m[1] -= 0.002 * amps;
+    m[2] += 0.003 * amps;
+}
+
+static void test_aux_inputs(void) {
+    enum { N = 720 };
+    static double mx[N], my[N], mz[N], roll[N], pitch[N], ref[N], amps[N], out[N];
+    MagcalConfig c = magcal_config_default();
+    MagcalCalibrator *cal = NULL;
+    MagcalCalibrator *plain = NULL;
+    MagcalCalibrator *loaded = NULL;
+    MagcalReport r = MAGCAL_REPORT_INIT;
+    double m[3], h = -1.0, acc = -1.0, worst = 0.0, saved;
+    static char buf[1 << 20];
+    size_t written = 0;
+    int i;
+
+    CHECK(c.aux_inputs == 0);
+    c.aux_inputs = 5;
+    CHECK_STATUS(magcal_new(&c, &cal), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("aux_inputs");
+    c.aux_inputs = 1;
+    c.model = MAGCAL_MODEL_NETWORK;
+    CHECK_STATUS(magcal_new(&c, &cal), MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("field model");
+    c.model = MAGCAL_MODEL_AUTO;
+    cal = new_or_die(&c);
+    for (i = 0; i < N; i++) {
+        ref[i] = 0.5 * i;
+        amps[i] = aux_current(i);
+        aux_reading(ref[i], amps[i], m);
+        mx[i] = m[0];
+        my[i] = m[1];
+        mz[i] = m[2];
+        roll[i] = 0.0;
+        pitch[i] = 0.0;
+    }
+    /* Every element is checked before any sample is added. */
+    saved = amps[5];
+    amps[5] = NAN;
+    CHECK_STATUS(magcal_add_mag_samples_aux(cal, mx, my, mz, roll, pitch, ref, amps, 1, N),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("sample 5");
+    CHECK(magcal_sample_count(cal) == 0);
+    amps[5] = saved;
+    CHECK_STATUS(magcal_add_mag_samples_aux(cal, mx, my, mz, roll, pitch, ref, amps, 2, N),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("n_aux");
+    CHECK_STATUS(magcal_add_mag_samples_aux(cal, mx, my, mz, roll, pitch, ref, NULL, 1, N),
+                 MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_add_mag_sample(cal, mx[0], my[0], mz[0], 0.0, 0.0, 0.0),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("auxiliary inputs");
+    CHECK_STATUS(magcal_add_mag_sample_aux(cal, mx[0], my[0], mz[0], 0.0, 0.0, 0.0, amps, 0),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK(magcal_sample_count(cal) == 0);
+    CHECK_STATUS(magcal_add_mag_samples_aux(cal, mx, my, mz, roll, pitch, ref, amps, 1, N),
+                 MAGCAL_STATUS_OK);
+    CHECK(magcal_sample_count(cal) == N);
+    CHECK_STATUS(magcal_train(cal, &r), MAGCAL_STATUS_OK);
+    CHECK(r.struct_size == sizeof r);
+    CHECK(r.aux_inputs == 1 && r.aux_state[0] == MAGCAL_AUX_FITTED && r.aux_state[1] == 0);
+    /* Level: the horizontal offset per amp, the vertical one not observable. */
+    CHECK(fabs(r.aux_per_unit[0] - 0.004) < 2e-4 && fabs(r.aux_per_unit[1] + 0.002) < 2e-4);
+    CHECK(r.aux_per_unit[2] == 0.0 && r.aux_per_unit[3] == 0.0);
+    CHECK(r.aux_heading_error_deg[0] > 1.0 && r.aux_spread[0] > 10.0);
+    /* Corrections take the current again, and only with the right count. */
+    for (i = 0; i < N; i += 7) {
+        double truth = 0.5 * i + 0.25, a = aux_current(3 * i + 1);
+        aux_reading(truth, a, m);
+        CHECK_STATUS(magcal_correct_mag_aux(cal, m[0], m[1], m[2], 0.0, 0.0, &a, 1, &h),
+                     MAGCAL_STATUS_OK);
+        if (fabs(wrap_180(h - truth)) > worst) {
+            worst = fabs(wrap_180(h - truth));
+        }
+    }
+    CHECK(worst < 0.5);
+    h = -1.0;
+    CHECK_STATUS(magcal_correct_mag_aux(cal, m[0], m[1], m[2], 0.0, 0.0, NULL, 0, &h),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("takes 1");
+    CHECK(h == -1.0);
+    CHECK_STATUS(magcal_correct_mag(cal, m[0], m[1], m[2], 0.0, 0.0, &h),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_STATUS(magcal_correct_mag_aux(cal, m[0], m[1], m[2], 0.0, 0.0, NULL, 1, &h),
+                 MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_correct_mag_with_accuracy_aux(cal, mx[9], my[9], mz[9], 0.0, 0.0,
+                                                      &amps[9], 1, &h, &acc),
+                 MAGCAL_STATUS_OK);
+    CHECK(fabs(wrap_180(h - ref[9])) < 0.5 && acc > 0.0 && acc < 2.0);
+    /* The batch form gives each reading's single correction, to the bit. */
+    CHECK_STATUS(magcal_correct_mag_batch_aux(cal, mx, my, mz, roll, pitch, amps, 1, out, N),
+                 MAGCAL_STATUS_OK);
+    for (i = 0; i < N; i += 31) {
+        magcal_correct_mag_aux(cal, mx[i], my[i], mz[i], 0.0, 0.0, &amps[i], 1, &h);
+        CHECK(h == out[i]);
+    }
+    /* The offsets go into the model file, and out again. */
+    CHECK_STATUS(magcal_save_to_buffer(cal, buf, sizeof buf, &written), MAGCAL_STATUS_OK);
+    CHECK(strstr(buf, "\"aux\"") != NULL);
+    CHECK_STATUS(magcal_load_from_buffer(buf, written, &loaded), MAGCAL_STATUS_OK);
+    magcal_correct_mag_aux(loaded, mx[3], my[3], mz[3], 0.0, 0.0, &amps[3], 1, &h);
+    CHECK(h == out[3]);
+    /* The C export does not write the inputs yet: refused, naming them. */
+    CHECK_STATUS(magcal_export_c(cal, "car", buf, sizeof buf, &written),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("auxiliary inputs");
+
+    /* Batch adds of field samples without inputs: all or nothing. */
+    plain = new_or_die(NULL);
+    pitch[3] = 95.0;
+    CHECK_STATUS(magcal_add_field_samples(plain, mx, my, mz, roll, pitch, N),
+                 MAGCAL_STATUS_INVALID_ARGUMENT);
+    CHECK_MESSAGE("sample 3");
+    CHECK(magcal_sample_count(plain) == 0);
+    pitch[3] = 0.0;
+    CHECK_STATUS(magcal_add_field_samples(plain, mx, my, mz, roll, pitch, N), MAGCAL_STATUS_OK);
+    CHECK_STATUS(magcal_add_mag_samples(plain, mx, my, mz, roll, pitch, ref, N),
+                 MAGCAL_STATUS_OK);
+    CHECK(magcal_sample_count(plain) == 2 * N);
+    CHECK_STATUS(magcal_add_mag_samples(plain, NULL, NULL, NULL, NULL, NULL, NULL, 0),
+                 MAGCAL_STATUS_OK);
+    CHECK_STATUS(magcal_add_mag_samples(plain, mx, NULL, mz, roll, pitch, ref, N),
+                 MAGCAL_STATUS_NULL_POINTER);
+    CHECK_STATUS(magcal_add_mag_samples(NULL, mx, my, mz, roll, pitch, ref, N),
+                 MAGCAL_STATUS_NULL_POINTER);
+    magcal_free(plain);
+    magcal_free(loaded);
+    magcal_free(cal);
 }
 
 static void test_compass_heading(void) {
@@ -1781,6 +1926,7 @@ int main(int argc, char **argv) {
     test_compass_heading();
     test_structs_can_grow();
     test_field_model();
+    test_aux_inputs();
     test_retrain_every();
 
     magcal_free(g_trained);
