@@ -454,7 +454,9 @@ fn levelled(
         .zip(psi)
         .map(|((r, m), &p)| {
             let (ax, ay, l) = rows(r, m, p)?;
-            Some((l[0] - ax.dot(&x)).hypot(l[1] - ay.dot(&x)))
+            // Not hypot: it would tie the library to glibc 2.35.
+            let (ex, ey) = (l[0] - ax.dot(&x), l[1] - ay.dot(&x));
+            Some((ex * ex + ey * ey).sqrt())
         })
         .collect::<Option<Vec<f64>>>()?;
     Some((offsets, residuals))

@@ -183,6 +183,19 @@ class Report:
     signature_changed: int
     #: The index (oldest first) of the newest regime's first sample.
     signature_change_sample: int
+    #: Auxiliary inputs of a field model (``aux_inputs=``); 0 without.
+    aux_inputs: int
+    #: Per input (4 slots): ``MAGCAL_AUX_*``: 1 fitted, 2 kept from an
+    #: earlier training (the stationary procedure), 3 constant (never
+    #: varied: not fitted), 4 not separable from the heading, 5 needs a
+    #: reference; 0 for slots beyond ``aux_inputs``.
+    aux_state: tuple[int, ...]
+    #: Per input: the heading error its compensation removes, degrees RMS.
+    aux_heading_error_deg: tuple[float, ...]
+    #: Per input: its field per unit, ``[x, y, z]`` (row-major, 4 x 3).
+    aux_per_unit: tuple[float, ...]
+    #: Per input: its standard deviation over the window's field samples.
+    aux_spread: tuple[float, ...]
 
     @classmethod
     def _from_c(cls, report: _Any) -> Report:
@@ -285,6 +298,31 @@ def _doubles(values: _Any, name: str) -> tuple[_Any, _Any, int]:
     return carr, carr, n
 
 
+def _aux_rows(aux: _Any, rows: int) -> tuple[_Any, _Any, int]:
+    """``aux`` as row-major float64 memory of ``rows`` rows: (owner,
+    pointer, values per row). A 2-D array (or a sequence of sequences) of
+    ``rows`` rows; a 1-D one of ``rows`` values is one input per row."""
+    if _np is not None:
+        arr = _np.asarray(aux, dtype=_np.float64)
+        if arr.ndim == 1 and arr.size == rows:
+            arr = arr.reshape(rows, 1)
+        if arr.ndim != 2 or arr.shape[0] != rows:
+            raise ValueError(
+                f"aux must be an array of {rows} rows (n x n_aux), got shape {arr.shape}"
+            )
+        width = arr.shape[1]
+        owner, ptr, _ = _doubles(arr.reshape(-1), "aux")
+        return owner, ptr, width
+    table = [list(r) if _is_sized(r) else [r] for r in aux]
+    if len(table) != rows:
+        raise ValueError(f"aux must have {rows} rows (n x n_aux), got {len(table)}")
+    width = len(table[0]) if table else 0
+    if any(len(r) != width for r in table):
+        raise ValueError("aux rows differ in length")
+    owner, ptr, _ = _doubles([v for r in table for v in r], "aux")
+    return owner, ptr, width
+
+
 # --- Thread safety -----------------------------------------------------------
 
 
@@ -340,7 +378,10 @@ class Calibrator:
     network starts from the model in use) and ``keep_per_sector`` (0, the
     default: off; N: up to N of the field samples the window lets go are
     kept in each 10-degree sector of heading, so that an old turn still
-    anchors a field fit). Values out of range raise
+    anchors a field fit) and ``aux_inputs`` (0 to 4, default 0: each field
+    sample carries that many auxiliary inputs, a battery current or
+    throttle, added with :meth:`add_mag_sample_aux` and given again to
+    :meth:`correct_mag_aux`; docs/currents.md). Values out of range raise
     :class:`MagcalError` (``INVALID_ARGUMENT``).
 
     Release the library's memory with :meth:`close` or a ``with`` block
@@ -364,6 +405,7 @@ class Calibrator:
         warm_start: _Optional[bool] = None,
         retrain_in_background: _Optional[bool] = None,
         keep_per_sector: _Optional[int] = None,
+        aux_inputs: _Optional[int] = None,
     ) -> None:
         self._calls: list[None] = []
         self._closing = _threading.Lock()
@@ -384,6 +426,7 @@ class Calibrator:
             "warm_start": (warm_start, _flag),
             "retrain_in_background": (retrain_in_background, _flag),
             "keep_per_sector": (keep_per_sector, lambda v, n: _uint(v, n, 64)),
+            "aux_inputs": (aux_inputs, lambda v, n: _uint(v, n, 64)),
         }
         for name, (value, convert) in given.items():
             if value is not None:
@@ -465,6 +508,105 @@ class Calibrator:
         ]
         with _Access(self) as h:
             _lib.magcal_add_field_sample(h, *args)
+
+    def add_mag_sample_aux(
+        self,
+        mx: float,
+        my: float,
+        mz: float,
+        roll: float,
+        pitch: float,
+        reference: float,
+        aux: _Iterable[float],
+    ) -> None:
+        """:meth:`add_mag_sample` with the reading's auxiliary inputs (as
+        many as ``aux_inputs``): a battery current, a throttle, a relay's
+        state (``magcal_add_mag_sample_aux``)."""
+        args = [
+            _real(v, n)
+            for v, n in (
+                (mx, "mx"),
+                (my, "my"),
+                (mz, "mz"),
+                (roll, "roll"),
+                (pitch, "pitch"),
+                (reference, "reference"),
+            )
+        ]
+        owner, ptr, k = _doubles(aux, "aux")
+        with _Access(self) as h:
+            _lib.magcal_add_mag_sample_aux(h, *args, ptr, k)
+
+    def add_field_sample_aux(
+        self, mx: float, my: float, mz: float, roll: float, pitch: float, aux: _Iterable[float]
+    ) -> None:
+        """:meth:`add_field_sample` (no reference) with the reading's
+        auxiliary inputs (``magcal_add_field_sample_aux``)."""
+        args = [
+            _real(v, n)
+            for v, n in ((mx, "mx"), (my, "my"), (mz, "mz"), (roll, "roll"), (pitch, "pitch"))
+        ]
+        owner, ptr, k = _doubles(aux, "aux")
+        with _Access(self) as h:
+            _lib.magcal_add_field_sample_aux(h, *args, ptr, k)
+
+    def _columns(self, values: _Any, names: _Any) -> tuple[list[_Any], int]:
+        arrays = [_doubles(v, n) for v, n in zip(values, names)]
+        n = arrays[0][2]
+        for (_, _, k), name in zip(arrays, names):
+            if k != n:
+                raise ValueError(f"{name} has {k} values, {names[0]} has {n}")
+        return arrays, n
+
+    def add_mag_samples(
+        self, mx: _Any, my: _Any, mz: _Any, roll: _Any, pitch: _Any, reference: _Any
+    ) -> None:
+        """Adds many magnetometer readings with their reference headings
+        in one call, from equally long 1-D arrays or sequences, oldest first
+        (``magcal_add_mag_samples``). All or nothing: if any value is bad,
+        no sample is added, and the error names its index."""
+        names = ("mx", "my", "mz", "roll", "pitch", "reference")
+        arrays, n = self._columns((mx, my, mz, roll, pitch, reference), names)
+        with _Access(self) as h:
+            _lib.magcal_add_mag_samples(h, *[p for _, p, _ in arrays], n)
+
+    def add_field_samples(self, mx: _Any, my: _Any, mz: _Any, roll: _Any, pitch: _Any) -> None:
+        """:meth:`add_mag_samples` without reference headings
+        (``magcal_add_field_samples``)."""
+        names = ("mx", "my", "mz", "roll", "pitch")
+        arrays, n = self._columns((mx, my, mz, roll, pitch), names)
+        with _Access(self) as h:
+            _lib.magcal_add_field_samples(h, *[p for _, p, _ in arrays], n)
+
+    def add_mag_samples_aux(
+        self,
+        mx: _Any,
+        my: _Any,
+        mz: _Any,
+        roll: _Any,
+        pitch: _Any,
+        reference: _Any,
+        aux: _Any,
+    ) -> None:
+        """:meth:`add_mag_samples` with the auxiliary inputs: ``aux`` an
+        ``n x aux_inputs`` array (or a 1-D one of ``n`` values for one
+        input; ``magcal_add_mag_samples_aux``)."""
+        names = ("mx", "my", "mz", "roll", "pitch", "reference")
+        arrays, n = self._columns((mx, my, mz, roll, pitch, reference), names)
+        owner, ptr, k = _aux_rows(aux, n)
+        with _Access(self) as h:
+            _lib.magcal_add_mag_samples_aux(h, *[p for _, p, _ in arrays], ptr, k, n)
+
+    def add_field_samples_aux(
+        self, mx: _Any, my: _Any, mz: _Any, roll: _Any, pitch: _Any, aux: _Any
+    ) -> None:
+        """:meth:`add_field_samples` with the auxiliary inputs, ``aux`` as
+        in :meth:`add_mag_samples_aux` (``magcal_add_field_samples_aux``)."""
+        names = ("mx", "my", "mz", "roll", "pitch")
+        arrays, n = self._columns((mx, my, mz, roll, pitch), names)
+        owner, ptr, k = _aux_rows(aux, n)
+        with _Access(self) as h:
+            _lib.magcal_add_field_samples_aux(h, *[p for _, p, _ in arrays], ptr, k, n)
 
     def clear_samples(self) -> None:
         """Drops every sample; a trained model stays in use."""
@@ -598,6 +740,50 @@ class Calibrator:
         heading, accuracy = _c_double(), _c_double()
         with _Access(self) as h:
             _lib.magcal_correct_mag_with_accuracy(h, *args, _byref(heading), _byref(accuracy))
+        return heading.value, accuracy.value
+
+    def correct_mag_aux(
+        self, mx: _Any, my: _Any, mz: _Any, roll: _Any, pitch: _Any, aux: _Any
+    ) -> _Any:
+        """:meth:`correct_mag` with the readings' auxiliary inputs, their
+        fitted field taken off first: numbers and a sequence of
+        ``aux_inputs`` values give a float (``magcal_correct_mag_aux``);
+        arrays and an ``n x aux_inputs`` ``aux`` give an array
+        (``magcal_correct_mag_batch_aux``)."""
+        values = (mx, my, mz, roll, pitch)
+        names = ("mx", "my", "mz", "roll", "pitch")
+        if all(isinstance(v, _numbers.Real) for v in values):
+            out = _c_double()
+            args = [_real(v, n) for v, n in zip(values, names)]
+            owner, ptr, k = _doubles(aux, "aux")
+            with _Access(self) as h:
+                _lib.magcal_correct_mag_aux(h, *args, ptr, k, _byref(out))
+            return out.value
+        arrays, n = self._columns(values, names)
+        owner, ptr, k = _aux_rows(aux, n)
+        result = (_c_double * max(n, 1))()
+        with _Access(self) as h:
+            _lib.magcal_correct_mag_batch_aux(
+                h, *[p for _, p, _ in arrays], ptr, k, result if n else None, n
+            )
+        if _np is not None:
+            return _np.array(result[:n], dtype=_np.float64)
+        return list(result[:n])
+
+    def correct_mag_with_accuracy_aux(
+        self, mx: float, my: float, mz: float, roll: float, pitch: float, aux: _Iterable[float]
+    ) -> tuple[float, float]:
+        """:meth:`correct_mag_with_accuracy` with the reading's auxiliary
+        inputs (``magcal_correct_mag_with_accuracy_aux``)."""
+        values = (mx, my, mz, roll, pitch)
+        names = ("mx", "my", "mz", "roll", "pitch")
+        args = [_real(v, n) for v, n in zip(values, names)]
+        owner, ptr, k = _doubles(aux, "aux")
+        heading, accuracy = _c_double(), _c_double()
+        with _Access(self) as h:
+            _lib.magcal_correct_mag_with_accuracy_aux(
+                h, *args, ptr, k, _byref(heading), _byref(accuracy)
+            )
         return heading.value, accuracy.value
 
     def correct_with_accuracy(self, compass: float) -> tuple[float, float]:

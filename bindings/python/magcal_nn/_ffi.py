@@ -90,7 +90,8 @@ class MagcalConfig(Structure):
         ("warm_start", c_uint32),
         ("retrain_in_background", c_uint32),
         ("keep_per_sector", c_uint64),
-        ("reserved", c_uint64 * 13),
+        ("aux_inputs", c_uint64),
+        ("reserved", c_uint64 * 12),
     ]
 
 
@@ -120,7 +121,13 @@ class MagcalReport(Structure):
         ("reserved_pad", c_uint32),
         ("signature_changed", c_uint32),
         ("signature_change_sample", c_uint32),
-        ("reserved", c_uint64 * 9),
+        ("aux_inputs", c_uint32),
+        ("aux_state", c_uint32 * 4),
+        ("reserved_pad2", c_uint32),
+        ("aux_heading_error_deg", c_double * 4),
+        ("aux_per_unit", c_double * 12),
+        ("aux_spread", c_double * 4),
+        ("reserved", c_uint64 * 8),
     ]
 
     @classmethod
@@ -204,6 +211,42 @@ _SIGNATURES: "dict[str, tuple[object, list[object]]]" = {
     "magcal_add_field_sample": (
         MagcalStatus,
         [CalPtr, c_double, c_double, c_double, c_double, c_double],
+    ),
+    "magcal_add_mag_samples": (
+        MagcalStatus,
+        [CalPtr] + [c_double_p] * 6 + [c_size_t],
+    ),
+    "magcal_add_field_samples": (
+        MagcalStatus,
+        [CalPtr] + [c_double_p] * 5 + [c_size_t],
+    ),
+    "magcal_add_mag_sample_aux": (
+        MagcalStatus,
+        [CalPtr] + [c_double] * 6 + [c_double_p, c_size_t],
+    ),
+    "magcal_add_field_sample_aux": (
+        MagcalStatus,
+        [CalPtr] + [c_double] * 5 + [c_double_p, c_size_t],
+    ),
+    "magcal_add_mag_samples_aux": (
+        MagcalStatus,
+        [CalPtr] + [c_double_p] * 7 + [c_size_t, c_size_t],
+    ),
+    "magcal_add_field_samples_aux": (
+        MagcalStatus,
+        [CalPtr] + [c_double_p] * 6 + [c_size_t, c_size_t],
+    ),
+    "magcal_correct_mag_aux": (
+        MagcalStatus,
+        [CalPtr] + [c_double] * 5 + [c_double_p, c_size_t, c_double_p],
+    ),
+    "magcal_correct_mag_with_accuracy_aux": (
+        MagcalStatus,
+        [CalPtr] + [c_double] * 5 + [c_double_p, c_size_t, c_double_p, c_double_p],
+    ),
+    "magcal_correct_mag_batch_aux": (
+        MagcalStatus,
+        [CalPtr] + [c_double_p] * 6 + [c_size_t, c_double_p, c_size_t],
     ),
     "magcal_sample_count": (c_size_t, [CalPtr]),
     "magcal_clear_samples": (MagcalStatus, [CalPtr]),

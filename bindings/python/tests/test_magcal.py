@@ -995,3 +995,73 @@ def test_keep_per_sector_keeps_an_old_turn_for_a_field_fit():
     assert trained(30)
     with pytest.raises(magcal.MagcalError, match="keep_per_sector"):
         magcal.Calibrator(keep_per_sector=100_001)
+
+
+def _car_with_current(n=720, per_amp=(0.004, -0.002, 0.003)):
+    """A level car whose reading follows a current (amps), numpy arrays."""
+    k = np.arange(n)
+    truth = 0.5 * k
+    amps = 40.0 + 35.0 * np.sin(0.37 * k) + 20.0 * np.cos(0.011 * k)
+    psi = np.radians(truth + 14.0)
+    mx = 1.1 * np.cos(psi) + 0.1 * np.sin(psi) + 2.4 + per_amp[0] * amps
+    my = -0.9 * np.sin(psi) + 0.05 * np.cos(psi) - 1.8 + per_amp[1] * amps
+    mz = np.full(n, 2.9) + per_amp[2] * amps
+    return mx, my, mz, truth, amps
+
+
+def test_aux_inputs_fit_an_offset_per_amp_and_correct_with_it():
+    mx, my, mz, truth, amps = _car_with_current()
+    zeros = np.zeros_like(mx)
+    with magcal.Calibrator(aux_inputs=1) as cal:
+        # All or nothing, the bad element's index named.
+        bad = amps.copy()
+        bad[7] = np.nan
+        with pytest.raises(magcal.MagcalError, match="sample 7"):
+            cal.add_mag_samples_aux(mx, my, mz, zeros, zeros, truth, bad)
+        assert len(cal) == 0
+        with pytest.raises(magcal.MagcalError, match="n_aux"):
+            cal.add_mag_samples_aux(mx, my, mz, zeros, zeros, truth, np.stack([amps, amps], 1))
+        with pytest.raises(magcal.MagcalError, match="auxiliary inputs"):
+            cal.add_mag_sample(mx[0], my[0], mz[0], 0.0, 0.0, truth[0])
+        cal.add_mag_samples_aux(mx, my, mz, zeros, zeros, truth, amps.reshape(-1, 1))
+        assert len(cal) == len(mx)
+        report = cal.train()
+        assert report.aux_inputs == 1 and report.aux_state[:2] == (1, 0)
+        assert abs(report.aux_per_unit[0] - 0.004) < 2e-4
+        assert abs(report.aux_per_unit[1] + 0.002) < 2e-4
+        assert report.aux_heading_error_deg[0] > 1.0
+        # Arrays in, an array out; one reading, a float.
+        headings = cal.correct_mag_aux(mx, my, mz, zeros, zeros, amps)
+        errors = (headings - truth + 180.0) % 360.0 - 180.0
+        assert np.abs(errors).max() < 0.5
+        one = cal.correct_mag_aux(mx[5], my[5], mz[5], 0.0, 0.0, [amps[5]])
+        assert one == headings[5]
+        h, acc = cal.correct_mag_with_accuracy_aux(mx[5], my[5], mz[5], 0.0, 0.0, [amps[5]])
+        assert h == one and 0.0 < acc < 2.0
+        with pytest.raises(magcal.MagcalError, match="takes 1"):
+            cal.correct_mag_aux(mx[5], my[5], mz[5], 0.0, 0.0, [])
+
+
+def test_batch_adds_of_field_samples_are_all_or_nothing():
+    mx, my, mz, truth, _ = _car_with_current(per_amp=(0.0, 0.0, 0.0))
+    zeros = np.zeros_like(mx)
+    with magcal.Calibrator() as cal:
+        pitch = zeros.copy()
+        pitch[3] = 95.0
+        with pytest.raises(magcal.MagcalError, match="sample 3"):
+            cal.add_field_samples(mx, my, mz, zeros, pitch)
+        assert len(cal) == 0
+        with pytest.raises(ValueError, match="reference"):
+            cal.add_mag_samples(mx, my, mz, zeros, zeros, truth[:-1])
+        cal.add_mag_samples(list(mx), list(my), list(mz), list(zeros), list(zeros), list(truth))
+        cal.add_field_samples(mx, my, mz, zeros, zeros)
+        assert len(cal) == 2 * len(mx)
+    with magcal.Calibrator() as one_by_one, magcal.Calibrator() as batched:
+        for i in range(len(mx)):
+            one_by_one.add_mag_sample(mx[i], my[i], mz[i], 0.0, 0.0, truth[i])
+        batched.add_mag_samples(mx, my, mz, zeros, zeros, truth)
+        assert one_by_one.train() == batched.train()
+        assert np.array_equal(
+            one_by_one.correct_mag(mx, my, mz, zeros, zeros),
+            batched.correct_mag_aux(mx, my, mz, zeros, zeros, np.zeros((len(mx), 0))),
+        )
