@@ -235,6 +235,59 @@ public:
         return magcal_correct_mag_with_accuracy(handle_, mx, my, mz, roll_deg, pitch_deg,
                                                 &true_deg, &accuracy_deg);
     }
+    /// add_mag_sample_aux() without exceptions (INVALID_ARGUMENT).
+    MagcalStatus try_add_mag_sample_aux(double mx, double my, double mz, double roll_deg,
+                                        double pitch_deg, double reference_deg,
+                                        const double *aux, std::size_t n_aux) noexcept {
+        return magcal_add_mag_sample_aux(handle_, mx, my, mz, roll_deg, pitch_deg,
+                                         reference_deg, aux, n_aux);
+    }
+    /// add_field_sample_aux() without exceptions (INVALID_ARGUMENT).
+    MagcalStatus try_add_field_sample_aux(double mx, double my, double mz, double roll_deg,
+                                          double pitch_deg, const double *aux,
+                                          std::size_t n_aux) noexcept {
+        return magcal_add_field_sample_aux(handle_, mx, my, mz, roll_deg, pitch_deg, aux, n_aux);
+    }
+    /// add_mag_samples() without exceptions (INVALID_ARGUMENT, NULL_POINTER).
+    MagcalStatus try_add_mag_samples(const double *mx, const double *my, const double *mz,
+                                     const double *roll_deg, const double *pitch_deg,
+                                     const double *reference_deg, const double *aux,
+                                     std::size_t n_aux, std::size_t n) noexcept {
+        return magcal_add_mag_samples_aux(handle_, mx, my, mz, roll_deg, pitch_deg,
+                                          reference_deg, aux, n_aux, n);
+    }
+    /// add_field_samples() without exceptions (INVALID_ARGUMENT, NULL_POINTER).
+    MagcalStatus try_add_field_samples(const double *mx, const double *my, const double *mz,
+                                       const double *roll_deg, const double *pitch_deg,
+                                       const double *aux, std::size_t n_aux,
+                                       std::size_t n) noexcept {
+        return magcal_add_field_samples_aux(handle_, mx, my, mz, roll_deg, pitch_deg, aux,
+                                            n_aux, n);
+    }
+    /// correct_mag_aux() into `true_deg` (INVALID_ARGUMENT, NOT_TRAINED).
+    MagcalStatus try_correct_mag_aux(double mx, double my, double mz, double roll_deg,
+                                     double pitch_deg, const double *aux, std::size_t n_aux,
+                                     double &true_deg) const noexcept {
+        return magcal_correct_mag_aux(handle_, mx, my, mz, roll_deg, pitch_deg, aux, n_aux,
+                                      &true_deg);
+    }
+    /// correct_mag_with_accuracy_aux() without exceptions.
+    MagcalStatus try_correct_mag_with_accuracy_aux(double mx, double my, double mz,
+                                                   double roll_deg, double pitch_deg,
+                                                   const double *aux, std::size_t n_aux,
+                                                   double &true_deg,
+                                                   double &accuracy_deg) const noexcept {
+        return magcal_correct_mag_with_accuracy_aux(handle_, mx, my, mz, roll_deg, pitch_deg,
+                                                    aux, n_aux, &true_deg, &accuracy_deg);
+    }
+    /// correct_mag_batch_aux() without exceptions.
+    MagcalStatus try_correct_mag_batch_aux(const double *mx, const double *my, const double *mz,
+                                           const double *roll_deg, const double *pitch_deg,
+                                           const double *aux, std::size_t n_aux,
+                                           double *true_deg, std::size_t n) const noexcept {
+        return magcal_correct_mag_batch_aux(handle_, mx, my, mz, roll_deg, pitch_deg, aux,
+                                            n_aux, true_deg, n);
+    }
     /// clear_samples() without exceptions.
     MagcalStatus try_clear_samples() noexcept { return magcal_clear_samples(handle_); }
     /// train() into `report` (INSUFFICIENT_DATA, TRAINING_FAILED).
@@ -354,6 +407,63 @@ public:
         detail::check(try_add_field_sample(mx, my, mz, roll_deg, pitch_deg));
     }
 
+    /// add_mag_sample() with the reading's auxiliary inputs (battery
+    /// current, throttle, a relay's state): exactly MagcalConfig.aux_inputs
+    /// of them (magcal_add_mag_sample_aux). Throws Error (INVALID_ARGUMENT).
+    void add_mag_sample_aux(double mx, double my, double mz, double roll_deg, double pitch_deg,
+                            double reference_deg, const std::vector<double> &aux) {
+        detail::check(try_add_mag_sample_aux(mx, my, mz, roll_deg, pitch_deg, reference_deg,
+                                             aux.data(), aux.size()));
+    }
+
+    /// add_field_sample() with the reading's auxiliary inputs
+    /// (magcal_add_field_sample_aux). Throws Error (INVALID_ARGUMENT).
+    void add_field_sample_aux(double mx, double my, double mz, double roll_deg, double pitch_deg,
+                              const std::vector<double> &aux) {
+        detail::check(
+            try_add_field_sample_aux(mx, my, mz, roll_deg, pitch_deg, aux.data(), aux.size()));
+    }
+
+    /// Adds `n` readings with their reference headings in one call, all or
+    /// nothing (magcal_add_mag_samples); with `aux` (row-major, `n` rows of
+    /// `n_aux`) their auxiliary inputs (magcal_add_mag_samples_aux).
+    /// Throws Error (INVALID_ARGUMENT naming the first bad sample's index).
+    void add_mag_samples(const double *mx, const double *my, const double *mz,
+                         const double *roll_deg, const double *pitch_deg,
+                         const double *reference_deg, std::size_t n,
+                         const double *aux = nullptr, std::size_t n_aux = 0) {
+        detail::check(try_add_mag_samples(mx, my, mz, roll_deg, pitch_deg, reference_deg, aux,
+                                          n_aux, n));
+    }
+
+    /// add_mag_samples() without reference headings
+    /// (magcal_add_field_samples, magcal_add_field_samples_aux).
+    void add_field_samples(const double *mx, const double *my, const double *mz,
+                           const double *roll_deg, const double *pitch_deg, std::size_t n,
+                           const double *aux = nullptr, std::size_t n_aux = 0) {
+        detail::check(try_add_field_samples(mx, my, mz, roll_deg, pitch_deg, aux, n_aux, n));
+    }
+
+    /// correct_mag() of a reading with its auxiliary inputs, their fitted
+    /// field taken off first (magcal_correct_mag_aux). Throws Error
+    /// (INVALID_ARGUMENT for a count that is not MagcalConfig.aux_inputs).
+    double correct_mag_aux(double mx, double my, double mz, double roll_deg, double pitch_deg,
+                           const std::vector<double> &aux) const {
+        double heading = 0.0;
+        detail::check(try_correct_mag_aux(mx, my, mz, roll_deg, pitch_deg, aux.data(),
+                                          aux.size(), heading));
+        return heading;
+    }
+
+    /// correct_mag_aux() for `n` readings, `aux` row-major (`n` rows of
+    /// `n_aux`), into `true_deg` (magcal_correct_mag_batch_aux). Throws Error.
+    void correct_mag_aux(const double *mx, const double *my, const double *mz,
+                         const double *roll_deg, const double *pitch_deg, const double *aux,
+                         std::size_t n_aux, double *true_deg, std::size_t n) const {
+        detail::check(try_correct_mag_batch_aux(mx, my, mz, roll_deg, pitch_deg, aux, n_aux,
+                                                true_deg, n));
+    }
+
     /// A corrected heading with its estimated accuracy, degrees
     /// (magcal_correct_mag_with_accuracy).
     struct Heading {
@@ -371,6 +481,17 @@ public:
         Heading h{0.0, 0.0};
         detail::check(try_correct_mag_with_accuracy(mx, my, mz, roll_deg, pitch_deg, h.degrees,
                                                     h.accuracy_deg));
+        return h;
+    }
+
+    /// correct_mag_with_accuracy() of a reading with its auxiliary inputs
+    /// (magcal_correct_mag_with_accuracy_aux). Throws Error.
+    Heading correct_mag_with_accuracy_aux(double mx, double my, double mz, double roll_deg,
+                                          double pitch_deg, const std::vector<double> &aux) const {
+        Heading h{0.0, 0.0};
+        detail::check(try_correct_mag_with_accuracy_aux(mx, my, mz, roll_deg, pitch_deg,
+                                                        aux.data(), aux.size(), h.degrees,
+                                                        h.accuracy_deg));
         return h;
     }
 

@@ -604,6 +604,54 @@ void test_rejected() {
     CHECK(std::count(flags.begin(), flags.begin() + 300, true) < 20);
 }
 
+// A level car whose reading follows a current: the offset per amp is
+// fitted and taken off again (docs/currents.md).
+void test_aux_inputs() {
+    MagcalConfig cfg = magcal::default_config();
+    cfg.aux_inputs = 1;
+    magcal::Calibrator cal(cfg);
+    const int n = 720;
+    std::vector<double> mx(n), my(n), mz(n), roll(n, 0.0), pitch(n, 0.0), ref(n), amps(n),
+        out(n);
+    for (int i = 0; i < n; i++) {
+        ref[i] = 0.5 * i;
+        amps[i] = 40.0 + 35.0 * std::sin(0.37 * i) + 20.0 * std::cos(0.011 * i);
+        const double psi = deg2rad(ref[i] + 14.0);
+        mx[i] = 1.1 * std::cos(psi) + 0.1 * std::sin(psi) + 2.4 + 0.004 * amps[i];
+        my[i] = -0.9 * std::sin(psi) + 0.05 * std::cos(psi) - 1.8 - 0.002 * amps[i];
+        mz[i] = 2.9 + 0.003 * amps[i];
+    }
+    EXPECT_ERROR(MAGCAL_STATUS_INVALID_ARGUMENT,
+                 cal.add_mag_sample(mx[0], my[0], mz[0], 0.0, 0.0, ref[0]));
+    EXPECT_ERROR(MAGCAL_STATUS_INVALID_ARGUMENT,
+                 cal.add_mag_sample_aux(mx[0], my[0], mz[0], 0.0, 0.0, ref[0], {1.0, 2.0}));
+    cal.add_mag_samples(mx.data(), my.data(), mz.data(), roll.data(), pitch.data(), ref.data(),
+                        n, amps.data(), 1);
+    CHECK(cal.sample_count() == static_cast<std::size_t>(n));
+    const MagcalReport r = cal.train();
+    CHECK(r.aux_inputs == 1 && r.aux_state[0] == MAGCAL_AUX_FITTED);
+    CHECK(std::fabs(r.aux_per_unit[0] - 0.004) < 2e-4);
+    cal.correct_mag_aux(mx.data(), my.data(), mz.data(), roll.data(), pitch.data(), amps.data(),
+                        1, out.data(), n);
+    double worst = 0.0;
+    for (int i = 0; i < n; i += 11) {
+        const double h = cal.correct_mag_aux(mx[i], my[i], mz[i], 0.0, 0.0, {amps[i]});
+        CHECK(h == out[i]);
+        worst = std::max(worst, std::fabs(wrap_180(h - ref[i])));
+    }
+    CHECK(worst < 0.5);
+    const auto h = cal.correct_mag_with_accuracy_aux(mx[3], my[3], mz[3], 0.0, 0.0, {amps[3]});
+    CHECK(h.degrees == out[3] && h.accuracy_deg > 0.0);
+    EXPECT_ERROR(MAGCAL_STATUS_INVALID_ARGUMENT, cal.correct_mag(mx[3], my[3], mz[3], 0.0, 0.0));
+    // A batch of field samples is all or nothing.
+    magcal::Calibrator plain;
+    pitch[3] = 95.0;
+    EXPECT_ERROR(MAGCAL_STATUS_INVALID_ARGUMENT,
+                 plain.add_field_samples(mx.data(), my.data(), mz.data(), roll.data(),
+                                         pitch.data(), n));
+    CHECK(plain.sample_count() == 0);
+}
+
 void test_mag_samples() {
     // Rotates a navigation-frame field (north, east, down) into the body frame
     // (x forward, y right, z down) of a vehicle with the given attitude.
@@ -1029,6 +1077,7 @@ int main(int argc, char **argv) {
         test_window_and_coverage();
         test_rejected();
         test_mag_samples();
+        test_aux_inputs();
         test_file_round_trip(trained, report);
         test_buffer_round_trip(trained, report);
         test_move_semantics(trained);
