@@ -899,3 +899,42 @@ fn train_exports_the_model_as_c() {
         EXIT_USAGE,
     );
 }
+
+#[test]
+fn auxiliary_inputs_are_columns_named_with_aux() {
+    let dir = fresh_dir("csv_tool", "aux");
+    let cfg = magcal::sim::CurrentsConfig::electric_car(1.0);
+    let s = magcal::sim::currents_draw(&cfg, 33);
+    // The current between the field's columns: found by its name.
+    let write = |name: &str, rows: &[magcal::sim::CurrentSample]| {
+        let mut text = String::from("mx,amps,my,mz,roll_deg,pitch_deg,reference_deg\n");
+        for x in rows {
+            let v = &x.sample;
+            let [mx, my, mz] = v.mag;
+            writeln!(
+                text,
+                "{mx:.9},{:.6},{my:.9},{mz:.9},{:.9},{:.9},{:.9}",
+                x.aux[0], v.roll_deg, v.pitch_deg, v.reference_deg
+            )
+            .unwrap();
+        }
+        fs::write(dir.join(name), text).unwrap();
+    };
+    write("ecar.csv", &s.training);
+    write("ecar-test.csv", &s.test);
+    let out = run_ok(&dir, &["train", "ecar.csv", "ecar.json", "--aux", "amps"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("aux amps          fitted"), "{stdout}");
+    let out = run_ok(
+        &dir,
+        &["correct", "ecar.json", "ecar-test.csv", "--aux", "amps"],
+    );
+    let csv = parse_csv(&String::from_utf8_lossy(&out.stdout));
+    assert_eq!(csv.rows.len(), 720);
+    let compensated = rms(csv.rows.iter().map(|r| r[3]));
+    assert!(compensated < 0.5, "{compensated} deg RMS");
+    let bad = run_fails(&dir, &["train", "ecar.csv", "x.json", "--aux", "volts"], 2);
+    assert!(bad.contains("no column of that name"), "{bad}");
+    let refused = run_fails(&dir, &["correct", "ecar.json", "ecar-test.csv"], 2);
+    assert!(refused.contains("expected"), "{refused}");
+}

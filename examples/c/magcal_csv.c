@@ -83,8 +83,10 @@ enum {
 
 /* Longest accepted line, without its "\n" or "\r\n". */
 #define LINE_MAX_CHARS 1024
-/* Most columns any input may have. */
-#define MAX_FIELDS 6
+/* Most columns any input may have: six, and four auxiliary inputs. */
+#define MAX_FIELDS 10
+/* Most auxiliary inputs (MagcalConfig.aux_inputs). */
+#define MAX_AUX 4
 /* The library's largest sample window (MagcalConfig.max_samples). */
 #define WINDOW_LIMIT 10000000UL
 
@@ -92,7 +94,8 @@ static const char *const USAGE =
     "usage:\n"
     "  magcal_csv train <samples.csv> <model.json> [--model NAME] [--hidden N] [--max-samples N]\n"
     "                  [--seed N] [--keep-per-sector N] [--export-c FILE.h]\n"
-    "  magcal_csv correct <model.json> <input.csv> [<output.csv>]\n"
+    "                  [--aux NAME[,NAME...]]\n"
+    "  magcal_csv correct <model.json> <input.csv> [<output.csv>] [--aux NAME[,NAME...]]\n"
     "\n"
     "samples.csv: compass_deg,reference_deg\n"
     "         or  mx,my,mz,roll_deg,pitch_deg,reference_deg\n"
@@ -107,6 +110,9 @@ static const char *const USAGE =
     "         to N in each 10-degree sector of heading (default 0: off).\n"
     "--export-c: also write the model as a dependency-free C99 header for a\n"
     "         microcontroller, its names prefixed with the file's stem.\n"
+    "--aux:   the header's columns of that name (up to 4: a battery current, a\n"
+    "         throttle) are auxiliary inputs the interfering field is linear in\n"
+    "         (MagcalConfig.aux_inputs); give the same names to correct.\n"
     "Optional header line, '#' comments and blank lines are skipped; \"-\" is stdin.\n"
     "Exit status: 0 ok, 1 library or file error, 2 malformed data, 64 usage.\n";
 
@@ -172,18 +178,25 @@ static const char *model_name(uint32_t model) {
 /* A parsed CSV file: `rows` records of `cols` numbers, with their line numbers. */
 typedef struct {
     const char *name; /* for messages */
-    int cols;         /* 0 until the first data line */
+    int cols;         /* 0 until the first data line (without the aux columns) */
     size_t rows;
     size_t capacity;
     double *values;       /* rows * cols */
     unsigned long *lines; /* line number of each row */
+    /* The auxiliary inputs: the header's columns named aux_names. */
+    int n_aux;
+    const char *aux_names[MAX_AUX];
+    int aux_column[MAX_AUX];
+    double *aux; /* rows * n_aux */
 } Table;
 
 static void table_free(Table *t) {
     free(t->values);
     free(t->lines);
+    free(t->aux);
     t->values = NULL;
     t->lines = NULL;
+    t->aux = NULL;
     t->rows = t->capacity = 0;
 }
 
@@ -313,7 +326,7 @@ static int read_line(FILE *f, char *buf, size_t size, size_t *len) {
     return too_long ? LINE_TOO_LONG : nul ? LINE_NUL : LINE_OK;
 }
 
-static int table_push(Table *t, const double *row, unsigned long line) {
+static int table_push(Table *t, const double *row, const double *aux, unsigned long line) {
     if (t->rows == t->capacity) {
         size_t cap = t->capacity ? 2 * t->capacity : 1024;
         double *v = realloc(t->values, cap * (size_t)t->cols * sizeof *v);
@@ -322,6 +335,13 @@ static int table_push(Table *t, const double *row, unsigned long line) {
             return 0;
         }
         t->values = v;
+        if (t->n_aux > 0) {
+            double *a = realloc(t->aux, cap * (size_t)t->n_aux * sizeof *a);
+            if (a == NULL) {
+                return 0;
+            }
+            t->aux = a;
+        }
         l = realloc(t->lines, cap * sizeof *l);
         if (l == NULL) {
             return 0;
@@ -330,6 +350,9 @@ static int table_push(Table *t, const double *row, unsigned long line) {
         t->capacity = cap;
     }
     memcpy(t->values + t->rows * (size_t)t->cols, row, (size_t)t->cols * sizeof *row);
+    if (t->n_aux > 0) {
+        memcpy(t->aux + t->rows * (size_t)t->n_aux, aux, (size_t)t->n_aux * sizeof *aux);
+    }
     t->lines[t->rows] = line;
     t->rows++;
     return 1;
@@ -360,9 +383,9 @@ static int read_table(const char *path, const int *allowed, int n_allowed, Table
 
     for (;;) {
         char *fields[MAX_FIELDS];
-        double row[MAX_FIELDS];
+        double row[MAX_FIELDS], aux[MAX_AUX], parsed[MAX_FIELDS];
         char *p;
-        int n, i, k;
+        int n, i, k, kept;
         size_t len;
         int got = read_line(f, buf, sizeof buf, &len);
 
@@ -400,11 +423,38 @@ static int read_table(const char *path, const int *allowed, int n_allowed, Table
         n = split_fields(buf, fields);
         if (!seen_first) {
             double ignored;
+            int header;
             seen_first = 1;
-            if (*fields[0] != '\0' && !parse_number(fields[0], &ignored)) {
+            header = *fields[0] != '\0' && !parse_number(fields[0], &ignored);
+            /* The auxiliary inputs are the header's columns of their names. */
+            for (k = 0; k < t->n_aux; k++) {
+                t->aux_column[k] = -1;
+                for (i = 0; header && i < n && i < MAX_FIELDS; i++) {
+                    if (strcmp(fields[i], t->aux_names[k]) == 0) {
+                        t->aux_column[k] = i;
+                    }
+                }
+                if (t->aux_column[k] < 0) {
+                    fprintf(stderr, "%s:%lu: --aux %s: no column of that name in the header\n",
+                            t->name, line, t->aux_names[k]);
+                    rc = EXIT_DATA;
+                    break;
+                }
+            }
+            if (rc != 0) {
+                break;
+            }
+            if (header) {
                 continue; /* header line */
             }
         }
+        if (n > MAX_FIELDS || n < t->n_aux) {
+            fprintf(stderr, "%s:%lu: %d fields, at most %d are read\n", t->name, line, n,
+                    MAX_FIELDS);
+            rc = EXIT_DATA;
+            break;
+        }
+        n -= t->n_aux;
 
         if (t->cols == 0) {
             int ok = 0;
@@ -428,19 +478,19 @@ static int read_table(const char *path, const int *allowed, int n_allowed, Table
             break;
         }
 
-        for (i = 0; i < n; i++) {
+        for (i = 0; i < n + t->n_aux; i++) {
             if (*fields[i] == '\0') {
                 fprintf(stderr, "%s:%lu: field %d is empty\n", t->name, line, i + 1);
                 rc = EXIT_DATA;
                 break;
             }
-            if (!parse_number(fields[i], &row[i])) {
+            if (!parse_number(fields[i], &parsed[i])) {
                 fprintf(stderr, "%s:%lu: field %d (\"%.40s\") is not a number\n", t->name, line,
                         i + 1, fields[i]);
                 rc = EXIT_DATA;
                 break;
             }
-            if (!isfinite(row[i])) {
+            if (!isfinite(parsed[i])) {
                 fprintf(stderr, "%s:%lu: field %d (\"%.40s\") is not a finite number\n", t->name,
                         line, i + 1, fields[i]);
                 rc = EXIT_DATA;
@@ -450,7 +500,19 @@ static int read_table(const char *path, const int *allowed, int n_allowed, Table
         if (rc != 0) {
             break;
         }
-        if (!table_push(t, row, line)) {
+        for (i = 0, kept = 0; i < n + t->n_aux; i++) {
+            int is_aux = 0;
+            for (k = 0; k < t->n_aux; k++) {
+                if (t->aux_column[k] == i) {
+                    aux[k] = parsed[i];
+                    is_aux = 1;
+                }
+            }
+            if (!is_aux) {
+                row[kept++] = parsed[i];
+            }
+        }
+        if (!table_push(t, row, aux, line)) {
             fprintf(stderr, "magcal_csv: out of memory after %lu lines of %s\n", line, t->name);
             rc = EXIT_LIBRARY;
             break;
@@ -468,6 +530,27 @@ static int read_table(const char *path, const int *allowed, int n_allowed, Table
         table_free(t);
     }
     return rc;
+}
+
+/* Splits --aux's comma-separated names into `t`; 0 on success, else the
+ * exit status after printing why. */
+static int parse_aux(char *names, Table *t) {
+    char *p = names;
+    t->n_aux = 0;
+    for (;;) {
+        char *comma = strchr(p, ',');
+        if (comma != NULL) {
+            *comma = '\0';
+        }
+        if (*p == '\0' || t->n_aux == MAX_AUX) {
+            return usage_error("--aux takes 1 to %d column names, comma-separated", MAX_AUX);
+        }
+        t->aux_names[t->n_aux++] = p;
+        if (comma == NULL) {
+            return 0;
+        }
+        p = comma + 1;
+    }
 }
 
 /* Parses a decimal option value in [0, max]; 1 on success. */
@@ -547,6 +630,15 @@ static int cmd_train(int argc, char **argv) {
                 return usage_error("%s needs a value", a);
             }
             export_path = argv[++i];
+        } else if (strcmp(a, "--aux") == 0) {
+            if (i + 1 >= argc) {
+                return usage_error("%s needs a value", a);
+            }
+            rc = parse_aux(argv[++i], &t);
+            if (rc != 0) {
+                return rc;
+            }
+            config.aux_inputs = (uint64_t)t.n_aux;
         } else if (a[0] == '-' && a[1] != '\0') {
             return usage_error("unknown option %s", a);
         } else if (n_positional < 2) {
@@ -584,9 +676,13 @@ static int cmd_train(int argc, char **argv) {
     }
     for (r = 0; r < t.rows; r++) {
         const double *v = t.values + r * (size_t)t.cols;
-        status = t.cols == 2   ? magcal_add_sample(cal, v[0], v[1])
-                 : t.cols == 5 ? magcal_add_field_sample(cal, v[0], v[1], v[2], v[3], v[4])
-                               : magcal_add_mag_sample(cal, v[0], v[1], v[2], v[3], v[4], v[5]);
+        const double *aux = t.n_aux > 0 ? t.aux + r * (size_t)t.n_aux : NULL;
+        size_t n_aux = (size_t)t.n_aux;
+        status = t.cols == 2 ? magcal_add_sample(cal, v[0], v[1])
+                 : t.cols == 5
+                     ? magcal_add_field_sample_aux(cal, v[0], v[1], v[2], v[3], v[4], aux, n_aux)
+                     : magcal_add_mag_sample_aux(cal, v[0], v[1], v[2], v[3], v[4], v[5], aux,
+                                                 n_aux);
         if (status != MAGCAL_STATUS_OK) {
             /* The fields are finite, so this is a reading the library refuses. */
             fprintf(stderr, "%s:%lu: %s: %s\n", t.name, t.lines[r], magcal_status_string(status),
@@ -629,6 +725,15 @@ static int cmd_train(int argc, char **argv) {
            report.cv_rms_deg);
     printf("uncalibrated RMS: %.4f deg (uncalibrated_rms_deg: the compass alone)\n",
            report.uncalibrated_rms_deg);
+    for (i = 0; i < (int)report.aux_inputs && i < MAX_AUX; i++) {
+        static const char *const states[] = {"",         "fitted",          "kept from before",
+                                             "constant", "not separable",   "needs a reference"};
+        uint32_t s = report.aux_state[i];
+        printf("aux %-12s  %s, (%.6g, %.6g, %.6g) per unit, removes %.3f deg\n",
+               t.aux_names[i], s < 6 ? states[s] : "?", report.aux_per_unit[3 * i],
+               report.aux_per_unit[3 * i + 1], report.aux_per_unit[3 * i + 2],
+               report.aux_heading_error_deg[i]);
+    }
     printf("model saved to %s\n", positional[1]);
     if (fflush(stdout) != 0) {
         fprintf(stderr, "magcal_csv: cannot write the report: %s\n", strerror(errno));
@@ -654,7 +759,15 @@ static int cmd_correct(int argc, char **argv) {
 
     for (i = 0; i < argc; i++) {
         const char *a = argv[i];
-        if (a[0] == '-' && a[1] != '\0') {
+        if (strcmp(a, "--aux") == 0) {
+            if (i + 1 >= argc) {
+                return usage_error("%s needs a value", a);
+            }
+            rc = parse_aux(argv[++i], &t);
+            if (rc != 0) {
+                return rc;
+            }
+        } else if (a[0] == '-' && a[1] != '\0') {
             return usage_error("unknown option %s", a);
         } else if (n_positional < 3) {
             positional[n_positional++] = a;
@@ -695,8 +808,10 @@ static int cmd_correct(int argc, char **argv) {
             if (status == MAGCAL_STATUS_OK) {
                 /* The reading itself, so that a field model calibrates the
                  * field (a heading model corrects its compass heading). */
-                status = magcal_correct_mag_with_accuracy(cal, v[0], v[1], v[2], v[3], v[4],
-                                                          &truth[r], &accuracy[r]);
+                status = magcal_correct_mag_with_accuracy_aux(
+                    cal, v[0], v[1], v[2], v[3], v[4],
+                    t.n_aux > 0 ? t.aux + r * (size_t)t.n_aux : NULL, (size_t)t.n_aux,
+                    &truth[r], &accuracy[r]);
             }
             if (status != MAGCAL_STATUS_OK) {
                 fprintf(stderr, "%s:%lu: %s: %s\n", t.name, t.lines[r],
