@@ -252,7 +252,7 @@ pub(crate) fn stationary(
         field += x[(0, j)].powi(2);
     }
     let residual = (sum / readings.len() as f64).sqrt();
-    if !(residual <= STILL * field.sqrt()) {
+    if residual.is_nan() || residual > STILL * field.sqrt() {
         return None;
     }
     for (i, &k) in varying.iter().enumerate() {

@@ -231,7 +231,7 @@ pub(crate) struct Trained {
     /// subtracts from the reading first ([`AuxOffsets`]); none for a model
     /// trained without them, and in files from before them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    aux: Option<AuxOffsets>,
+    aux: Option<Box<AuxOffsets>>,
 }
 
 impl Trained {
@@ -271,12 +271,12 @@ impl Trained {
 
     /// Adds the offsets per unit of the auxiliary inputs.
     pub(crate) fn set_aux(&mut self, aux: AuxOffsets) {
-        self.aux = Some(aux);
+        self.aux = Some(Box::new(aux));
     }
 
     /// The offsets per unit of the auxiliary inputs, where it takes any.
     pub(crate) fn aux(&self) -> Option<&AuxOffsets> {
-        self.aux.as_ref()
+        self.aux.as_deref()
     }
 }
 
