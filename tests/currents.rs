@@ -333,3 +333,27 @@ fn wrong_counts_and_bad_values_are_refused_naming_them() {
     assert_eq!(plain.sample_count(), 0);
     assert!(Calibrator::new(config(5)).is_err());
 }
+
+#[test]
+fn older_model_files_load_as_taking_no_inputs() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/models");
+    let mut loaded = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "json") {
+            let cal = Calibrator::load(&path).unwrap();
+            assert_eq!(cal.config().aux_inputs, 0);
+            assert_eq!(cal.model().unwrap().aux_inputs(), 0);
+            assert!(cal.aux_offsets().is_empty());
+            // The forms with inputs take none, and correct alike.
+            let m = [0.8, -0.3, 0.4];
+            assert_eq!(
+                cal.correct_mag(m, 2.0, -1.0).unwrap().to_bits(),
+                cal.correct_mag_aux(m, 2.0, -1.0, &[]).unwrap().to_bits()
+            );
+            assert!(cal.correct_mag_aux(m, 2.0, -1.0, &[1.0]).is_err());
+            loaded += 1;
+        }
+    }
+    assert!(loaded >= 3, "{loaded}");
+}
