@@ -799,3 +799,97 @@ fn the_driver_snippet_of_the_guide_compiles() {
         run_compiler(cc, &format!("the guide's driver snippet (float {float})"));
     }
 }
+
+/// A model trained with auxiliary inputs exports `mc_correct_mag_aux` and
+/// its accuracy form, which correct as the library's `_aux` forms do (the
+/// drone's 3-D form, the electric car's levelled form with tilt terms),
+/// and a compass heading as the library does not: NaN.
+#[test]
+fn the_export_takes_auxiliary_inputs_as_the_library_does() {
+    use magcal::sim::{currents_draw, CurrentsConfig};
+    for (name, cfg) in [
+        ("aux_drone", CurrentsConfig::drone(1.0)),
+        ("aux_ecar", CurrentsConfig::electric_car(1.0)),
+    ] {
+        let s = currents_draw(&cfg, 8);
+        let mut cal = Calibrator::new(Config {
+            aux_inputs: 1,
+            ..Config::default()
+        })
+        .unwrap();
+        for x in &s.training {
+            let v = &x.sample;
+            cal.add_mag_sample_aux(v.mag, v.roll_deg, v.pitch_deg, v.reference_deg, &x.aux[..1])
+                .unwrap();
+        }
+        cal.train().unwrap();
+        let dir = fresh_dir("export_c", name);
+        let header = cal.export_c("mc").unwrap();
+        assert!(header.contains("#define MC_AUX_INPUTS 1"), "{name}");
+        assert!(header.contains("#define MC_CORRECTS_COMPASS 0"), "{name}");
+        fs::write(dir.join("mc.h"), header).unwrap();
+        let mut rows: Vec<[f64; 6]> = s
+            .test
+            .iter()
+            .map(|x| {
+                let v = &x.sample;
+                [
+                    v.mag[0],
+                    v.mag[1],
+                    v.mag[2],
+                    v.roll_deg,
+                    v.pitch_deg,
+                    x.aux[0],
+                ]
+            })
+            .collect();
+        rows.push([1.0, 0.0, 0.5, 0.0, 0.0, f64::NAN]);
+        let mut program = String::from(
+            "#include \"mc.h\"\n#include <stdio.h>\n\nstatic const double in[][6] = {\n",
+        );
+        for r in &rows {
+            let r: Vec<String> = r.iter().map(|&x| c_double(x)).collect();
+            program.push_str(&format!("    {{{}}},\n", r.join(", ")));
+        }
+        program.push_str(
+            r#"};
+
+int main(void)
+{
+    unsigned k;
+    printf("%.17g %.17g %.17g\n", (double)mc_correct((mc_real)10), (double)mc_correct((mc_real)10),
+           -1.0);
+    for (k = 0; k < sizeof in / sizeof in[0]; k++) {
+        const double *r = in[k];
+        mc_real aux[1], accuracy = (mc_real)-1;
+        mc_real plain, heading;
+        aux[0] = (mc_real)r[5];
+        plain = mc_correct_mag_aux((mc_real)r[0], (mc_real)r[1], (mc_real)r[2], (mc_real)r[3],
+                                   (mc_real)r[4], aux);
+        heading = mc_correct_mag_with_accuracy_aux((mc_real)r[0], (mc_real)r[1], (mc_real)r[2],
+                                                   (mc_real)r[3], (mc_real)r[4], aux, &accuracy);
+        printf("%.17g %.17g %.17g\n", (double)plain, (double)heading, (double)accuracy);
+    }
+    printf("done\n");
+    return 0;
+}
+"#,
+        );
+        fs::write(dir.join("main.c"), program).unwrap();
+        for float in [false, true] {
+            let seen = |x: f64| if float { x as f32 as f64 } else { x };
+            let nan = (f64::NAN, f64::NAN);
+            let mut want = vec![nan];
+            want.extend(rows.iter().map(|r| {
+                let r = r.map(seen);
+                cal.correct_mag_with_accuracy_aux([r[0], r[1], r[2]], r[3], r[4], &[r[5]])
+                    .unwrap_or(nan)
+            }));
+            let form = if float { "float" } else { "double" };
+            let mut cc = compiler(false, &dir);
+            cc.arg("-std=c99");
+            let out = host_run(cc, &dir, &format!("c99-{form}"), float);
+            check(&format!("{name} C99 {form}"), &out, &want, float);
+        }
+    }
+}

@@ -73,14 +73,6 @@ impl TrainedModel {
     /// ```
     pub fn export_c(&self, prefix: &str, report: &TrainReport) -> Result<String, Error> {
         check_prefix(prefix)?;
-        if self.aux_inputs() > 0 {
-            return Err(Error::InvalidArgument(format!(
-                "this calibration takes {} auxiliary inputs (Config::aux_inputs), which the C \
-                 export does not write yet: export a model trained without them, or correct \
-                 through the library (magcal_correct_mag_aux)",
-                self.aux_inputs()
-            )));
-        }
         Ok(Export::new(self, report, prefix).header())
     }
 }
@@ -264,7 +256,7 @@ impl<'a> Export<'a> {
         out.push_str(&self.fill(PREAMBLE));
         out.push_str(&self.constants());
         let p = self.p;
-        if let Ok(t) = self.model.compass_table() {
+        if let (true, Ok(t)) = (self.corrects_compass(), self.model.compass_table()) {
             table_arrays(
                 &mut out,
                 &self.u,
@@ -294,6 +286,9 @@ impl<'a> Export<'a> {
             "@U_K(0.0)"
         };
         out.push_str(&self.fill(&ACCURACY_FUNCTIONS.replace("@SPREAD2", spread)));
+        if self.model.aux_inputs() > 0 {
+            out.push_str(&self.fill(AUX_FUNCTIONS));
+        }
         out.push_str(&self.fill("#endif /* @U_MAGCAL_H */\n"));
         out
     }
@@ -355,7 +350,7 @@ impl<'a> Export<'a> {
         let k = Consts(&self.u);
         let r = self.report;
         let mut c = String::new();
-        let corrects_compass = self.model.compass_table().is_ok();
+        let corrects_compass = self.corrects_compass();
         let _ = writeln!(
             c,
             "/* 1 where @P_correct corrects a compass heading; 0 for a field model whose\n \
@@ -435,6 +430,21 @@ impl<'a> Export<'a> {
                     let _ = writeln!(c, "#define @U_FIELD_INV_N {}\n", k.k(1.0 / norm));
                 }
             }
+        }
+        if let Some(aux) = self.model.aux() {
+            let per_unit: Vec<f64> = aux.per_unit.iter().flatten().copied().collect();
+            let _ = writeln!(
+                c,
+                "/* The auxiliary inputs the _aux forms take (battery current, throttle:\n \
+                 * as trained), and the field per unit of each, x y z in the reading's unit. */"
+            );
+            let _ = writeln!(c, "#define @U_AUX_INPUTS {}", aux.count());
+            let _ = writeln!(
+                c,
+                "static const @P_real @P_aux_per_unit[{}] = {{{}}};\n",
+                per_unit.len(),
+                k.list(&per_unit)
+            );
         }
         c.push_str(&self.spread_constants(&k));
         self.fill(&c)
@@ -517,8 +527,15 @@ impl<'a> Export<'a> {
     }
 
     /// `@P_correct`: the compass table, or NaN.
+    /// Whether `@P_correct` corrects a compass heading: as the library's
+    /// `correct` does, which a model with auxiliary inputs refuses (a
+    /// compass heading carries none).
+    fn corrects_compass(&self) -> bool {
+        self.model.compass_table().is_ok() && self.model.aux_inputs() == 0
+    }
+
     fn compass_functions(&self) -> String {
-        if self.model.compass_table().is_ok() {
+        if self.corrects_compass() {
             COMPASS_CORRECT.to_string()
         } else {
             COMPASS_REFUSED.to_string()
@@ -563,6 +580,11 @@ const BANNER_TAIL: &str = r#" *
  *   @P_real @P_correct_with_accuracy(@P_real compass_deg, @P_real *accuracy_deg);
  *   @P_real @P_correct_mag_with_accuracy(@P_real mx, @P_real my, @P_real mz,
  *       @P_real roll_deg, @P_real pitch_deg, @P_real *accuracy_deg);
+ *
+ * A model trained with auxiliary inputs (a battery current, a throttle)
+ * defines @U_AUX_INPUTS and adds @P_correct_mag_aux and
+ * @P_correct_mag_with_accuracy_aux, the same with `const @P_real *aux`
+ * (that many values) before the result; @P_correct then returns NaN.
  *
  * Each returns the true heading in [0, 360), or NaN for an input that is
  * not finite, a pitch beyond 90 degrees, a reading with no heading, or
@@ -955,6 +977,37 @@ static inline @P_real @P_correct_mag_with_accuracy(@P_real mx, @P_real my, @P_re
         *accuracy_deg = @P_impl_accuracy(misfit, @SPREAD2);
     }
     return heading;
+}
+
+"#;
+
+const AUX_FUNCTIONS: &str = r#"/* @P_correct_mag and @P_correct_mag_with_accuracy of a reading with the
+ * model's @U_AUX_INPUTS auxiliary inputs aux[0..@U_AUX_INPUTS), their field taken
+ * off the reading first (magcal_correct_mag_aux); the plain forms take a
+ * reading without it. */
+static inline void @P_impl_compensate(@P_real *mx, @P_real *my, @P_real *mz,
+    const @P_real *aux)
+{
+    int k;
+    for (k = 0; k < @U_AUX_INPUTS; k++) {
+        *mx -= @P_aux_per_unit[3 * k] * aux[k];
+        *my -= @P_aux_per_unit[3 * k + 1] * aux[k];
+        *mz -= @P_aux_per_unit[3 * k + 2] * aux[k];
+    }
+}
+
+static inline @P_real @P_correct_mag_aux(@P_real mx, @P_real my, @P_real mz,
+    @P_real roll_deg, @P_real pitch_deg, const @P_real *aux)
+{
+    @P_impl_compensate(&mx, &my, &mz, aux);
+    return @P_correct_mag(mx, my, mz, roll_deg, pitch_deg);
+}
+
+static inline @P_real @P_correct_mag_with_accuracy_aux(@P_real mx, @P_real my, @P_real mz,
+    @P_real roll_deg, @P_real pitch_deg, const @P_real *aux, @P_real *accuracy_deg)
+{
+    @P_impl_compensate(&mx, &my, &mz, aux);
+    return @P_correct_mag_with_accuracy(mx, my, mz, roll_deg, pitch_deg, accuracy_deg);
 }
 
 "#;

@@ -1617,10 +1617,10 @@ static void test_aux_inputs(void) {
     CHECK_STATUS(magcal_load_from_buffer(buf, written, &loaded), MAGCAL_STATUS_OK);
     magcal_correct_mag_aux(loaded, mx[3], my[3], mz[3], 0.0, 0.0, &amps[3], 1, &h);
     CHECK(h == out[3]);
-    /* The C export does not write the inputs yet: refused, naming them. */
-    CHECK_STATUS(magcal_export_c(cal, "car", buf, sizeof buf, &written),
-                 MAGCAL_STATUS_INVALID_ARGUMENT);
-    CHECK_MESSAGE("auxiliary inputs");
+    /* The C export writes the inputs' forms (tests/export_c.rs runs them). */
+    CHECK_STATUS(magcal_export_c(cal, "car", buf, sizeof buf, &written), MAGCAL_STATUS_OK);
+    CHECK(strstr(buf, "car_correct_mag_aux(") != NULL);
+    CHECK(strstr(buf, "#define CAR_AUX_INPUTS 1") != NULL);
 
     /* Batch adds of field samples without inputs: all or nothing. */
     plain = new_or_die(NULL);
