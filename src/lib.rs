@@ -94,6 +94,7 @@
 mod accuracy;
 mod angle;
 mod calibrator;
+mod compensation;
 mod config;
 mod coverage;
 mod cpu;
@@ -127,7 +128,7 @@ pub use error::Error;
 pub use field::{FieldCalibration, FieldVariant};
 pub use heading::{compass_heading, heading_of, level, LevelledField};
 pub use models::Correction;
-pub use report::TrainReport;
+pub use report::{AuxCalibration, AuxState, TrainReport};
 /// A magnetometer reading as a sample keeps it (`Sample::field`):
 ///
 /// ```

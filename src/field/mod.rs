@@ -20,6 +20,7 @@
 //! [`crate::iron`] does for headings.
 
 mod attitude;
+pub(crate) mod aux;
 mod body;
 mod calibration;
 mod change;
@@ -319,6 +320,7 @@ mod tests {
                 roll_deg: x.roll_deg,
                 pitch_deg: x.pitch_deg,
                 levelled: level(x.mag, x.roll_deg, x.pitch_deg).unwrap(),
+                aux: [0.0; 4],
             })
             .collect();
         let psi = s

@@ -17,6 +17,7 @@ use super::{check_kind, Correction, HeadingCorrection, Input, Model, Stored, Tra
 use crate::angle::{circular_mean_deg, wrap_180, wrap_pi};
 use crate::config::{Config, ModelKind};
 use crate::error::Error;
+use crate::field::aux::AuxOffsets;
 use crate::field::{AttitudeSpread, SensorField, Spread, Variant};
 
 /// Most solves before each run scan while reweighting the linear model.
@@ -206,6 +207,7 @@ impl Model for FieldFit {
             compass: None,
             spread: None,
             attitude: None,
+            aux: None,
         })))
     }
 }
@@ -233,6 +235,11 @@ pub(crate) struct Trained {
     /// it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     attitude: Option<Box<AttitudeSpread>>,
+    /// The offsets per unit of the auxiliary inputs, which a correction
+    /// subtracts from the reading first ([`AuxOffsets`]); none for a model
+    /// trained without them, and in files from before them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    aux: Option<Box<AuxOffsets>>,
 }
 
 impl Trained {
@@ -252,6 +259,7 @@ impl Trained {
             compass: None,
             spread: None,
             attitude: None,
+            aux: None,
         }))
     }
 
@@ -278,6 +286,16 @@ impl Trained {
     /// The residuals' growth with the attitude, where it has one.
     pub(crate) fn attitude(&self) -> Option<&AttitudeSpread> {
         self.attitude.as_deref()
+    }
+
+    /// Adds the offsets per unit of the auxiliary inputs.
+    pub(crate) fn set_aux(&mut self, aux: AuxOffsets) {
+        self.aux = Some(Box::new(aux));
+    }
+
+    /// The offsets per unit of the auxiliary inputs, where it takes any.
+    pub(crate) fn aux(&self) -> Option<&AuxOffsets> {
+        self.aux.as_deref()
     }
 }
 

@@ -286,10 +286,28 @@ impl Correction {
         self
     }
 
+    /// A field model with the offsets per unit of its auxiliary inputs;
+    /// any other model unchanged.
+    pub(crate) fn with_aux(mut self, aux: crate::field::aux::AuxOffsets) -> Correction {
+        if let Stored::Field(f) = &mut self.0 {
+            f.set_aux(aux);
+        }
+        self
+    }
+
     /// A field model's residual growth with the attitude, where it keeps one.
     pub(crate) fn attitude(&self) -> Option<&crate::field::AttitudeSpread> {
         match &self.0 {
             Stored::Field(f) => f.attitude(),
+            _ => None,
+        }
+    }
+
+    /// A field model's offsets per unit of its auxiliary inputs, where it
+    /// takes any.
+    pub(crate) fn aux(&self) -> Option<&crate::field::aux::AuxOffsets> {
+        match &self.0 {
+            Stored::Field(f) => f.aux(),
             _ => None,
         }
     }
@@ -302,8 +320,19 @@ impl Correction {
         }
     }
 
-    /// Checks a loaded model against its configuration.
+    /// Checks a loaded model against its configuration: also that it takes
+    /// the auxiliary inputs the configuration declares.
     pub(crate) fn check(&self, config: &Config) -> Result<(), String> {
+        let takes = self.aux().map_or(0, |a| a.count());
+        if takes != config.aux_inputs as usize {
+            return Err(format!(
+                "the model takes {takes} auxiliary inputs but its configuration declares {}",
+                config.aux_inputs
+            ));
+        }
+        if let Some(a) = self.aux() {
+            a.validate()?;
+        }
         self.model().check(config)
     }
 }
