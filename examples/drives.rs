@@ -11,7 +11,9 @@
 //! `DRIVES_PLAIN=1` plain least squares (no robust loss, no gates after the
 //! fit); `DRIVES_REASONS=1` lists the online refusals; `DRIVES_FEED=accuracy`
 //! adds each referenced reading with the receiver's stated course accuracy,
-//! `DRIVES_FEED=all` every reading with it, no speed gate.
+//! `DRIVES_FEED=all` every reading with it, no speed gate;
+//! `DRIVES_PLOT=DIR` writes each route's first online replay's errors and
+//! accuracies over the drive to `DIR/drives-online-ROUTE.svg`.
 
 #[path = "../tests/common/drives.rs"]
 mod drives;
@@ -136,6 +138,17 @@ fn main() {
                 o.truth.median(),
                 o.truth.quantile(0.9),
             );
+            if let (Some(dir), 1) = (std::env::var_os("DRIVES_PLOT"), seed) {
+                let name = route.name().replace(' ', "-");
+                let change = (drive.change_index < drive.samples.len())
+                    .then(|| drive.samples[drive.change_index].time_s);
+                plot(
+                    &std::path::Path::new(&dir).join(format!("drives-online-{name}.svg")),
+                    &format!("{}, seed 1, online: error and accuracy", route.name()),
+                    &o.trace,
+                    change,
+                );
+            }
             if std::env::var_os("DRIVES_REASONS").is_some() {
                 for r in &o.reasons {
                     eprintln!("  {}: {}", route.name(), short(r));
@@ -180,4 +193,87 @@ fn feed() -> Feed {
 fn short(message: &str) -> String {
     let m: String = message.chars().take(90).collect();
     m.replace('|', "/")
+}
+
+/// Writes the online replay's errors and accuracies over the drive as an
+/// SVG: each corrected reading's absolute error (grey dots), its accuracy
+/// and twice it (blue), and the signature change (red).
+fn plot(path: &std::path::Path, title: &str, trace: &[(f64, f64, f64)], change_s: Option<f64>) {
+    use std::fmt::Write as _;
+    const W: f64 = 720.0;
+    const H: f64 = 300.0;
+    const LEFT: f64 = 50.0;
+    const BOTTOM: f64 = 40.0;
+    const TOP_DEG: f64 = 20.0;
+    let end = trace.last().map_or(1.0, |t| t.0).max(1.0);
+    let x = |t: f64| LEFT + (W - LEFT - 10.0) * t / end;
+    let y = |deg: f64| H - BOTTOM - (H - BOTTOM - 30.0) * deg.clamp(0.0, TOP_DEG) / TOP_DEG;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"##
+    );
+    let _ = writeln!(s, r##"<rect width="{W}" height="{H}" fill="#ffffff"/>"##);
+    let _ = writeln!(s, r##"<text x="{}" y="16" text-anchor="middle" font-size="13">{title}</text>"##, W / 2.0);
+    for deg in [0.0, 5.0, 10.0, 15.0, 20.0] {
+        let _ = writeln!(
+            s,
+            r##"<line x1="{LEFT}" x2="{}" y1="{:.1}" y2="{:.1}" stroke="#dddddd"/><text x="{}" y="{:.1}" text-anchor="end">{deg}</text>"##,
+            W - 10.0,
+            y(deg),
+            y(deg),
+            LEFT - 4.0,
+            y(deg) + 4.0
+        );
+    }
+    let minutes = (end / 60.0) as usize;
+    for m in (0..=minutes).step_by(10) {
+        let t = 60.0 * m as f64;
+        let _ = writeln!(
+            s,
+            r##"<text x="{:.1}" y="{}" text-anchor="middle">{m}</text>"##,
+            x(t),
+            H - BOTTOM + 14.0
+        );
+    }
+    let _ = writeln!(
+        s,
+        r##"<text x="{}" y="{}" text-anchor="middle">minutes (degrees up; errors above 20 drawn at 20)</text>"##,
+        W / 2.0,
+        H - 8.0
+    );
+    if let Some(c) = change_s {
+        let _ = writeln!(
+            s,
+            r##"<line x1="{0:.1}" x2="{0:.1}" y1="30" y2="{1}" stroke="#cc0000" stroke-dasharray="4 3"/><text x="{2:.1}" y="40" fill="#cc0000">signature change</text>"##,
+            x(c),
+            H - BOTTOM,
+            x(c) + 4.0
+        );
+    }
+    for &(t, e, _) in trace {
+        let _ = write!(s, r##"<circle cx="{:.1}" cy="{:.1}" r="1" fill="#888888"/>"##, x(t), y(e.abs()));
+    }
+    let _ = writeln!(s);
+    for (k, dash) in [(1.0, ""), (2.0, r##" stroke-dasharray="5 3""##)] {
+        let mut points = String::new();
+        let mut last = f64::NEG_INFINITY;
+        for &(t, _, a) in trace {
+            // A break in the corrected readings breaks the line.
+            if t - last > 5.0 && !points.is_empty() {
+                let _ = writeln!(s, r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##);
+                points.clear();
+            }
+            let _ = write!(points, "{:.1},{:.1} ", x(t), y(k * a));
+            last = t;
+        }
+        let _ = writeln!(s, r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##);
+    }
+    let _ = writeln!(
+        s,
+        r##"<text x="{}" y="40" text-anchor="end"><tspan fill="#888888">&#9679; |error|</tspan>  <tspan fill="#1f5fbf">&#8212; accuracy  - - twice it</tspan></text>"##,
+        W - 12.0
+    );
+    let _ = writeln!(s, "</svg>");
+    std::fs::write(path, s).expect("the plot written");
 }

@@ -98,11 +98,16 @@ impl Fitted {
         let (heading, misfit) = self
             .model
             .correct_mag_with_misfit(mag, roll_deg, pitch_deg)?;
-        // The fit's own uncertainty and the attitude's pull, independent.
-        let spread = self
-            .model
-            .spread_deg(mag, roll_deg, pitch_deg)
-            .hypot(self.model.attitude_deg(roll_deg, pitch_deg));
+        // The fit's own uncertainty and the attitude's pull, independent
+        // (not hypot: it would tie the library to glibc 2.35; a model
+        // without the pull's term gives the spread alone, to the bit).
+        let spread = self.model.spread_deg(mag, roll_deg, pitch_deg);
+        let pull = self.model.attitude_deg(roll_deg, pitch_deg);
+        let spread = if pull == 0.0 {
+            spread
+        } else {
+            (spread * spread + pull * pull).sqrt()
+        };
         Ok((
             heading,
             crate::accuracy::accuracy_deg(&self.report, misfit, spread),
