@@ -71,6 +71,13 @@ pub(crate) struct ChangeLog {
     changes: Vec<Change>,
     /// More changes than the window holds came: the copy is made anew.
     overflowed: bool,
+    /// An empty buffer that a training gave back once it had replayed its
+    /// changes ([`Calibrator::recycle_changes`]), for the next log: an add
+    /// then pushes into memory already allocated and paged in, instead of
+    /// growing a new log from nothing after each training (a reallocation
+    /// and, past malloc's mmap threshold, a page fault every few dozen
+    /// adds).
+    spare: Vec<Change>,
 }
 
 /// One change of a window.
@@ -92,17 +99,23 @@ pub(crate) enum Changes {
 impl Changes {
     /// Brings `copy`, the window as the previous training began, up to
     /// the window now.
-    pub(crate) fn apply(self, copy: &mut SampleWindow) {
+    /// Gives back the list's buffer, emptied, for
+    /// [`Calibrator::recycle_changes`].
+    pub(crate) fn apply(self, copy: &mut SampleWindow) -> Option<Vec<Change>> {
         match self {
-            Changes::Since(changes) => {
-                for change in changes {
+            Changes::Since(mut changes) => {
+                for change in changes.drain(..) {
                     match change {
                         Change::Push(sample) => copy.push(sample),
                         Change::Clear => copy.clear(),
                     }
                 }
+                Some(changes)
             }
-            Changes::Whole(window) => *copy = window,
+            Changes::Whole(window) => {
+                *copy = window;
+                None
+            }
         }
     }
 }
@@ -434,9 +447,24 @@ impl Calibrator {
     /// The changes since the last call (taken in constant time), or the
     /// window itself, copied, when there were too many.
     pub(crate) fn take_changes(&mut self) -> Changes {
-        match self.log.as_mut().map(std::mem::take) {
-            Some(log) if !log.overflowed => Changes::Since(log.changes),
-            _ => Changes::Whole(self.window.clone()),
+        let Some(log) = self.log.as_mut() else {
+            return Changes::Whole(self.window.clone());
+        };
+        let changes = std::mem::replace(&mut log.changes, std::mem::take(&mut log.spare));
+        if std::mem::take(&mut log.overflowed) {
+            return Changes::Whole(self.window.clone());
+        }
+        Changes::Since(changes)
+    }
+
+    /// Keeps `buffer`, a list of changes that [`Changes::apply`] emptied,
+    /// for the log after the next [`Calibrator::take_changes`] (the larger
+    /// of it and the spare already kept).
+    pub(crate) fn recycle_changes(&mut self, mut buffer: Vec<Change>) {
+        let Some(log) = self.log.as_mut() else { return };
+        buffer.clear();
+        if buffer.capacity() > log.spare.capacity() {
+            log.spare = buffer;
         }
     }
 

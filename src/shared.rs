@@ -216,13 +216,16 @@ impl Inner {
             let start = cal.begin_training();
             (start, cal.take_changes(), cal.fitted().cloned())
         };
-        changes.apply(&mut window);
+        let emptied = changes.apply(&mut window);
         let outcome = pipeline::train_window(
             &window,
             &self.config,
             previous.as_ref().map(|f| f.model.correction()),
         );
         let mut cal = lock(&self.window);
+        if let Some(buffer) = emptied {
+            cal.recycle_changes(buffer);
+        }
         let result = cal.finish_training(start, outcome);
         let old = self.published.swap(Arc::new(Published::of(&cal)));
         drop(cal);
