@@ -9,7 +9,7 @@
 //! Also run under ThreadSanitizer and helgrind (docs/realtime.md says how).
 
 use std::collections::BTreeSet;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 
@@ -89,8 +89,11 @@ fn answers(cal: Handle) -> Option<((u64, u64), u64)> {
 /// One thread corrects flat out while another trains over and over on a
 /// window that moves on between trainings: every answer (a heading with
 /// its accuracy, read in one call, and a corrected compass heading) is
-/// the answer of a model that was in use, bit for bit, and the
-/// corrections saw the models change.
+/// the answer of a model that was in use, bit for bit, the corrections
+/// saw the models change, and none waited for a training: no correction
+/// call spans a whole training, begun before it and ended after it (one
+/// that waited for the fit would; an order of events, no time measured),
+/// and nineteen in twenty or more began and ended while one ran.
 fn corrections_beside_trainings(window: u32, step: usize, trainings: usize) {
     let mut config = magcal_config_default();
     config.max_samples = window;
@@ -108,14 +111,21 @@ fn corrections_beside_trainings(window: u32, step: usize, trainings: usize) {
     headings.insert(heading);
 
     let stop = Arc::new(AtomicBool::new(false));
+    // Odd while this thread is inside magcal_train (the n-th training's
+    // phase is 2n - 1).
+    let phase = Arc::new(AtomicU64::new(0));
     let corrector = {
-        let stop = Arc::clone(&stop);
+        let (stop, phase) = (Arc::clone(&stop), Arc::clone(&phase));
         std::thread::spawn(move || {
             // The whole handle (a closure would capture its pointer alone).
             let cal = cal;
             let (mut pairs, mut headings) = (BTreeSet::new(), BTreeSet::new());
             let mut calls = 0u64;
+            // The corrections that began and ended within one training,
+            // and those that began before one and ended after it.
+            let (mut within, mut spanning) = (0u64, 0u64);
             while !stop.load(Ordering::Relaxed) {
+                let before = phase.load(Ordering::SeqCst);
                 let (mut h, mut a, mut c) = (0.0, 0.0, 0.0);
                 let [mx, my, mz] = READING;
                 // SAFETY: a live handle until the join below; writable doubles.
@@ -128,11 +138,19 @@ fn corrections_beside_trainings(window: u32, step: usize, trainings: usize) {
                     unsafe { magcal_correct(cal.0, 200.0, &mut c) },
                     MAGCAL_STATUS_OK
                 );
+                let after = phase.load(Ordering::SeqCst);
+                if before % 2 == 1 && after == before {
+                    within += 1;
+                }
+                // A training's phase is odd: one began and ended between.
+                if after >= before + 2 + before % 2 {
+                    spanning += 1;
+                }
                 pairs.insert((h.to_bits(), a.to_bits()));
                 headings.insert(c.to_bits());
                 calls += 1;
             }
-            (pairs, headings, calls)
+            (pairs, headings, calls, within, spanning)
         })
     };
     let mut next = window as usize;
@@ -140,11 +158,11 @@ fn corrections_beside_trainings(window: u32, step: usize, trainings: usize) {
         add(cal, &mut rng, next, step);
         next += step;
         let mut report = report_init();
+        phase.fetch_add(1, Ordering::SeqCst);
         // SAFETY: a live handle and report.
-        assert_eq!(
-            unsafe { magcal_train(cal.0, &mut report) },
-            MAGCAL_STATUS_OK
-        );
+        let status = unsafe { magcal_train(cal.0, &mut report) };
+        phase.fetch_add(1, Ordering::SeqCst);
+        assert_eq!(status, MAGCAL_STATUS_OK);
         assert_eq!(report.samples_used, window);
         // Only this thread trains: the model in use now is this one.
         let (pair, heading) = answers(cal).unwrap();
@@ -152,7 +170,7 @@ fn corrections_beside_trainings(window: u32, step: usize, trainings: usize) {
         headings.insert(heading);
     }
     stop.store(true, Ordering::Relaxed);
-    let (seen_pairs, seen_headings, calls) = corrector.join().unwrap();
+    let (seen_pairs, seen_headings, calls, within, spanning) = corrector.join().unwrap();
     // SAFETY: every other thread has finished.
     unsafe { magcal_free(cal.0) };
     assert!(
@@ -171,6 +189,22 @@ fn corrections_beside_trainings(window: u32, step: usize, trainings: usize) {
         seen_pairs.len() >= 2,
         "the corrections saw {} model(s)",
         seen_pairs.len()
+    );
+    eprintln!(
+        "{window} samples: {calls} corrections, {within} within a training, {spanning} across one"
+    );
+    assert!(
+        spanning == 0,
+        "{spanning} of {calls} corrections began before a training and ended after it"
+    );
+    // And most ran within one: the trainer spends all but microseconds
+    // of its loop in magcal_train (2 in 1000 corrections fell outside
+    // here; with corrections waiting for the fit's lock, 16 in 100 did).
+    // A share of calls, not of time: the scheduler pausing either thread
+    // moves both counts alike.
+    assert!(
+        within * 20 >= calls * 19,
+        "only {within} of {calls} corrections began and ended within a training"
     );
 }
 
