@@ -12,15 +12,27 @@
 //!
 //! `cargo run --release --example realtime [-- --quick] [--seconds S] [--only corrections|adds]`
 //!
+//! The 1 kHz loop wakes as a navigation loop does: it sleeps to an
+//! absolute deadline (`clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`)
+//! less [`SPIN`], then spins to the deadline itself. Only the call is
+//! timed (two clock reads around it). Right after the timed call it makes
+//! the same call again, timed apart ("warm"): the first call after a wake
+//! meets caches and TLBs that whatever ran on the core meanwhile has
+//! filled, the second the ones the first left. As a yardstick of what a
+//! cold wake costs on the machine, whatever the code, the same loop also
+//! times reading one byte from each of 16 pages of a buffer of its own
+//! (`cold 16-page read`).
+//!
 //! `--seconds` sets each 1 kHz run's length (default 20: 20 000
 //! corrections, so that the 99.99th percentile is not the worst); the flat
 //! out runs take a fifth of it. `--quick` runs briefly, to check that it
 //! runs (tests/examples.rs does). Exits with status 1 if any answer is no
-//! model's. The worst latency on a machine shared with other work is the
+//! model's. The figures print as markdown tables (docs/realtime.md pastes
+//! them). The worst latency on a machine shared with other work is the
 //! scheduler's (a thread preempted between its two clock reads).
 
 use std::collections::BTreeSet;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -69,27 +81,121 @@ impl Latencies {
         self.over[(rank - seen - 1) as usize]
     }
 
-    fn line(&mut self, what: &str) {
+    /// `calls | median | 99.9 % | 99.99 % | worst`, as markdown cells.
+    fn cells(&mut self) -> String {
         let (p50, p999, p9999, worst) = (
             self.quantile(0.5),
             self.quantile(0.999),
             self.quantile(0.9999),
             self.quantile(1.0),
         );
-        let over_1us = self.over.len() as u64 + self.counts[1000..].iter().sum::<u64>();
-        println!(
-            "{what:<44} {:>10} calls  median {:>6.3} us  99.9% {:>7.3} us  99.99% {:>8.3} us  \
-             worst {:>9.1} us  ({} over 1 us, {} over 100 us)",
-            self.n,
-            p50 as f64 / 1e3,
-            p999 as f64 / 1e3,
-            p9999 as f64 / 1e3,
-            worst as f64 / 1e3,
-            over_1us,
-            self.over.len()
-        );
+        format!(
+            "{} | {} | {} | {} | {}",
+            count(self.n),
+            us(p50),
+            us(p999),
+            us(p9999),
+            us(worst)
+        )
+    }
+
+    /// The 99.9th percentile alone.
+    fn p999(&mut self) -> String {
+        us(self.quantile(0.999))
     }
 }
+
+/// Nanoseconds as microseconds (or milliseconds), to three figures.
+fn us(ns: u64) -> String {
+    let x = ns as f64 / 1e3;
+    if x >= 1000.0 {
+        format!("{:.1} ms", x / 1e3)
+    } else if x >= 10.0 {
+        format!("{x:.1} us")
+    } else {
+        format!("{x:.2} us")
+    }
+}
+
+/// A call count, M for millions.
+fn count(n: u64) -> String {
+    if n >= 1_000_000 {
+        format!("{:.1} M", n as f64 / 1e6)
+    } else {
+        n.to_string()
+    }
+}
+
+/// How long the 1 kHz loop spins before its deadline, after sleeping.
+const SPIN: Duration = Duration::from_micros(100);
+
+/// The 1 kHz loop's clock: absolute deadlines a millisecond apart.
+struct Ticker {
+    next: Instant,
+}
+
+impl Ticker {
+    fn new() -> Self {
+        Ticker {
+            next: Instant::now(),
+        }
+    }
+
+    /// Sleeps to [`SPIN`] before the next deadline, then spins to it.
+    fn wait(&mut self) {
+        self.next += Duration::from_millis(1);
+        sleep_until(self.next.checked_sub(SPIN).unwrap_or(self.next));
+        while Instant::now() < self.next {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+/// Sleeps to `deadline` by the monotonic clock, an absolute time (no drift
+/// from the time it takes to compute the sleep).
+#[cfg(target_os = "linux")]
+fn sleep_until(deadline: Instant) {
+    // Instant is CLOCK_MONOTONIC on Linux: the deadline as that clock's
+    // time, from the clock now and the time left.
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    let left = deadline.saturating_duration_since(Instant::now());
+    // SAFETY: a writable timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut now) };
+    let ns = now.tv_nsec as u64 + u64::from(left.subsec_nanos());
+    let at = libc::timespec {
+        tv_sec: now.tv_sec + left.as_secs() as libc::time_t + (ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (ns % 1_000_000_000) as _,
+    };
+    // SAFETY: a valid timespec; no remainder is asked for (absolute).
+    while unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &at,
+            std::ptr::null_mut(),
+        )
+    } == libc::EINTR
+    {}
+}
+
+#[cfg(not(target_os = "linux"))]
+fn sleep_until(deadline: Instant) {
+    std::thread::sleep(deadline.saturating_duration_since(Instant::now()));
+}
+
+/// One byte from each of 16 pages of `buf`, on different cache sets.
+#[inline(never)]
+fn read_16_pages(buf: &[u8]) -> u8 {
+    (0..16).fold(0u8, |acc, p| {
+        // SAFETY: 16 * 5 pages fit in the buffer (see YARDSTICK_BYTES).
+        acc.wrapping_add(unsafe { std::ptr::read_volatile(&buf[p * 5 * 4096 + 64 * p]) })
+    })
+}
+
+const YARDSTICK_BYTES: usize = 16 * 5 * 4096 + 4096;
 
 /// Sample `i` of a compass whose deviation drifts slowly (every window
 /// trains a model of its own), a turn every 1200 samples; the field that
@@ -163,9 +269,18 @@ enum Pace {
     FlatOut,
 }
 
+impl Pace {
+    fn name(self) -> &'static str {
+        match self {
+            Pace::Khz => "1 kHz",
+            Pace::FlatOut => "flat out",
+        }
+    }
+}
+
 /// One run: corrections at `pace` for `seconds` beside continuous
 /// trainings on `window` samples (the window moved on by `step` before
-/// each). Returns the answers that were no model's.
+/// each). Prints its table row; returns the answers that were no model's.
 fn run(window: u32, step: usize, pace: Pace, seconds: f64) -> usize {
     let cal = new_handle(window, 0, false);
     let mut rng = Rng::new(22);
@@ -178,8 +293,11 @@ fn run(window: u32, step: usize, pace: Pace, seconds: f64) -> usize {
     let first = correct(cal).to_bits();
 
     let stop = Arc::new(AtomicBool::new(false));
+    // Odd while the trainer is inside magcal_train: a correction that
+    // reads the same odd value before and after it ran within a training.
+    let phase = Arc::new(AtomicU64::new(0));
     let trainer = {
-        let stop = Arc::clone(&stop);
+        let (stop, phase) = (Arc::clone(&stop), Arc::clone(&phase));
         std::thread::spawn(move || {
             let cal = cal;
             let mut answers = BTreeSet::from([first]);
@@ -190,8 +308,10 @@ fn run(window: u32, step: usize, pace: Pace, seconds: f64) -> usize {
                 add(cal, &mut rng, next, step);
                 next += step;
                 let t = Instant::now();
+                phase.fetch_add(1, Ordering::SeqCst);
                 // SAFETY: a live handle.
                 let status = unsafe { magcal_train(cal.0, std::ptr::null_mut()) };
+                phase.fetch_add(1, Ordering::SeqCst);
                 times.push(t.elapsed().as_secs_f64());
                 if status == MAGCAL_STATUS_INSUFFICIENT_DATA
                     || status == MAGCAL_STATUS_TRAINING_FAILED
@@ -208,27 +328,36 @@ fn run(window: u32, step: usize, pace: Pace, seconds: f64) -> usize {
         })
     };
     let mut lat = Latencies::new();
+    let mut warm = Latencies::new();
     let mut seen = BTreeSet::new();
+    let mut within = 0u64;
     let [mx, my, mz] = READING;
-    let start = Instant::now();
-    let end = start + Duration::from_secs_f64(seconds);
-    let mut tick = start;
+    let end = Instant::now() + Duration::from_secs_f64(seconds);
+    let mut ticker = Ticker::new();
     let mut h = 0.0;
     loop {
         if pace == Pace::Khz {
-            tick += Duration::from_millis(1);
-            let now = Instant::now();
-            if tick > now {
-                std::thread::sleep(tick - now);
-            }
+            ticker.wait();
         }
+        let before = phase.load(Ordering::SeqCst);
         let t = Instant::now();
         // SAFETY: a live handle, a writable double.
         let status = unsafe { magcal_correct_mag(cal.0, mx, my, mz, 0.0, 0.0, &mut h) };
         let t1 = Instant::now();
         lat.record(t1 - t);
+        if before % 2 == 1 && phase.load(Ordering::SeqCst) == before {
+            within += 1;
+        }
         check(status, "correct");
         seen.insert(h.to_bits());
+        if pace == Pace::Khz {
+            let t = Instant::now();
+            // SAFETY: as above.
+            let status = unsafe { magcal_correct_mag(cal.0, mx, my, mz, 0.0, 0.0, &mut h) };
+            warm.record(t.elapsed());
+            check(status, "correct");
+            seen.insert(h.to_bits());
+        }
         if t1 >= end {
             break;
         }
@@ -246,46 +375,80 @@ fn run(window: u32, step: usize, pace: Pace, seconds: f64) -> usize {
         } else {
             format!("{window} samples")
         },
-        if pace == Pace::Khz {
-            "1 kHz"
-        } else {
-            "flat out"
-        }
+        pace.name()
     );
-    lat.line(&format!("magcal_correct_mag, {what}"));
+    let beside = if step == 0 {
+        "-".to_string()
+    } else {
+        format!(
+            "{}{} ({:.0} ms; {} corrections within one)",
+            times.len(),
+            if refused > 0 {
+                format!(", {refused} refused")
+            } else {
+                String::new()
+            },
+            times.get(times.len() / 2).copied().unwrap_or(0.0) * 1e3,
+            within
+        )
+    };
     println!(
-        "{:<44} {:>10} trainings ({refused} refused), median {:.1} ms, longest {:.1} ms; \
-         {} distinct answers seen, {} models, {} answers no model's",
-        "",
-        times.len(),
-        times.get(times.len() / 2).copied().unwrap_or(0.0) * 1e3,
-        times.last().copied().unwrap_or(0.0) * 1e3,
-        seen.len(),
-        answers.len(),
-        strangers
+        "| {what} | {} | {} | {beside} | {strangers} ({} models) |",
+        lat.cells(),
+        if pace == Pace::Khz {
+            warm.p999()
+        } else {
+            "-".into()
+        },
+        answers.len()
     );
     strangers
 }
 
+/// The yardstick: the 1 kHz loop's wake, then one byte read from each of
+/// 16 pages, timed as a correction is.
+fn yardstick(seconds: f64) {
+    let buf = vec![1u8; YARDSTICK_BYTES];
+    let mut lat = Latencies::new();
+    let mut warm = Latencies::new();
+    let end = Instant::now() + Duration::from_secs_f64(seconds);
+    let mut ticker = Ticker::new();
+    loop {
+        ticker.wait();
+        let t = Instant::now();
+        std::hint::black_box(read_16_pages(&buf));
+        let t1 = Instant::now();
+        lat.record(t1 - t);
+        let t = Instant::now();
+        std::hint::black_box(read_16_pages(&buf));
+        warm.record(t.elapsed());
+        if t1 >= end {
+            break;
+        }
+    }
+    println!(
+        "| cold 16-page read, 1 kHz (no library call) | {} | {} | - | - |",
+        lat.cells(),
+        warm.p999()
+    );
+}
+
 /// `magcal_add_mag_sample` timed with background refits every
 /// `retrain_every` samples on `window` (0: none, the baseline), at `pace`
-/// for `seconds`.
+/// for `seconds`; at 1 kHz a second add follows each, timed apart (warm).
+/// Prints its table row.
 fn adds(window: u32, retrain_every: u64, pace: Pace, seconds: f64) {
     let cal = new_handle(window, retrain_every, retrain_every > 0);
     let mut rng = Rng::new(23);
     add(cal, &mut rng, 0, window as usize);
     let mut lat = Latencies::new();
-    let start = Instant::now();
-    let end = start + Duration::from_secs_f64(seconds);
-    let mut tick = start;
+    let mut warm = Latencies::new();
+    let end = Instant::now() + Duration::from_secs_f64(seconds);
+    let mut ticker = Ticker::new();
     let mut i = window as usize;
     loop {
         if pace == Pace::Khz {
-            tick += Duration::from_millis(1);
-            let now = Instant::now();
-            if tick > now {
-                std::thread::sleep(tick - now);
-            }
+            ticker.wait();
         }
         let ([mx, my, mz], r) = drifting(i, &mut rng);
         i += 1;
@@ -295,6 +458,15 @@ fn adds(window: u32, retrain_every: u64, pace: Pace, seconds: f64) {
         let t1 = Instant::now();
         lat.record(t1 - t);
         check(status, "add");
+        if pace == Pace::Khz {
+            let ([mx, my, mz], r) = drifting(i, &mut rng);
+            i += 1;
+            let t = Instant::now();
+            // SAFETY: a live handle.
+            let status = unsafe { magcal_add_mag_sample(cal.0, mx, my, mz, 0.0, 0.0, r) };
+            warm.record(t.elapsed());
+            check(status, "add");
+        }
         if t1 >= end {
             break;
         }
@@ -309,24 +481,27 @@ fn adds(window: u32, retrain_every: u64, pace: Pace, seconds: f64) {
     // SAFETY: no other thread of ours uses the handle.
     unsafe { magcal_free(cal.0) };
     let free = t.elapsed();
-    lat.line(&format!(
-        "magcal_add_mag_sample, {window}, {}, {}",
+    println!(
+        "| {window}, {}, {} | {} | {} | {} | {:.1} ms |",
         if retrain_every == 0 {
             "no refits".to_string()
         } else {
             format!("refit/{retrain_every}")
         },
+        pace.name(),
+        lat.cells(),
         if pace == Pace::Khz {
-            "1 kHz"
+            warm.p999()
         } else {
-            "flat out"
-        }
-    ));
-    println!(
-        "{:<44} {trainings:>10} background refits (the last: {}); magcal_free {:.1} ms",
-        "",
-        // SAFETY: a static NUL-terminated string.
-        unsafe { std::ffi::CStr::from_ptr(magcal_status_string(status)) }.to_string_lossy(),
+            "-".into()
+        },
+        if retrain_every == 0 {
+            "-".to_string()
+        } else {
+            // SAFETY: a static NUL-terminated string.
+            let last = unsafe { std::ffi::CStr::from_ptr(magcal_status_string(status)) };
+            format!("{trainings} (the last: {})", last.to_string_lossy())
+        },
         free.as_secs_f64() * 1e3
     );
 }
@@ -347,9 +522,21 @@ fn main() {
         .map(String::as_str);
     let mut strangers = 0;
     if only != Some("adds") {
+        println!(
+            "| corrections (`magcal_correct_mag`) | calls | median | 99.9 % | 99.99 % | worst \
+             | warm 99.9 % | trainings beside (median) | answers no model's |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|");
         strangers += corrections(seconds);
+        yardstick(seconds);
+        println!("\n{strangers} answers no model's\n");
     }
     if only != Some("corrections") {
+        println!(
+            "| adds (`magcal_add_mag_sample`) | calls | median | 99.9 % | 99.99 % | worst \
+             | warm 99.9 % | background refits | magcal_free |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|");
         for (window, every) in [(1200, 0), (24_000, 1200), (1200, 40)] {
             adds(window, every, Pace::Khz, seconds);
             adds(window, every, Pace::FlatOut, seconds / 5.0);

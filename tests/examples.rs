@@ -411,11 +411,12 @@ fn realtime_example_runs_quick() {
     assert!(out.status.success(), "{}", show(&out));
     let stdout = String::from_utf8_lossy(&out.stdout);
     for what in [
-        "magcal_correct_mag, no training, 1 kHz",
-        "magcal_correct_mag, 24000 samples, flat out",
-        "magcal_correct_mag, 1200 samples, 1 kHz",
-        "magcal_add_mag_sample, 1200, refit/40, flat out",
-        "0 answers no model's",
+        "| no training, 1 kHz |",
+        "| 24000 samples, flat out |",
+        "| 1200 samples, 1 kHz |",
+        "| cold 16-page read, 1 kHz (no library call) |",
+        "| 1200, refit/40, flat out |",
+        "\n0 answers no model's\n",
     ] {
         assert!(stdout.contains(what), "no {what:?}\n{}", show(&out));
     }
