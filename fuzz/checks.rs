@@ -109,8 +109,17 @@ fn empty_report() -> MagcalReport {
 const HANDLES: usize = 3;
 /// Most samples a sequence adds per handle, and trainings per sequence, to
 /// keep one input fast.
-const MAX_SAMPLES: usize = 1500;
+const MAX_SAMPLES: usize = 400;
 const MAX_TRAININGS: usize = 2;
+/// Every configuration's `max_iterations`: a training cut short still
+/// runs every stage (gates, robust fit, cross-validation, publishing) on
+/// its own thread beside the calls, in a few milliseconds instead of
+/// tens, so that the fuzzer runs thousands of inputs a minute rather
+/// than hundreds.
+const FUZZ_ITERATIONS: u32 = 8;
+/// Background refits every this many samples (times 0, 1 or 2): a few
+/// within [`MAX_SAMPLES`].
+const FUZZ_RETRAIN_EVERY: u64 = 100;
 
 /// A handle for a training thread: the C API lets every call but
 /// `magcal_free` run beside any other on one handle.
@@ -161,7 +170,7 @@ pub fn c_calls(data: &[u8]) {
                             // Background refits, now and then out of range
                             // (3) or without retrain_every (refused).
                             cfg.retrain_in_background = input.u32() % 4;
-                            cfg.retrain_every = (input.u32() % 3) as u64 * 400;
+                            cfg.retrain_every = (input.u32() % 3) as u64 * FUZZ_RETRAIN_EVERY;
                         }
                         1 => cfg.hidden_neurons = input.u32() % 80,
                         2 => cfg.max_samples = input.u32() % 3000,
@@ -177,6 +186,7 @@ pub fn c_calls(data: &[u8]) {
                         }
                     }
                     cfg.restarts = 1 + input.u32() % 3;
+                    cfg.max_iterations = FUZZ_ITERATIONS;
                     let mut out = null_mut();
                     let st = magcal_new(&cfg, &mut out);
                     assert_status(st);
