@@ -1,4 +1,5 @@
-//! The C programs: `examples/c/workflow.c`, `tests/c/test_api.c` and
+//! The C programs: `examples/c/workflow.c`, `tests/c/test_api.c`,
+//! `tests/c/test_concurrent.c` (one handle used from threads at once) and
 //! `tests/c/test_shutdown.c` (calls from an `atexit` handler and a
 //! pthread-key destructor, after thread-local storage is torn down) are
 //! compiled against `include/magcal.h` with the C compiler `cc` finds,
@@ -216,6 +217,23 @@ fn under_valgrind(source: &str, name: &str, file: Option<&str>) -> Option<std::p
         show(&output)
     );
     Some(output)
+}
+
+/// `tests/c/test_concurrent.c`: corrections on one thread while another
+/// trains the same handle over and over and adds, each correction a
+/// model's answer bit for bit; background refits beside adds and
+/// corrections, and `magcal_free` joining the refit thread.
+#[test]
+fn c_calls_on_threads_at_once() {
+    let base = fresh_dir("c_programs", "test_concurrent");
+    let (build_dir, run_dir) = (base.join("build"), base.join("run"));
+    fs::create_dir_all(&build_dir).unwrap();
+    fs::create_dir_all(&run_dir).unwrap();
+    let exe = build("tests/c/test_concurrent.c", Link::Static, &build_dir);
+    let output = run_program(&exe, Path::new("12"), &run_dir);
+    assert_all_passed(&output);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.contains(", 0 no model's"), "{}", show(&output));
 }
 
 #[test]
