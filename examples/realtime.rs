@@ -435,20 +435,29 @@ fn yardstick(seconds: f64) {
 
 /// `magcal_add_mag_sample` timed with background refits every
 /// `retrain_every` samples on `window` (0: none, the baseline), at `pace`
-/// for `seconds`; at 1 kHz a second add follows each, timed apart (warm).
-/// Prints its table row.
+/// for `seconds` (after a tenth of that untimed); at 1 kHz a second add
+/// follows each, timed apart (warm). Prints its table row.
 fn adds(window: u32, retrain_every: u64, pace: Pace, seconds: f64) {
     let cal = new_handle(window, retrain_every, retrain_every > 0);
     let mut rng = Rng::new(23);
     add(cal, &mut rng, 0, window as usize);
     let mut lat = Latencies::new();
     let mut warm = Latencies::new();
-    let end = Instant::now() + Duration::from_secs_f64(seconds);
+    // The same loop untimed first, for a tenth of the run: the figures
+    // are the steady state's, not those of the first refits (whose change
+    // lists grow from nothing, and malloc adapting its mmap threshold).
+    let timed_from = Instant::now() + Duration::from_secs_f64(seconds / 10.0);
+    let end = timed_from + Duration::from_secs_f64(seconds);
     let mut ticker = Ticker::new();
     let mut i = window as usize;
     loop {
         if pace == Pace::Khz {
             ticker.wait();
+        }
+        if Instant::now() < timed_from {
+            add(cal, &mut rng, i, if pace == Pace::Khz { 2 } else { 1 });
+            i += 2;
+            continue;
         }
         let ([mx, my, mz], r) = drifting(i, &mut rng);
         i += 1;
