@@ -552,7 +552,7 @@ impl Calibrator {
             let gone = (start.len as u64 + since).saturating_sub(self.window.len() as u64);
             let gone = usize::try_from(gone).unwrap_or(usize::MAX);
             self.window
-                .set_rejected(trained.rejected.into_iter().skip(gone));
+                .set_rejected(trained.rejected.get(gone..).unwrap_or(&[]));
         }
         if trained.report.signature_change.is_some() {
             // What the window kept by heading is the older regime's.
