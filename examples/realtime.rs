@@ -186,15 +186,18 @@ fn sleep_until(deadline: Instant) {
     std::thread::sleep(deadline.saturating_duration_since(Instant::now()));
 }
 
-/// One byte from each of 16 pages of `buf`, on different cache sets.
+/// One byte from each of 16 pages of `buf` ([`YARDSTICK_BYTES`] long),
+/// on different cache sets.
 #[inline(never)]
 fn read_16_pages(buf: &[u8]) -> u8 {
     (0..16).fold(0u8, |acc, p| {
-        // SAFETY: 16 * 5 pages fit in the buffer (see YARDSTICK_BYTES).
+        // SAFETY: a reference to a byte of `buf` (the index is checked),
+        // valid and aligned for a read; volatile so the read is made.
         acc.wrapping_add(unsafe { std::ptr::read_volatile(&buf[p * 5 * 4096 + 64 * p]) })
     })
 }
 
+/// The yardstick's buffer: 16 reads 5 pages apart, and a page to spare.
 const YARDSTICK_BYTES: usize = 16 * 5 * 4096 + 4096;
 
 /// Sample `i` of a compass whose deviation drifts slowly (every window
