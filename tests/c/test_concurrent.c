@@ -20,6 +20,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "magcal.h"
 
@@ -208,7 +209,11 @@ static void background_refits(void) {
     CHECK(add_range(cal, 0, WINDOW) == MAGCAL_STATUS_OK);
     uint64_t trainings = 0;
     long i = WINDOW;
-    for (int round = 0; round < 200000 && trainings < 3; round++) {
+    /* Until three refits have ended, or a minute (valgrind runs the
+     * threads one at a time, and a refit there takes seconds): a pause
+     * every 100 adds lets the refit thread run where there is one core. */
+    time_t until = time(NULL) + 60;
+    for (long round = 0; trainings < 3 && time(NULL) < until; round++) {
         double c, r, h;
         drifting(i, &c, &r);
         CHECK(magcal_add_sample(cal, c, r) == MAGCAL_STATUS_OK);
@@ -217,6 +222,10 @@ static void background_refits(void) {
         CHECK(st == MAGCAL_STATUS_OK || st == MAGCAL_STATUS_NOT_TRAINED);
         MagcalStatus status;
         CHECK(magcal_last_training(cal, &status, NULL, &trainings) == MAGCAL_STATUS_OK);
+        if (round % 100 == 99) {
+            struct timespec pause = {0, 1000000};
+            nanosleep(&pause, NULL);
+        }
     }
     printf("%llu background refits\n", (unsigned long long)trainings);
     CHECK(trainings >= 1);
