@@ -214,7 +214,11 @@ fn plot(path: &std::path::Path, title: &str, trace: &[(f64, f64, f64)], change_s
         r##"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="sans-serif" font-size="11">"##
     );
     let _ = writeln!(s, r##"<rect width="{W}" height="{H}" fill="#ffffff"/>"##);
-    let _ = writeln!(s, r##"<text x="{}" y="16" text-anchor="middle" font-size="13">{title}</text>"##, W / 2.0);
+    let _ = writeln!(
+        s,
+        r##"<text x="{}" y="16" text-anchor="middle" font-size="13">{title}</text>"##,
+        W / 2.0
+    );
     for deg in [0.0, 5.0, 10.0, 15.0, 20.0] {
         let _ = writeln!(
             s,
@@ -252,7 +256,12 @@ fn plot(path: &std::path::Path, title: &str, trace: &[(f64, f64, f64)], change_s
         );
     }
     for &(t, e, _) in trace {
-        let _ = write!(s, r##"<circle cx="{:.1}" cy="{:.1}" r="1" fill="#888888"/>"##, x(t), y(e.abs()));
+        let _ = write!(
+            s,
+            r##"<circle cx="{:.1}" cy="{:.1}" r="1" fill="#888888"/>"##,
+            x(t),
+            y(e.abs())
+        );
     }
     let _ = writeln!(s);
     for (k, dash) in [(1.0, ""), (2.0, r##" stroke-dasharray="5 3""##)] {
@@ -261,13 +270,19 @@ fn plot(path: &std::path::Path, title: &str, trace: &[(f64, f64, f64)], change_s
         for &(t, _, a) in trace {
             // A break in the corrected readings breaks the line.
             if t - last > 5.0 && !points.is_empty() {
-                let _ = writeln!(s, r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##);
+                let _ = writeln!(
+                    s,
+                    r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##
+                );
                 points.clear();
             }
             let _ = write!(points, "{:.1},{:.1} ", x(t), y(k * a));
             last = t;
         }
-        let _ = writeln!(s, r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##);
+        let _ = writeln!(
+            s,
+            r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##
+        );
     }
     let _ = writeln!(
         s,

@@ -221,7 +221,7 @@ impl Inner {
                 cal.aux_prior(),
             )
         };
-        changes.apply(&mut window);
+        let emptied = changes.apply(&mut window);
         // The stationary procedure's samples fit the inputs' offsets alone.
         let outcome = match crate::compensation::stationary(&window, &self.config, prior.as_ref()) {
             Some(fit) => Err(fit),
@@ -233,6 +233,9 @@ impl Inner {
             )),
         };
         let mut cal = lock(&self.window);
+        if let Some(buffer) = emptied {
+            cal.recycle_changes(buffer);
+        }
         let result = match outcome {
             Err(fit) => cal.finish_stationary(fit),
             Ok(outcome) => cal.finish_training(start, outcome),
