@@ -255,34 +255,47 @@ fn plot(path: &std::path::Path, title: &str, trace: &[(f64, f64, f64)], change_s
             x(c) + 4.0
         );
     }
+    // One dot per pixel the errors reach (a drive has thousands of them).
+    let mut dots = std::collections::BTreeSet::new();
     for &(t, e, _) in trace {
-        let _ = write!(
-            s,
-            r##"<circle cx="{:.1}" cy="{:.1}" r="1" fill="#888888"/>"##,
-            x(t),
-            y(e.abs())
-        );
+        dots.insert((x(t).round() as i64, y(e.abs()).round() as i64));
     }
-    let _ = writeln!(s);
+    // As one path of zero-length round-capped strokes: ten bytes a dot.
+    let mut d = String::new();
+    for (cx, cy) in dots {
+        let _ = write!(d, "M{cx} {cy}h0");
+    }
+    let _ = writeln!(
+        s,
+        r##"<path d="{d}" stroke="#888888" stroke-width="2" stroke-linecap="round"/>"##
+    );
     for (k, dash) in [(1.0, ""), (2.0, r##" stroke-dasharray="5 3""##)] {
-        let mut points = String::new();
+        // The accuracy's largest value in each pixel column; a break in
+        // the corrected readings breaks the line.
+        let mut columns: Vec<(i64, f64, bool)> = vec![];
         let mut last = f64::NEG_INFINITY;
         for &(t, _, a) in trace {
-            // A break in the corrected readings breaks the line.
-            if t - last > 5.0 && !points.is_empty() {
-                let _ = writeln!(
-                    s,
-                    r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##
-                );
+            let (cx, broke) = (x(t).round() as i64, t - last > 5.0);
+            last = t;
+            match columns.last_mut() {
+                Some(c) if c.0 == cx && !broke => c.1 = c.1.max(a),
+                _ => columns.push((cx, a, broke)),
+            }
+        }
+        let line = |points: &str| {
+            format!(
+                r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##
+            )
+        };
+        let mut points = String::new();
+        for &(cx, a, broke) in &columns {
+            if broke && !points.is_empty() {
+                let _ = writeln!(s, "{}", line(&points));
                 points.clear();
             }
-            let _ = write!(points, "{:.1},{:.1} ", x(t), y(k * a));
-            last = t;
+            let _ = write!(points, "{cx},{:.0} ", y(k * a));
         }
-        let _ = writeln!(
-            s,
-            r##"<polyline fill="none" stroke="#1f5fbf" stroke-width="1.2"{dash} points="{points}"/>"##
-        );
+        let _ = writeln!(s, "{}", line(&points));
     }
     let _ = writeln!(
         s,
