@@ -175,6 +175,19 @@ class Report:
             ``signature_change_sample`` on.
         signature_change_sample (int): The index (oldest first) of the newest
             regime's first sample.
+        aux_inputs (int): Auxiliary inputs of a field model (``aux_inputs=``);
+            0 without.
+        aux_state (tuple[int, ...]): Per input (4 slots): ``MAGCAL_AUX_*``: 1
+            fitted, 2 kept from an earlier training (the stationary
+            procedure), 3 constant (never varied: not fitted), 4 not
+            separable from the heading, 5 needs a reference; 0 for slots
+            beyond ``aux_inputs``.
+        aux_heading_error_deg (tuple[float, ...]): Per input: the heading
+            error its compensation removes, degrees RMS.
+        aux_per_unit (tuple[float, ...]): Per input: its field per unit,
+            ``[x, y, z]`` (row-major, 4 x 3).
+        aux_spread (tuple[float, ...]): Per input: its standard deviation over
+            the window's field samples.
     """
 
     samples_used: int
@@ -615,7 +628,22 @@ class Calibrator:
     ) -> None:
         """:meth:`add_mag_sample` with the reading's auxiliary inputs (as
         many as ``aux_inputs``): a battery current, a throttle, a relay's
-        state (``magcal_add_mag_sample_aux``)."""
+        state (``magcal_add_mag_sample_aux``).
+
+        Args:
+            mx (float): the field along x (forward), any unit.
+            my (float): the field along y (right), the same unit.
+            mz (float): the field along z (down), the same unit.
+            roll (float): roll, degrees.
+            pitch (float): pitch, degrees.
+            reference (float): the reference heading, degrees.
+            aux (Iterable[float]): the reading's ``aux_inputs`` auxiliary
+                inputs.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a value that is not finite
+                or a count of inputs other than ``aux_inputs``.
+        """
         args = [
             _real(v, n)
             for v, n in (
@@ -635,7 +663,21 @@ class Calibrator:
         self, mx: float, my: float, mz: float, roll: float, pitch: float, aux: _Iterable[float]
     ) -> None:
         """:meth:`add_field_sample` (no reference) with the reading's
-        auxiliary inputs (``magcal_add_field_sample_aux``)."""
+        auxiliary inputs (``magcal_add_field_sample_aux``).
+
+        Args:
+            mx (float): the field along x (forward), any unit.
+            my (float): the field along y (right), the same unit.
+            mz (float): the field along z (down), the same unit.
+            roll (float): roll, degrees.
+            pitch (float): pitch, degrees.
+            aux (Iterable[float]): the reading's ``aux_inputs`` auxiliary
+                inputs.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a value that is not finite
+                or a count of inputs other than ``aux_inputs``.
+        """
         args = [
             _real(v, n)
             for v, n in ((mx, "mx"), (my, "my"), (mz, "mz"), (roll, "roll"), (pitch, "pitch"))
@@ -658,7 +700,22 @@ class Calibrator:
         """Adds many magnetometer readings with their reference headings
         in one call, from equally long 1-D arrays or sequences, oldest first
         (``magcal_add_mag_samples``). All or nothing: if any value is bad,
-        no sample is added, and the error names its index."""
+        no sample is added, and the error names its index.
+
+        Args:
+            mx (array-like): the fields along x (forward), any unit, 1-D.
+            my (array-like): the fields along y (right), as long.
+            mz (array-like): the fields along z (down), as long.
+            roll (array-like): the rolls, degrees, as long.
+            pitch (array-like): the pitches, degrees, as long.
+            reference (array-like): the reference headings, degrees, as
+                long.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a bad value (its index in
+                the message).
+            ValueError: for arrays of different lengths.
+        """
         names = ("mx", "my", "mz", "roll", "pitch", "reference")
         arrays, n = self._columns((mx, my, mz, roll, pitch, reference), names)
         with _Access(self) as h:
@@ -666,7 +723,20 @@ class Calibrator:
 
     def add_field_samples(self, mx: _Any, my: _Any, mz: _Any, roll: _Any, pitch: _Any) -> None:
         """:meth:`add_mag_samples` without reference headings
-        (``magcal_add_field_samples``)."""
+        (``magcal_add_field_samples``).
+
+        Args:
+            mx (array-like): the fields along x (forward), any unit, 1-D.
+            my (array-like): the fields along y (right), as long.
+            mz (array-like): the fields along z (down), as long.
+            roll (array-like): the rolls, degrees, as long.
+            pitch (array-like): the pitches, degrees, as long.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a bad value (its index in
+                the message).
+            ValueError: for arrays of different lengths.
+        """
         names = ("mx", "my", "mz", "roll", "pitch")
         arrays, n = self._columns((mx, my, mz, roll, pitch), names)
         with _Access(self) as h:
@@ -684,7 +754,23 @@ class Calibrator:
     ) -> None:
         """:meth:`add_mag_samples` with the auxiliary inputs: ``aux`` an
         ``n x aux_inputs`` array (or a 1-D one of ``n`` values for one
-        input; ``magcal_add_mag_samples_aux``)."""
+        input; ``magcal_add_mag_samples_aux``).
+
+        Args:
+            mx (array-like): the fields along x (forward), any unit, 1-D.
+            my (array-like): the fields along y (right), as long.
+            mz (array-like): the fields along z (down), as long.
+            roll (array-like): the rolls, degrees, as long.
+            pitch (array-like): the pitches, degrees, as long.
+            reference (array-like): the reference headings, degrees, as
+                long.
+            aux (array-like): ``n x aux_inputs`` auxiliary inputs.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a bad value (its index in
+                the message) or a count of inputs other than ``aux_inputs``.
+            ValueError: for arrays of different lengths.
+        """
         names = ("mx", "my", "mz", "roll", "pitch", "reference")
         arrays, n = self._columns((mx, my, mz, roll, pitch, reference), names)
         owner, ptr, k = _aux_rows(aux, n)
@@ -695,7 +781,21 @@ class Calibrator:
         self, mx: _Any, my: _Any, mz: _Any, roll: _Any, pitch: _Any, aux: _Any
     ) -> None:
         """:meth:`add_field_samples` with the auxiliary inputs, ``aux`` as
-        in :meth:`add_mag_samples_aux` (``magcal_add_field_samples_aux``)."""
+        in :meth:`add_mag_samples_aux` (``magcal_add_field_samples_aux``).
+
+        Args:
+            mx (array-like): the fields along x (forward), any unit, 1-D.
+            my (array-like): the fields along y (right), as long.
+            mz (array-like): the fields along z (down), as long.
+            roll (array-like): the rolls, degrees, as long.
+            pitch (array-like): the pitches, degrees, as long.
+            aux (array-like): ``n x aux_inputs`` auxiliary inputs.
+
+        Raises:
+            MagcalError: ``INVALID_ARGUMENT`` for a bad value (its index in
+                the message) or a count of inputs other than ``aux_inputs``.
+            ValueError: for arrays of different lengths.
+        """
         names = ("mx", "my", "mz", "roll", "pitch")
         arrays, n = self._columns((mx, my, mz, roll, pitch), names)
         owner, ptr, k = _aux_rows(aux, n)
@@ -915,7 +1015,25 @@ class Calibrator:
         fitted field taken off first: numbers and a sequence of
         ``aux_inputs`` values give a float (``magcal_correct_mag_aux``);
         arrays and an ``n x aux_inputs`` ``aux`` give an array
-        (``magcal_correct_mag_batch_aux``)."""
+        (``magcal_correct_mag_batch_aux``).
+
+        Args:
+            mx (float or array-like): the field along x (forward).
+            my (float or array-like): the field along y (right).
+            mz (float or array-like): the field along z (down).
+            roll (float or array-like): roll, degrees.
+            pitch (float or array-like): pitch, degrees.
+            aux (array-like): the ``aux_inputs`` inputs of one reading, or
+                ``n x aux_inputs`` of ``n`` readings.
+
+        Returns:
+            float, or a float64 array (a list without numpy): the true
+            headings in [0, 360), NaN for a reading the model refuses in a
+            batch.
+
+        Raises:
+            MagcalError: ``NOT_TRAINED``, or ``INVALID_ARGUMENT``.
+        """
         values = (mx, my, mz, roll, pitch)
         names = ("mx", "my", "mz", "roll", "pitch")
         if all(isinstance(v, _numbers.Real) for v in values):
@@ -940,7 +1058,24 @@ class Calibrator:
         self, mx: float, my: float, mz: float, roll: float, pitch: float, aux: _Iterable[float]
     ) -> tuple[float, float]:
         """:meth:`correct_mag_with_accuracy` with the reading's auxiliary
-        inputs (``magcal_correct_mag_with_accuracy_aux``)."""
+        inputs (``magcal_correct_mag_with_accuracy_aux``).
+
+        Args:
+            mx (float): the field along x (forward), any unit.
+            my (float): the field along y (right), the same unit.
+            mz (float): the field along z (down), the same unit.
+            roll (float): roll, degrees.
+            pitch (float): pitch, degrees.
+            aux (Iterable[float]): the reading's ``aux_inputs`` auxiliary
+                inputs.
+
+        Returns:
+            tuple[float, float]: the true heading in [0, 360) and its
+            accuracy, degrees.
+
+        Raises:
+            MagcalError: ``NOT_TRAINED``, or ``INVALID_ARGUMENT``.
+        """
         values = (mx, my, mz, roll, pitch)
         names = ("mx", "my", "mz", "roll", "pitch")
         args = [_real(v, n) for v, n in zip(values, names)]
