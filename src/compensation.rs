@@ -10,7 +10,7 @@ use crate::angle::wrap_180;
 use crate::config::Config;
 use crate::error::Error;
 use crate::field::aux::{self, AuxFit, AuxOffsets};
-use crate::field::{tilt_terms, Variant};
+use crate::field::{aux_unreferenced, tilt_terms, Variant};
 use crate::models::Correction;
 use crate::pipeline::{self, Trained};
 use crate::report::{AuxCalibration, AuxState};
@@ -18,7 +18,8 @@ use crate::samples::{FieldReading, SampleWindow};
 use crate::trained::TrainedModel;
 
 /// Fewest referenced field samples the joint fit of the offsets takes;
-/// with fewer, only the stationary procedure fits them.
+/// with fewer, the shape of all the readings fits them
+/// ([`aux_unreferenced`]), or the stationary procedure.
 const MIN_REFERENCED: usize = 30;
 
 /// The window training sees ([`SampleWindow::training_view`]) and how many
@@ -84,7 +85,8 @@ pub(crate) fn stationary_outcome(fit: &AuxFit) -> Error {
 
 /// Trains the model `config` asks for on `window`, whose field samples
 /// carry [`Config::aux_inputs`] auxiliary inputs: the offsets are fitted
-/// jointly with hard and soft iron on the referenced samples (or kept from
+/// jointly with hard and soft iron on the referenced samples, or without
+/// enough of them jointly with the shape the readings trace (or kept from
 /// `prior`, the stationary procedure's or the model in use's, for the
 /// inputs not fitted), the readings compensated, and the compensated
 /// window trained as [`pipeline::train`] trains any.
@@ -110,7 +112,11 @@ pub(crate) fn train(
         aux::fit(&readings, &psi, n, Variant::for_tilt(&tilt), prior)
     } else {
         let readings: Vec<FieldReading> = view.iter().filter_map(|s| s.field).collect();
-        aux::unreferenced(&readings, n, prior)
+        let tilt: Vec<[f64; 2]> = readings
+            .iter()
+            .map(|r| tilt_terms(r.roll_deg, r.pitch_deg))
+            .collect();
+        aux_unreferenced(&readings, n, Variant::for_tilt(&tilt), prior)
     };
     let compensated = view
         .map_fields(|r| aux::compensated(r, &fit.offsets))

@@ -13,7 +13,7 @@ pub enum AuxState {
     /// Its offset per unit was fitted from this training's samples.
     Fitted,
     /// Not fitted here (it did not vary, or not separably, or the window
-    /// had no reference and was not stationary): the offset an earlier
+    /// could not fit it): the offset an earlier
     /// training fitted (the stationary procedure, or the model in use) is
     /// kept.
     Kept,
@@ -25,10 +25,12 @@ pub enum AuxState {
     /// the same turn): its field cannot be told from the soft and hard
     /// iron, and it is not fitted (offset 0, or the one kept from before).
     NotSeparable,
-    /// It varied, but the window had neither a reference heading nor the
-    /// stationary procedure's readings at one heading: not fitted (offset
-    /// 0, or the one kept from before). Run the stationary procedure, or
-    /// add samples with a reference.
+    /// It varied, but nothing in the window fixed it: no reference
+    /// heading, not the stationary procedure's readings, and too few
+    /// readings (or no ellipse or ellipsoid) for the shape to fit it
+    /// without a reference: not fitted (offset 0, or the one kept from
+    /// before). Add readings round a full turn, run the stationary
+    /// procedure, or add samples with a reference.
     NeedsReference,
 }
 

@@ -236,11 +236,20 @@ fn the_stationary_procedure_fixes_the_offsets_and_a_reference_free_turn_keeps_th
         .sum::<f64>()
         .sqrt();
     assert!(off < 0.02 * size, "{kept:?} vs {want:?}");
-    // The heading calibration, without a reference, the current varying.
+    // The heading calibration, without a reference, the current held: the
+    // stationary offset is kept (a training with it varying fits its own,
+    // as a referenced one does).
     cal.clear_samples();
+    let held = s.training.iter().map(|x| x.aux[0]).sum::<f64>() / s.training.len() as f64;
     for x in &s.training {
         let v = &x.sample;
-        cal.add_field_sample_aux(v.mag, v.roll_deg, v.pitch_deg, &x.aux[..1])
+        let field = v.mag;
+        let mag = [
+            field[0] - want[0] * (x.aux[0] - held),
+            field[1] - want[1] * (x.aux[0] - held),
+            field[2] - want[2] * (x.aux[0] - held),
+        ];
+        cal.add_field_sample_aux(mag, v.roll_deg, v.pitch_deg, &[held])
             .unwrap();
     }
     let report = cal.train().unwrap();
@@ -265,6 +274,104 @@ fn the_stationary_procedure_fixes_the_offsets_and_a_reference_free_turn_keeps_th
     let clean = test_rms(&clean, &twin, false, true);
     println!("stationary, then reference-free: {compensated:.3} vs {clean:.3} deg");
     assert!(compensated < clean + 0.2, "{compensated} vs {clean}");
+}
+
+/// Trains on the training samples without their reference (the shape
+/// alone), compensating the profile's inputs where `aux`.
+fn unreferenced(s: &CurrentsScenario, inputs: usize, aux: bool) -> Calibrator {
+    let n = if aux { inputs } else { 0 };
+    let mut cal = Calibrator::new(config(n as u32)).unwrap();
+    for x in &s.training {
+        let v = &x.sample;
+        cal.add_field_sample_aux(v.mag, v.roll_deg, v.pitch_deg, &x.aux[..n])
+            .unwrap();
+    }
+    cal.train().unwrap();
+    cal
+}
+
+#[test]
+fn without_a_reference_the_shape_fits_the_offsets_of_the_car_and_drone() {
+    for make in [CurrentsConfig::electric_car, CurrentsConfig::drone] {
+        for interference in [0.3, 1.0] {
+            for seed in 1..=2 {
+                let cfg = make(interference);
+                let inputs = cfg.profile.inputs();
+                let s = currents_draw(&cfg, seed);
+                let twin = currents_draw(
+                    &CurrentsConfig {
+                        interference: 0.0,
+                        ..cfg.clone()
+                    },
+                    seed,
+                );
+                // Magnetic heading: the error about its mean offset.
+                let clean = test_rms(&unreferenced(&twin, inputs, false), &twin, false, true);
+                let cal = unreferenced(&s, inputs, true);
+                let compensated = test_rms(&cal, &s, true, true);
+                let report = cal.report().unwrap();
+                assert_eq!(report.aux.len(), 1);
+                assert_eq!(report.aux[0].state, AuxState::Fitted, "{report:?}");
+                let (got, want) = (report.aux[0].per_unit, s.per_unit[0]);
+                let err = (0..2)
+                    .map(|j| (got[j] - want[j]).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let size = want[..2].iter().map(|x| x * x).sum::<f64>().sqrt();
+                let uncompensated = test_rms(&unreferenced(&s, inputs, false), &s, false, true);
+                println!(
+                    "{:?} {:.0} % seed {seed}, no reference: no interference {clean:.3}, \
+                     compensated {compensated:.3}, uncompensated {uncompensated:.3} deg; \
+                     horizontal offset error {:.2} %",
+                    cfg.profile,
+                    100.0 * interference,
+                    100.0 * err / size
+                );
+                // The 3-D form's offset of the drone at 30 % is small against
+                // the readings' noise: 5.4 % off on seed 1.
+                let tolerance = if cfg.profile == CurrentProfile::Drone {
+                    0.1
+                } else {
+                    0.05
+                };
+                assert!(
+                    err < tolerance * size,
+                    "{:?} {interference} {seed}: {got:?} vs {want:?}",
+                    cfg.profile
+                );
+                assert!(
+                    compensated < clean + 0.2,
+                    "{:?} {interference} {seed}: {compensated} vs {clean}",
+                    cfg.profile
+                );
+                assert!(uncompensated > compensated + 0.5, "{uncompensated}");
+            }
+        }
+    }
+}
+
+#[test]
+fn without_a_reference_an_input_that_follows_the_heading_is_not_fitted() {
+    // No field follows the current here: the shape is the vehicle's own.
+    let cfg = CurrentsConfig::electric_car(0.0);
+    let s = currents_draw(&cfg, 7);
+    let mut cal = Calibrator::new(config(1)).unwrap();
+    let mut constant = Calibrator::new(config(1)).unwrap();
+    for x in &s.training {
+        let v = &x.sample;
+        let a = 100.0 * v.true_deg.to_radians().sin();
+        cal.add_field_sample_aux(v.mag, v.roll_deg, v.pitch_deg, &[a])
+            .unwrap();
+        constant
+            .add_field_sample_aux(v.mag, v.roll_deg, v.pitch_deg, &[7.5])
+            .unwrap();
+    }
+    let report = cal.train().unwrap();
+    assert_eq!(report.aux[0].state, AuxState::NotSeparable);
+    assert_eq!(report.aux[0].per_unit, [0.0; 3]);
+    let report = constant.train().unwrap();
+    assert_eq!(report.aux[0].state, AuxState::Constant);
+    assert_eq!(report.aux[0].per_unit, [0.0; 3]);
 }
 
 #[test]

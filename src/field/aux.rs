@@ -165,7 +165,11 @@ fn varies(mean: f64, sd: f64, readings: &[FieldReading], k: usize) -> bool {
 
 /// The starting point of a fit: the inputs that vary, and for those that
 /// do not the offsets kept from before (`prior`) or zero.
-fn start(readings: &[FieldReading], n: usize, prior: Option<&AuxOffsets>) -> (AuxFit, Vec<usize>) {
+pub(super) fn start(
+    readings: &[FieldReading],
+    n: usize,
+    prior: Option<&AuxOffsets>,
+) -> (AuxFit, Vec<usize>) {
     let (mean, sd) = moments(readings, n);
     let prior = prior.filter(|p| p.count() == n);
     let mut fit = AuxFit {
@@ -332,30 +336,10 @@ pub(crate) fn fit(
     fit
 }
 
-/// The inputs of readings without a reference heading that are not
-/// stationary: none is fitted; those that vary need a reference (or the
-/// stationary procedure), and keep the offsets of `prior` where given.
-pub(crate) fn unreferenced(
-    readings: &[FieldReading],
-    n: usize,
-    prior: Option<&AuxOffsets>,
-) -> AuxFit {
-    let (mut fit, varying) = start(readings, n, prior);
-    let had_prior = prior.is_some_and(|p| p.count() == n);
-    for k in varying {
-        fit.states[k] = if had_prior {
-            AuxState::Kept
-        } else {
-            AuxState::NeedsReference
-        };
-    }
-    fit
-}
-
 /// Whether input `k` varies independently enough of the heading: the
 /// fraction of its variance that a regression on `(1, cos psi, sin psi)`
 /// leaves is at least [`SEPARABLE`].
-fn separable(readings: &[FieldReading], psi: &[f64], k: usize) -> bool {
+pub(super) fn separable(readings: &[FieldReading], psi: &[f64], k: usize) -> bool {
     let mut ata = DMatrix::<f64>::zeros(3, 3);
     let mut aty = DVector::<f64>::zeros(3);
     let mut row = DVector::<f64>::zeros(3);

@@ -21,6 +21,7 @@
 
 mod attitude;
 pub(crate) mod aux;
+mod aux_shape;
 mod body;
 mod calibration;
 mod change;
@@ -33,6 +34,7 @@ mod spread;
 use serde::{Deserialize, Serialize};
 
 pub(crate) use attitude::AttitudeSpread;
+pub(crate) use aux_shape::unreferenced as aux_unreferenced;
 pub(crate) use body::BodyFieldModel;
 pub use calibration::{FieldCalibration, FieldVariant};
 pub(crate) use change::change_point;
