@@ -328,7 +328,8 @@ fn without_a_reference_the_shape_fits_the_offsets_of_the_car_and_drone() {
                     100.0 * err / size
                 );
                 // The 3-D form's offset of the drone at 30 % is small against
-                // the readings' noise: 5.4 % off on seed 1.
+                // the readings' noise: 4.6 % off on seed 1 (examples/currents
+                // prints the worst of five seeds).
                 let tolerance = if cfg.profile == CurrentProfile::Drone {
                     0.1
                 } else {

@@ -17,10 +17,12 @@
 //!    explains is not fitted ([`super::aux`]'s check).
 //! 3. **Refinement**: Levenberg-Marquardt on `|W (x - c - K t - sum_k a_k
 //!    L(t) c_k)| = 1` (`x` the levelled field in 2-D, the reading in 3-D;
-//!    `L(t)` the levelling, or the identity in 3-D), Tukey-reweighted on
-//!    those residuals until the weights settle. The vertical part of an
-//!    offset reaches the levelled field only through the tilt: it is
-//!    fitted only where the tilt varies, as with a reference.
+//!    `L(t)` the levelling, or the identity in 3-D, where the dip's
+//!    condition `vertical(W d) = n_z` joins it as in the shape's own joint
+//!    refinement), Tukey-reweighted on the distance from the shape until
+//!    the weights settle. The vertical part of an offset reaches the
+//!    levelled field only through the tilt: it is fitted only where the
+//!    tilt varies, as with a reference.
 //!
 //! The compensated readings then go through the reference-free training
 //! as any others.
@@ -177,6 +179,8 @@ struct Problem {
     terms: Vec<[f64; 2]>,
     /// The levelling's rows for a body-frame offset (2-D), 2x3 row-major.
     levelling: Vec<[f64; 6]>,
+    /// The body-frame direction of gravity (3-D only: the dip condition).
+    down: Vec<[f64; 3]>,
     aux: Vec<Vec<f64>>,
 }
 
@@ -206,6 +210,7 @@ impl Problem {
             points: Vec::with_capacity(readings.len()),
             terms: Vec::with_capacity(readings.len()),
             levelling: Vec::with_capacity(readings.len()),
+            down: Vec::with_capacity(readings.len()),
             aux: Vec::with_capacity(readings.len()),
         };
         for r in readings {
@@ -229,6 +234,11 @@ impl Problem {
             problem
                 .levelling
                 .push([e[0].x, e[1].x, e[2].x, e[0].y, e[1].y, e[2].y]);
+            problem.down.push([
+                -t.sin_pitch,
+                t.cos_pitch * t.sin_roll,
+                t.cos_pitch * t.cos_roll,
+            ]);
             problem.aux.push(inputs.iter().map(|&k| r.aux[k]).collect());
         }
         problem
@@ -249,11 +259,14 @@ impl Problem {
         d * (d + 1) / 2 + d + d * s + s + s * (s + 1) / 2
     }
 
+    /// `W`, the centre, `K`, the offsets, and in 3-D the calibrated
+    /// field's vertical component (the sine of the dip).
     fn param_count(&self) -> usize {
         self.dim * self.dim
             + self.dim
             + self.dim * self.tilt.len()
             + self.per_input * self.inputs.len()
+            + usize::from(self.dim == 3)
     }
 
     /// The algebraic start (see the module's documentation), on the points
@@ -391,6 +404,18 @@ impl Problem {
                 params[o + self.per_input * k + j] = shift[j];
             }
         }
+        if d == 3 {
+            // The vertical component the start's shape gives on average.
+            let last = params.len() - 1;
+            params[last] = (0..count)
+                .map(|i| {
+                    let v = self.unit(&params, i);
+                    let g = self.down[i];
+                    g[0] * v[0] + g[1] * v[1] + g[2] * v[2]
+                })
+                .sum::<f64>()
+                / nf;
+        }
         params.iter().all(|x| x.is_finite()).then_some(params)
     }
 
@@ -465,12 +490,28 @@ impl Problem {
         (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() - 1.0
     }
 
+    /// In 3-D, `vertical(W d) - n_z`: the dip is the same at every
+    /// attitude (the second condition of the shape's joint refinement),
+    /// which pins the directions a band of the sphere leaves loose.
+    fn dip_residual(&self, p: &Params, i: usize) -> f64 {
+        let v = self.unit(p, i);
+        let g = self.down[i];
+        g[0] * v[0] + g[1] * v[1] + g[2] * v[2] - p[p.len() - 1]
+    }
+
     fn cost(&self, p: &Params, weights: &[f64]) -> f64 {
         weights
             .iter()
             .enumerate()
             .filter(|(_, &w)| w > 0.0)
-            .map(|(i, &w)| w * self.residual(p, i).powi(2))
+            .map(|(i, &w)| {
+                let dip = if self.dim == 3 {
+                    self.dip_residual(p, i).powi(2)
+                } else {
+                    0.0
+                };
+                w * (self.residual(p, i).powi(2) + dip)
+            })
             .sum()
     }
 
@@ -496,32 +537,41 @@ impl Problem {
                     .sqrt()
                     .max(f64::MIN_POSITIVE);
                 let u: Vec<f64> = (0..d).map(|j| v[j] / norm).collect();
-                // W^T u: how the residual moves against a shift of d.
-                let wu: Vec<f64> = (0..d)
-                    .map(|l| (0..d).map(|j| p[j * d + l] * u[j]).sum())
-                    .collect();
-                a.fill(0.0);
-                for j in 0..d {
-                    for l in 0..d {
-                        a[j * d + l] = u[j] * diff[l];
-                    }
-                    a[d * d + j] = -wu[j];
-                    for (c, &l) in self.tilt.iter().enumerate() {
-                        a[d * d + d + j * nt + c] = -wu[j] * self.terms[i][l];
-                    }
+                let mut conditions = vec![(u, norm - 1.0, 0.0)];
+                if d == 3 {
+                    conditions.push((self.down[i].to_vec(), self.dip_residual(p, i), -1.0));
                 }
-                let o = d * d + d + d * nt;
-                for (k, &ak) in self.aux[i].iter().enumerate() {
-                    for j in 0..self.per_input {
-                        let mut e = [0.0; 3];
-                        e[j] = 1.0;
-                        let shift = self.shift(i, &e);
-                        a[o + self.per_input * k + j] =
-                            -ak * (0..d).map(|l| wu[l] * shift[l]).sum::<f64>();
+                for (dir, residual, dn) in conditions {
+                    // W^T dir: how the residual moves against a shift of d.
+                    let wu: Vec<f64> = (0..d)
+                        .map(|l| (0..d).map(|j| p[j * d + l] * dir[j]).sum())
+                        .collect();
+                    a.fill(0.0);
+                    for j in 0..d {
+                        for l in 0..d {
+                            a[j * d + l] = dir[j] * diff[l];
+                        }
+                        a[d * d + j] = -wu[j];
+                        for (c, &l) in self.tilt.iter().enumerate() {
+                            a[d * d + d + j * nt + c] = -wu[j] * self.terms[i][l];
+                        }
                     }
+                    let o = d * d + d + d * nt;
+                    for (k, &ak) in self.aux[i].iter().enumerate() {
+                        for j in 0..self.per_input {
+                            let mut e = [0.0; 3];
+                            e[j] = 1.0;
+                            let shift = self.shift(i, &e);
+                            a[o + self.per_input * k + j] =
+                                -ak * (0..d).map(|l| wu[l] * shift[l]).sum::<f64>();
+                        }
+                    }
+                    if d == 3 {
+                        a[np - 1] = dn;
+                    }
+                    normal.syger(weight, &a, &a, 1.0);
+                    rhs.axpy(-weight * residual, &a, 1.0);
                 }
-                normal.syger(weight, &a, &a, 1.0);
-                rhs.axpy(-weight * (norm - 1.0), &a, 1.0);
             }
             let mut improved = false;
             while lambda < 1e6 {
