@@ -2,8 +2,10 @@
 //! magnetometer sees a field that follows a current (a drone's motors, an
 //! electric car's traction current, a car's switched loads), with the
 //! offsets per unit fitted (`Config::aux_inputs`), without them, and of the
-//! same vehicle without the interference; and the training time with two
-//! auxiliary inputs against none. docs/currents.md's tables are what this
+//! same vehicle without the interference, with a reference heading and
+//! without any (the offsets from the shape alone); the stationary
+//! procedure; and the training time with two auxiliary inputs against
+//! none. docs/currents.md's tables are what this
 //! prints.
 //!
 //! `cargo run --release --example currents`
@@ -54,6 +56,22 @@ fn trained(s: &CurrentsScenario, n: usize) -> Calibrator {
     }
     cal.train().expect("a training");
     cal
+}
+
+/// Trained without any reference heading (the shape alone), with the
+/// first `n` inputs; `None` where the training refused (the shape's gates).
+fn reference_free(s: &CurrentsScenario, n: usize) -> Option<Calibrator> {
+    let mut cal = Calibrator::new(Config {
+        aux_inputs: n as u32,
+        ..Config::default()
+    })
+    .expect("a valid config");
+    for x in &s.training {
+        let v = &x.sample;
+        cal.add_field_sample_aux(v.mag, v.roll_deg, v.pitch_deg, &x.aux[..n])
+            .expect("a valid sample");
+    }
+    cal.train().ok().map(|_| cal)
 }
 
 fn twin(cfg: &CurrentsConfig, seed: u64) -> CurrentsScenario {
@@ -129,11 +147,80 @@ fn main() {
     }
 
     println!();
+    println!("Without any reference heading: the offsets fitted with the shape the readings");
+    println!("trace (RMS about the mean offset: magnetic heading), mean / worst of {SEEDS} draws,");
+    println!("and the fitted offset's horizontal error:");
+    println!();
+    println!("| vehicle | interference | no interference | compensated | not compensated | offset per unit, error |");
+    println!("|---|---|---|---|---|---|");
+    let vehicles: [(&str, Vehicle); 2] = [
+        ("drone, 10-40 A, 3-D form", CurrentsConfig::drone),
+        (
+            "electric car, -100-300 A, 3 deg of tilt",
+            CurrentsConfig::electric_car,
+        ),
+    ];
+    for (name, make) in vehicles {
+        for level in [0.3, 1.0] {
+            let cfg = make(level);
+            let clean = over_seeds(|seed| {
+                let t = twin(&cfg, seed);
+                test_rms(&reference_free(&t, 0).expect("a training"), &t, 0, true)
+            });
+            let compensated = over_seeds(|seed| {
+                let s = currents_draw(&cfg, seed);
+                test_rms(&reference_free(&s, 1).expect("a training"), &s, 1, true)
+            });
+            // Without the inputs the shape's gates may refuse the training.
+            let plain: Vec<f64> = (1..=SEEDS)
+                .filter_map(|seed| {
+                    let s = currents_draw(&cfg, seed);
+                    reference_free(&s, 0).map(|cal| test_rms(&cal, &s, 0, true))
+                })
+                .collect();
+            let plain = if plain.is_empty() {
+                format!("refused {SEEDS} of {SEEDS}")
+            } else {
+                let refused = SEEDS as usize - plain.len();
+                format!(
+                    "{:.2} / {:.2}{}",
+                    plain.iter().sum::<f64>() / plain.len() as f64,
+                    plain.iter().cloned().fold(0.0, f64::max),
+                    if refused > 0 {
+                        format!(" ({refused} of {SEEDS} refused)")
+                    } else {
+                        String::new()
+                    }
+                )
+            };
+            let err = (1..=SEEDS)
+                .map(|seed| {
+                    let s = currents_draw(&cfg, seed);
+                    let cal = reference_free(&s, 1).expect("a training");
+                    let got = cal.report().expect("a report").aux[0].per_unit;
+                    let want = s.per_unit[0];
+                    ((got[0] - want[0]).powi(2) + (got[1] - want[1]).powi(2)).sqrt()
+                        / (want[0].powi(2) + want[1].powi(2)).sqrt()
+                })
+                .fold(0.0, f64::max);
+            println!(
+                "| {name} | {:.0} % | {:.3} / {:.3} | {:.3} / {:.3} | {plain} | {:.1} % at most |",
+                100.0 * level,
+                clean.0,
+                clean.1,
+                compensated.0,
+                compensated.1,
+                100.0 * err
+            );
+        }
+    }
+
+    println!();
     println!("The stationary procedure (drone held still at one heading, the current run");
     println!("0-40-0 A three times), then a calibration flight without a reference heading");
     println!("(RMS about the mean offset: magnetic heading), mean / worst of {SEEDS} draws:");
     println!();
-    println!("| interference | no interference, reference-free | stationary, then reference-free | offset per unit, error |");
+    println!("| interference | no interference, reference-free | stationary, then reference-free (the flight refits) | offset per unit held still, error |");
     println!("|---|---|---|---|");
     for level in [0.3, 1.0] {
         let cfg = CurrentsConfig::drone(level);
