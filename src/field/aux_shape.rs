@@ -612,3 +612,99 @@ fn sqrt_positive(m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let roots = eig.eigenvalues.map(f64::sqrt);
     Some(&eig.eigenvectors * DMatrix::from_diagonal(&roots) * eig.eigenvectors.transpose())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::heading::level;
+    use crate::sim::{vehicle_draw, VehicleConfig};
+
+    /// Noise-free readings of `cfg` with a field of `c` per unit of an
+    /// input that does not follow the heading (or, `bound`, that does).
+    fn readings(cfg: VehicleConfig, c: [f64; 3], bound: bool) -> Vec<FieldReading> {
+        let cfg = VehicleConfig {
+            noise_sd: 0.0,
+            reference_noise_deg: 0.0,
+            tilt_noise_deg: 0.0,
+            ..cfg
+        };
+        vehicle_draw(&cfg, 7)
+            .training
+            .iter()
+            .enumerate()
+            .map(|(i, x)| {
+                let i = i as f64;
+                let a = if bound {
+                    10.0 * x.true_deg.to_radians().cos()
+                } else {
+                    10.0 + 8.0 * (i * 0.37).sin() + 5.0 * (i * 0.011).cos()
+                };
+                let mag = [
+                    x.mag[0] + c[0] * a,
+                    x.mag[1] + c[1] * a,
+                    x.mag[2] + c[2] * a,
+                ];
+                FieldReading {
+                    mag,
+                    roll_deg: x.roll_deg,
+                    pitch_deg: x.pitch_deg,
+                    levelled: level(mag, x.roll_deg, x.pitch_deg).unwrap(),
+                    aux: [a, 0.0, 0.0, 0.0],
+                }
+            })
+            .collect()
+    }
+
+    fn variant(r: &[FieldReading]) -> Variant {
+        let t: Vec<[f64; 2]> = r
+            .iter()
+            .map(|r| tilt_terms(r.roll_deg, r.pitch_deg))
+            .collect();
+        Variant::for_tilt(&t)
+    }
+
+    #[test]
+    fn the_shape_alone_recovers_the_offset_per_unit_in_every_form() {
+        let c = [0.03, -0.02, 0.05];
+        // Exact where the model is (level, 3-D); the levelled form's tilt
+        // terms are exact to first order in the tilt only.
+        for (cfg, tol, tol_z) in [
+            (VehicleConfig::car(0.0, 0.0), 1e-9, None),
+            (VehicleConfig::car(3.0, 0.0), 1e-4, Some(5e-3)),
+            (VehicleConfig::boat(0.0), 1e-9, Some(1e-9)),
+        ] {
+            let r = readings(cfg, c, false);
+            let v = variant(&r);
+            let got = unreferenced(&r, 1, v, None);
+            assert_eq!(got.states, [AuxState::Fitted], "{v:?}");
+            let g = got.offsets.per_unit[0];
+            assert!(
+                (g[0] - c[0]).abs() < tol && (g[1] - c[1]).abs() < tol,
+                "{v:?} {g:?}"
+            );
+            match tol_z {
+                Some(tol_z) => assert!((g[2] - c[2]).abs() < tol_z, "{v:?} {g:?}"),
+                None => assert_eq!(g[2], 0.0),
+            }
+        }
+    }
+
+    #[test]
+    fn an_input_that_follows_the_heading_or_never_varies_is_not_fitted() {
+        let c = [0.03, -0.02, 0.05];
+        let r = readings(VehicleConfig::car(0.0, 0.0), c, true);
+        let got = unreferenced(&r, 1, variant(&r), None);
+        assert_eq!(got.states, [AuxState::NotSeparable]);
+        assert_eq!(got.offsets.per_unit[0], [0.0; 3]);
+        let mut r = readings(VehicleConfig::car(0.0, 0.0), [0.0; 3], false);
+        for x in &mut r {
+            x.aux[0] = 3.0;
+        }
+        let got = unreferenced(&r, 1, variant(&r), None);
+        assert_eq!(got.states, [AuxState::Constant]);
+        // Too few readings for the joint shape: needs a reference.
+        let r = readings(VehicleConfig::car(0.0, 0.0), c, false);
+        let got = unreferenced(&r[..20], 1, variant(&r[..20]), None);
+        assert_eq!(got.states, [AuxState::NeedsReference]);
+    }
+}
