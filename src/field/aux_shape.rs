@@ -442,15 +442,21 @@ impl Problem {
         let x = self.points[i];
         let nt = self.tilt.len();
         let mut out = [0.0; 3];
-        let offsets = self.offsets(p);
+        let o = d * d + d + d * nt;
         for j in 0..d {
             out[j] = x[j] - p[d * d + j];
             for (c, &l) in self.tilt.iter().enumerate() {
                 out[j] -= p[d * d + d + j * nt + c] * self.terms[i][l];
             }
         }
-        for (c, a) in offsets.iter().zip(&self.aux[i]) {
-            let shift = self.shift(i, c);
+        for (k, a) in self.aux[i].iter().enumerate() {
+            let b = o + self.per_input * k;
+            let c = [
+                p[b],
+                p[b + 1],
+                if self.per_input == 3 { p[b + 2] } else { 0.0 },
+            ];
+            let shift = self.shift(i, &c);
             for j in 0..d {
                 out[j] -= shift[j] * a;
             }
