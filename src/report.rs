@@ -7,6 +7,23 @@ use crate::field::FieldCalibration;
 
 /// What became of an auxiliary input in a training
 /// ([`Config::aux_inputs`](crate::Config::aux_inputs)).
+///
+/// ```
+/// use magcal::{AuxState, Calibrator, Config};
+///
+/// // A level car whose heater relay (input 1) stayed on all drive.
+/// let mut cal = Calibrator::new(Config { aux_inputs: 2, ..Config::default() })?;
+/// for i in 0..720 {
+///     let psi = (i as f64 * 0.5).to_radians();
+///     let current = 20.0 * (1.0 + (7.3 * i as f64).sin()); // amperes
+///     let mag = [psi.cos() + 0.3 + 0.02 * current, -psi.sin() - 0.1, 1.0];
+///     cal.add_mag_sample_aux(mag, 0.0, 0.0, psi.to_degrees(), &[current, 1.0])?;
+/// }
+/// let report = cal.train()?;
+/// assert_eq!(report.aux[0].state, AuxState::Fitted);
+/// assert_eq!(report.aux[1].state, AuxState::Constant); // never varied
+/// # Ok::<(), magcal::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AuxState {
@@ -35,6 +52,32 @@ pub enum AuxState {
 }
 
 /// What a field model learnt of one auxiliary input.
+///
+/// ```
+/// use magcal::{Calibrator, Config};
+///
+/// // A level car whose traction current adds 0.02 (x) and -0.01 (y) of
+/// // the horizontal field per ampere at the magnetometer.
+/// let mut cal = Calibrator::new(Config { aux_inputs: 1, ..Config::default() })?;
+/// for i in 0..720 {
+///     let psi = (i as f64 * 0.5).to_radians();
+///     let current = 20.0 * (1.0 + (7.3 * i as f64).sin());
+///     let mag = [
+///         psi.cos() + 0.3 + 0.02 * current,
+///         -psi.sin() - 0.1 - 0.01 * current,
+///         1.0,
+///     ];
+///     cal.add_mag_sample_aux(mag, 0.0, 0.0, psi.to_degrees(), &[current])?;
+/// }
+/// let report = cal.train()?;
+/// let aux = report.aux[0];
+/// assert!((aux.per_unit[0] - 0.02).abs() < 1e-3 && (aux.per_unit[1] + 0.01).abs() < 1e-3);
+/// assert!(aux.heading_error_deg > 5.0); // what compensating it removes
+/// // Corrections take the current again.
+/// let heading = cal.correct_mag_aux([1.0 + 0.3 + 0.6, -0.1 - 0.3, 1.0], 0.0, 0.0, &[30.0])?;
+/// assert!(heading.abs() < 0.5 || heading > 359.5); // due north
+/// # Ok::<(), magcal::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct AuxCalibration {
     /// Whether the offset was fitted, kept, or why not.

@@ -5,6 +5,15 @@
 //! for bit across releases.
 
 /// Deterministic pseudo-random generator.
+///
+/// ```
+/// use magcal::sim::Rng;
+/// let (mut a, mut b) = (Rng::new(7), Rng::new(7));
+/// assert_eq!(a.next_u64(), b.next_u64()); // seeded: the same draws
+/// let u = a.uniform();
+/// assert!((0.0..1.0).contains(&u));
+/// assert!(a.below(10) < 10);
+/// ```
 #[derive(Debug, Clone)]
 pub struct Rng {
     s: [u64; 4],

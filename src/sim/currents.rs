@@ -10,6 +10,13 @@ use super::vehicle::{vehicle_draw, VehicleConfig, VehicleSample};
 use super::Rng;
 
 /// What the auxiliary inputs of a scenario follow.
+///
+/// ```
+/// use magcal::sim::CurrentProfile;
+/// assert_eq!(CurrentProfile::Drone.inputs(), 1);
+/// assert_eq!(CurrentProfile::SwitchedLoads.inputs(), 2);
+/// assert!(CurrentProfile::ElectricCar.largest() > CurrentProfile::Drone.largest());
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CurrentProfile {
     /// A drone's battery current: hover near 15 A, climbs to 40 A,
@@ -43,6 +50,13 @@ impl CurrentProfile {
 }
 
 /// A scenario: the vehicle, the profile and how strong its field is.
+///
+/// ```
+/// use magcal::sim::{currents_draw, CurrentsConfig};
+/// let drone = currents_draw(&CurrentsConfig::drone(0.6), 1);
+/// assert_eq!(drone.per_unit.len(), 1);
+/// assert!(!drone.stationary.is_empty());
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct CurrentsConfig {
     /// The vehicle without the interference.
@@ -104,6 +118,14 @@ impl CurrentsConfig {
 }
 
 /// One reading of a currents scenario.
+///
+/// ```
+/// use magcal::sim::{currents_draw, CurrentsConfig};
+/// let car = currents_draw(&CurrentsConfig::electric_car(1.0), 1);
+/// let amps: Vec<f64> = car.training.iter().map(|s| s.aux[0]).collect();
+/// assert!(amps.iter().all(|a| (-100.0..=300.0).contains(a)));
+/// assert!(car.training.iter().all(|s| s.aux[1] == 0.0)); // one input
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CurrentSample {
     /// The reading with the interference (and everything else of
@@ -115,6 +137,22 @@ pub struct CurrentSample {
 }
 
 /// A drawn currents scenario.
+///
+/// ```
+/// use magcal::{Calibrator, Config};
+/// use magcal::sim::{currents_draw, CurrentsConfig};
+/// let car = currents_draw(&CurrentsConfig::electric_car(0.6), 2);
+/// let mut cal = Calibrator::new(Config { aux_inputs: 1, ..Config::default() })?;
+/// for c in &car.training {
+///     let s = &c.sample;
+///     cal.add_mag_sample_aux(s.mag, s.roll_deg, s.pitch_deg, s.reference_deg, &c.aux[..1])?;
+/// }
+/// cal.train()?;
+/// let x = &car.test[0];
+/// let h = cal.correct_mag_aux(x.sample.mag, x.sample.roll_deg, x.sample.pitch_deg, &x.aux[..1])?;
+/// assert!(magcal::wrap_180(h - x.sample.true_deg).abs() < 2.0);
+/// # Ok::<(), magcal::Error>(())
+/// ```
 #[derive(Debug, Clone)]
 pub struct CurrentsScenario {
     /// Training samples, in time order.

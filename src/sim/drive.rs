@@ -32,6 +32,12 @@ use super::Rng;
 use crate::angle::{wrap_180, wrap_360};
 
 /// The kinds of route [`drive_draw`] drives.
+///
+/// ```
+/// use magcal::sim::Route;
+/// assert_eq!(Route::all().len(), 4);
+/// assert_eq!(Route::UrbanGrid.name(), "urban grid");
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Route {
     /// Blocks of 80 to 300 m at 8 to 14 m/s, 90-degree turns left and
@@ -80,6 +86,14 @@ impl Route {
 /// on a third of the time, are no longer disturbances a robust fit can
 /// tell apart from the sensor: a fit that knows which readings they hit
 /// then does 1 to 2 degrees better (median) than any that does not.
+///
+/// ```
+/// use magcal::sim::{drive_draw, DriveConfig, Route};
+/// // The roundabouts without their signature change.
+/// let cfg = DriveConfig { change_at: 2.0, ..DriveConfig::new(Route::Roundabouts) };
+/// let drive = drive_draw(&cfg, 1);
+/// assert_eq!(drive.change_index, drive.samples.len());
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct DriveConfig {
     /// The route.
@@ -147,6 +161,15 @@ impl DriveConfig {
 
 /// One second of a simulated drive, as the phone and the receiver report
 /// it.
+///
+/// ```
+/// use magcal::sim::{drive_draw, DriveConfig, Route};
+/// let drive = drive_draw(&DriveConfig::new(Route::UrbanGrid), 1);
+/// let moving = drive.samples.iter().filter(|s| s.speed_mps >= 2.0);
+/// // A moving car's course is stated to within a few degrees.
+/// assert!(moving.clone().all(|s| s.course_accuracy_deg < 3.0));
+/// assert!(moving.count() > drive.samples.len() / 2);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriveSample {
     /// Seconds since the start.
@@ -179,6 +202,16 @@ pub struct DriveSample {
 }
 
 /// A drawn drive: its seconds in time order.
+///
+/// ```
+/// use magcal::sim::{drive_draw, largest_gap_deg, DriveConfig, Route};
+/// let drive = drive_draw(&DriveConfig::new(Route::Highway), 1);
+/// let n = drive.samples.len();
+/// // The highway's first half keeps to one direction.
+/// let gap = largest_gap_deg(drive.samples[..n / 2].iter().map(|s| s.true_deg));
+/// assert!(gap > 180.0);
+/// assert!((0..n).any(|i| !drive.clean(i))); // a switched load was on
+/// ```
 #[derive(Debug, Clone)]
 pub struct Drive {
     /// The configuration it was drawn from.

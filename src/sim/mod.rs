@@ -23,6 +23,14 @@ mod vehicle;
 
 /// A compass's errors (biases and scale factors relative to the horizontal
 /// field's magnitude), as the columns of the paper's tables.
+///
+/// ```
+/// use magcal::sim::{paper_draw, SimConfig};
+/// let draw = paper_draw(&SimConfig::paper(0.125), 1);
+/// let e = draw.errors;
+/// assert!(e.bias_x.abs() <= 0.6 && (1.0..=2.0).contains(&e.sf_x));
+/// assert!(e.declination_deg.abs() <= 20.0);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorErrors {
     /// Hard-iron bias on the x axis.
@@ -38,6 +46,15 @@ pub struct SensorErrors {
 }
 
 /// The protocol's knobs; [`SimConfig::paper`] gives the paper's.
+///
+/// ```
+/// use magcal::sim::{paper_draw, SimConfig};
+/// let cfg = SimConfig::paper(0.25); // a quarter of the samples disturbed
+/// assert_eq!(cfg.samples, 960);
+/// let draw = paper_draw(&cfg, 3);
+/// let disturbed = draw.training.iter().filter(|s| s.disturbed).count();
+/// assert!((200..=280).contains(&disturbed));
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
     /// Training samples, evenly spaced over 360 degrees of true heading.
@@ -72,6 +89,15 @@ pub struct SimConfig {
 }
 
 /// How the vehicle turns while training samples are taken.
+///
+/// ```
+/// use magcal::sim::HeadingPattern;
+/// let sweep = HeadingPattern::Sweep;
+/// assert_eq!(sweep.heading(0, 4), 0.0);
+/// assert_eq!(sweep.heading(2, 4), 180.0);
+/// let gap = HeadingPattern::Gap { start_deg: 90.0, width_deg: 90.0 };
+/// assert!((0..100).map(|i| gap.heading(i, 100)).all(|h| !(90.0..180.0).contains(&h)));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum HeadingPattern {
     /// One even turn through 360 degrees (the paper's set-up).
@@ -214,6 +240,15 @@ impl SimConfig {
 }
 
 /// One simulated reading.
+///
+/// ```
+/// use magcal::sim::{paper_draw, SimConfig};
+/// let s = paper_draw(&SimConfig::paper(0.0), 1).training[100];
+/// // Undisturbed, with no reference noise configured: the reference is the truth.
+/// assert!(!s.disturbed);
+/// assert!((s.reference_deg - s.true_deg).abs() < 1e-9);
+/// assert!((0.0..360.0).contains(&s.compass_deg));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimSample {
     /// True heading, degrees.
@@ -230,6 +265,13 @@ pub struct SimSample {
 }
 
 /// A draw: the sensor's errors and its disturbed training set.
+///
+/// ```
+/// use magcal::sim::{paper_draw, SimConfig};
+/// let draw = paper_draw(&SimConfig::paper(0.125), 2);
+/// assert_eq!(draw.training.len(), 960);
+/// assert!(draw.errors.sf_y >= 1.0);
+/// ```
 #[derive(Debug, Clone)]
 pub struct Scenario {
     /// The compass's errors.
@@ -397,6 +439,15 @@ pub fn test_set(errors: &SensorErrors, n: usize, noise_sd: f64, rng: &mut Rng) -
 }
 
 /// Heading errors of a calibration on the protocol's two test sets.
+///
+/// ```
+/// use magcal::sim::{paper_draw, score, SimConfig};
+/// let draw = paper_draw(&SimConfig::paper(0.0), 1);
+/// // The uncalibrated compass, scored against the truth.
+/// let raw = score(&draw.errors, 1000, 0.0, 9, |compass| compass);
+/// assert!(raw.clean_rms_deg > 1.0); // what calibration is for
+/// assert!(raw.floor_rms_deg < 1e-9); // no noise: a perfect calibration scores 0
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Score {
     /// RMS error on the noisy test set (the paper's set-up), degrees.

@@ -12,6 +12,13 @@ use super::Rng;
 use crate::angle::wrap_360;
 
 /// The knobs of a vehicle scenario; [`VehicleConfig::car`] gives a car.
+///
+/// ```
+/// use magcal::sim::{vehicle_draw, VehicleConfig};
+/// let car = VehicleConfig::car(3.0, 0.125); // 3 deg of tilt, 12.5 % disturbed
+/// let drawn = vehicle_draw(&car, 1);
+/// assert_eq!(drawn.training.len(), car.samples);
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct VehicleConfig {
     /// Training samples, in time order.
@@ -116,6 +123,21 @@ impl VehicleConfig {
 }
 
 /// One reading of a vehicle scenario.
+///
+/// ```
+/// use magcal::{Calibrator, Config};
+/// use magcal::sim::{vehicle_draw, VehicleConfig};
+/// let drawn = vehicle_draw(&VehicleConfig::car(3.0, 0.0), 1);
+/// let mut cal = Calibrator::new(Config::default())?;
+/// for s in &drawn.training {
+///     cal.add_mag_sample(s.mag, s.roll_deg, s.pitch_deg, s.reference_deg)?;
+/// }
+/// cal.train()?;
+/// let x = &drawn.test[0];
+/// let h = cal.correct_mag(x.mag, x.roll_deg, x.pitch_deg)?;
+/// assert!(magcal::wrap_180(h - x.true_deg).abs() < 2.0);
+/// # Ok::<(), magcal::Error>(())
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VehicleSample {
     /// Body-frame magnetometer reading.
@@ -133,6 +155,13 @@ pub struct VehicleSample {
 }
 
 /// A drawn vehicle: its training samples and a noise-free test set.
+///
+/// ```
+/// use magcal::sim::{vehicle_draw, VehicleConfig};
+/// let drawn = vehicle_draw(&VehicleConfig::boat(0.125), 4);
+/// assert!(!drawn.test.is_empty());
+/// assert!(drawn.test.iter().all(|s| !s.disturbed));
+/// ```
 #[derive(Debug, Clone)]
 pub struct VehicleScenario {
     /// Training samples, in time order.
