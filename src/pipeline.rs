@@ -279,13 +279,14 @@ fn train_referenced(
             correction = correction.with_spread(spread);
         }
     }
+    let mut trained = TrainedModel::new(correction);
     // How its residuals grew with the attitude, for the accuracy in turns:
-    // every sample's, the rejected ones too.
-    if correction.field().is_some() {
-        let plain = TrainedModel::new(correction.clone());
+    // every sample's, the rejected ones too (the model's tables do not
+    // depend on it, so they are built once).
+    if trained.reads_field() {
         let rows = (0..data.len()).map(|i| {
             let r = &data.readings[i];
-            let residual = plain
+            let residual = trained
                 .correct_mag(r.mag, r.roll_deg, r.pitch_deg)
                 .map_or(f64::NAN, |h| {
                     wrap_pi((h.to_radians()) - data.reference_rad(i))
@@ -293,11 +294,10 @@ fn train_referenced(
             (r.roll_deg, r.pitch_deg, residual, fit.weights[i] > 0.0)
         });
         if let Some(attitude) = AttitudeSpread::of(rows) {
-            correction = correction.with_attitude(attitude);
+            trained = trained.with_attitude(attitude);
         }
     }
     // 9. Report.
-    let trained = TrainedModel::new(correction);
     let field = trained.correction().field().map(|f| {
         f.calibration(
             (0..data.len()).map(|i| (data.readings[i], data.reference_rad(i), fit.weights[i])),

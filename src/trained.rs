@@ -488,6 +488,14 @@ impl TrainedModel {
         }
     }
 
+    /// The model with a field model's residual growth with the attitude
+    /// (kept in its correction, so that files carry it); the tables stay.
+    pub(crate) fn with_attitude(mut self, attitude: crate::field::AttitudeSpread) -> Self {
+        self.correction = self.correction.with_attitude(attitude);
+        self.attitude = self.correction.attitude().copied();
+        self
+    }
+
     /// The standard deviation, degrees, that a field model's residuals
     /// grew by with the attitude's departure from the training's median
     /// ([`crate::field::AttitudeSpread`]), at `roll_deg`, `pitch_deg`; 0
